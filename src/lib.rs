@@ -1,0 +1,4 @@
+//! dfsim: similarity campaigns for drag-free satellite ground simulators.
+#![warn(missing_docs)]
+
+pub mod real;

@@ -1,0 +1,110 @@
+//! The scalar type the plant, controller and allocation are written over.
+//!
+//! Every step function in dfsim is generic over [`Real`], so that one code path serves a
+//! single run (`f64`) and, later, a lane of runs advanced in lock-step (a SIMD vector type).
+//! Branches on values are therefore written as lane-wise selects ([`Real::max`],
+//! [`Real::min`], [`Real::select_gt`]) and never as `if` on a value.
+//!
+//! Policy: no fused multiply-add anywhere in the generic code, so that a lane type and the
+//! scalar path perform the same IEEE operations in the same order and agree bit for bit.
+
+use core::fmt::Debug;
+use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// A real scalar, or a lane of reals computed in lock-step.
+pub trait Real:
+    Copy
+    + Debug
+    + Send
+    + Sync
+    + 'static
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+{
+    /// Every lane set to `v`.
+    fn splat(v: f64) -> Self;
+    /// Lane-wise absolute value.
+    fn abs(self) -> Self;
+    /// Lane-wise maximum (IEEE `maxNum`: a NaN in one operand yields the other).
+    fn max(self, other: Self) -> Self;
+    /// Lane-wise minimum (IEEE `minNum`).
+    fn min(self, other: Self) -> Self;
+    /// Lane-wise square root.
+    fn sqrt(self) -> Self;
+    /// Lane-wise `if self > other { a } else { b }`.
+    fn select_gt(self, other: Self, a: Self, b: Self) -> Self;
+    /// True when every lane is finite.
+    fn all_finite(self) -> bool;
+    /// The value of lane `i` (lane 0 for a scalar).
+    fn lane(self, i: usize) -> f64;
+    /// Number of lanes.
+    const LANES: usize;
+
+    /// Zero in every lane.
+    #[inline(always)]
+    fn zero() -> Self {
+        Self::splat(0.0)
+    }
+    /// One in every lane.
+    #[inline(always)]
+    fn one() -> Self {
+        Self::splat(1.0)
+    }
+}
+
+impl Real for f64 {
+    const LANES: usize = 1;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        f64::max(self, other)
+    }
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        f64::min(self, other)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn select_gt(self, other: Self, a: Self, b: Self) -> Self {
+        if self > other { a } else { b }
+    }
+    #[inline(always)]
+    fn all_finite(self) -> bool {
+        self.is_finite()
+    }
+    #[inline(always)]
+    fn lane(self, _i: usize) -> f64 {
+        self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Real;
+
+    #[test]
+    fn f64_selects_follow_ieee_semantics() {
+        assert_eq!(<f64 as Real>::max(1.0, f64::NAN), 1.0);
+        assert_eq!(<f64 as Real>::min(f64::NAN, -2.0), -2.0);
+        assert_eq!(3.0_f64.select_gt(2.0, 10.0, 20.0), 10.0);
+        assert_eq!(2.0_f64.select_gt(2.0, 10.0, 20.0), 20.0);
+        assert!(!f64::INFINITY.all_finite());
+        assert_eq!(<f64 as Real>::LANES, 1);
+    }
+}
