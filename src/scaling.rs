@@ -67,6 +67,16 @@ impl Factors {
         lambda_t: 1.0,
     };
 
+    /// The factors that take the model back to the prototype (each 1/λ).
+    pub fn inverse(&self) -> Self {
+        Self {
+            lambda_m: 1.0 / self.lambda_m,
+            lambda_x: 1.0 / self.lambda_x,
+            lambda_x1: 1.0 / self.lambda_x1,
+            lambda_t: 1.0 / self.lambda_t,
+        }
+    }
+
     /// Masses M, m̃_i (eq. 39: λ_m1 = λ_m2 = λ_M).
     pub fn mass(&self) -> f64 {
         self.lambda_m

@@ -1,0 +1,46 @@
+//! Errors in a campaign file, located at `file:line:col`.
+
+use std::fmt;
+use std::ops::Range;
+
+/// A campaign file that cannot be used, with where and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ConfigError {
+    /// The file as the user named it.
+    pub file: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column, in characters.
+    pub col: usize,
+    /// What is wrong and how to fix it.
+    pub message: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}:{}: {}", self.file, self.line, self.col, self.message)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// Maps byte offsets of one source text to line and column.
+#[derive(Debug, Clone, Copy)]
+pub struct Locator<'a> {
+    /// The file name to report.
+    pub file: &'a str,
+    /// The text the spans refer to.
+    pub text: &'a str,
+}
+
+impl Locator<'_> {
+    /// An error at the start of `span` (or at the end of the file if there is none).
+    pub fn error(&self, span: Option<Range<usize>>, message: impl Into<String>) -> ConfigError {
+        let offset = span.map_or(self.text.len(), |s| s.start.min(self.text.len()));
+        let before = &self.text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        let col = self.text[line_start..offset].chars().count() + 1;
+        ConfigError { file: self.file.to_string(), line, col, message: message.into() }
+    }
+}

@@ -1,0 +1,368 @@
+//! The flat numeric parameter set of one run, addressable by path.
+//!
+//! Grid axes (and later `--set`) name a scalar by its path, e.g. `scaling.lambda_t`.
+//! The paths mirror the TOML keys. Setting goes through one `match`, so an axis costs a
+//! string compare at expansion, never a re-parse of the file.
+
+use crate::controller::{PidGains, sensor_inverse};
+use crate::plant::{Plant, TestMass};
+use crate::scaling::Factors;
+use crate::scenario::{Pulse, Scenario};
+
+/// Test-mass parameters of the prototype, as declared.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TmParams {
+    /// m'_i (kg).
+    pub mass_kg: f64,
+    /// K'_i (s⁻²).
+    pub stiffness_per_s2: f64,
+    /// x'_pi (m).
+    pub x_m: f64,
+    /// y'_pi (m).
+    pub y_m: f64,
+    /// φ'_i (deg).
+    pub axis_angle_deg: f64,
+}
+
+/// Explicit model-side values (each `None` follows the laws).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ModelOverrides {
+    /// Ts (s).
+    pub period_s: Option<f64>,
+    /// [kp, ki, kd][axis x, y, φ].
+    pub gains: [[Option<f64>; 3]; 3],
+    /// Copy the prototype's gains to the model unscaled.
+    pub unscaled_gains: bool,
+}
+
+/// Every scalar a run can vary, in declared (prototype) units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    /// λ_M, λ_x, λ_x1, λ_t.
+    pub lambda: [f64; 4],
+    /// M' (kg).
+    pub mass_kg: f64,
+    /// I'_z (kg·m²).
+    pub inertia_kg_m2: f64,
+    /// The two test masses.
+    pub tm: [TmParams; 2],
+    /// Ts' (s).
+    pub period_s: f64,
+    /// [kp, ki, kd][axis x, y, φ], prototype.
+    pub gains: [[f64; 3]; 3],
+    /// Multiplies every prototype gain.
+    pub gain_scale: f64,
+    /// (x'_1d m, x'_2d m, φ'_d rad).
+    pub setpoint: [f64; 3],
+    /// Maximum thrust on the declared thruster side (N).
+    pub max_thrust_n: Option<f64>,
+    /// The thrusters (and `max_thrust_n`) are declared on the model side.
+    pub thrusters_on_model: bool,
+    /// (F'_x N, F'_y N, T'_z N·m).
+    pub disturbance: [f64; 3],
+    /// Pulse start (s).
+    pub disturbance_start_s: f64,
+    /// Pulse duration (s).
+    pub disturbance_duration_s: f64,
+    /// Prototype duration (s).
+    pub duration_s: f64,
+    /// Prototype RK4 step (s).
+    pub step_s: f64,
+    /// Divergence bound (m or rad).
+    pub divergence_bound: f64,
+    /// Model-side overrides.
+    pub model: ModelOverrides,
+}
+
+/// Every settable path, for error messages and documentation.
+pub const PATHS: &[&str] = &[
+    "scaling.lambda_m",
+    "scaling.lambda_x",
+    "scaling.lambda_x1",
+    "scaling.lambda_t",
+    "prototype.mass_kg",
+    "prototype.inertia_kg_m2",
+    "prototype.test_mass.mass_kg",
+    "prototype.test_mass.stiffness_per_s2",
+    "prototype.test_mass.1.mass_kg",
+    "prototype.test_mass.1.stiffness_per_s2",
+    "prototype.test_mass.1.x_m",
+    "prototype.test_mass.1.y_m",
+    "prototype.test_mass.1.axis_angle_deg",
+    "prototype.test_mass.2.mass_kg",
+    "prototype.test_mass.2.stiffness_per_s2",
+    "prototype.test_mass.2.x_m",
+    "prototype.test_mass.2.y_m",
+    "prototype.test_mass.2.axis_angle_deg",
+    "controller.period_s",
+    "controller.kp_x",
+    "controller.ki_x",
+    "controller.kd_x",
+    "controller.kp_y",
+    "controller.ki_y",
+    "controller.kd_y",
+    "controller.kp_phi",
+    "controller.ki_phi",
+    "controller.kd_phi",
+    "controller.gain_scale",
+    "controller.setpoint_x1_m",
+    "controller.setpoint_x2_m",
+    "controller.setpoint_phi_rad",
+    "thrusters.max_thrust_n",
+    "disturbance.force_x_n",
+    "disturbance.force_y_n",
+    "disturbance.torque_z_n_m",
+    "disturbance.start_s",
+    "disturbance.duration_s",
+    "sim.duration_s",
+    "sim.step_s",
+    "sim.divergence_bound",
+    "model.period_s",
+    "model.kp_x",
+    "model.ki_x",
+    "model.kd_x",
+    "model.kp_y",
+    "model.ki_y",
+    "model.kd_y",
+    "model.kp_phi",
+    "model.ki_phi",
+    "model.kd_phi",
+];
+
+/// A parameter value that cannot make a scenario.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct ParamError {
+    /// The path of the offending parameter.
+    pub path: &'static str,
+    /// What is wrong and how to fix it.
+    pub message: String,
+}
+
+fn gain_index(name: &str) -> Option<(usize, usize)> {
+    let (kind, axis) = name.split_once('_')?;
+    let k = ["kp", "ki", "kd"].iter().position(|g| *g == kind)?;
+    let a = ["x", "y", "phi"].iter().position(|g| *g == axis)?;
+    Some((k, a))
+}
+
+impl Params {
+    /// Sets the scalar at `path`; false if no such path exists.
+    pub fn set(&mut self, path: &str, v: f64) -> bool {
+        let tm_field = |tm: &mut TmParams, field: &str, v: f64| -> bool {
+            match field {
+                "mass_kg" => tm.mass_kg = v,
+                "stiffness_per_s2" => tm.stiffness_per_s2 = v,
+                "x_m" => tm.x_m = v,
+                "y_m" => tm.y_m = v,
+                "axis_angle_deg" => tm.axis_angle_deg = v,
+                _ => return false,
+            }
+            true
+        };
+        let (head, rest) = path.split_once('.').unwrap_or((path, ""));
+        match (head, rest) {
+            ("scaling", "lambda_m") => self.lambda[0] = v,
+            ("scaling", "lambda_x") => self.lambda[1] = v,
+            ("scaling", "lambda_x1") => self.lambda[2] = v,
+            ("scaling", "lambda_t") => self.lambda[3] = v,
+            ("prototype", "mass_kg") => self.mass_kg = v,
+            ("prototype", "inertia_kg_m2") => self.inertia_kg_m2 = v,
+            ("prototype", r) if r.starts_with("test_mass.") => {
+                let r = &r["test_mass.".len()..];
+                return match r.split_once('.') {
+                    Some(("1", f)) => tm_field(&mut self.tm[0], f, v),
+                    Some(("2", f)) => tm_field(&mut self.tm[1], f, v),
+                    None if r == "mass_kg" || r == "stiffness_per_s2" => {
+                        tm_field(&mut self.tm[0], r, v) && tm_field(&mut self.tm[1], r, v)
+                    }
+                    _ => false,
+                };
+            }
+            ("controller", "period_s") => self.period_s = v,
+            ("controller", "gain_scale") => self.gain_scale = v,
+            ("controller", "setpoint_x1_m") => self.setpoint[0] = v,
+            ("controller", "setpoint_x2_m") => self.setpoint[1] = v,
+            ("controller", "setpoint_phi_rad") => self.setpoint[2] = v,
+            ("controller", g) => match gain_index(g) {
+                Some((k, a)) => self.gains[k][a] = v,
+                None => return false,
+            },
+            ("thrusters", "max_thrust_n") => self.max_thrust_n = Some(v),
+            ("disturbance", "force_x_n") => self.disturbance[0] = v,
+            ("disturbance", "force_y_n") => self.disturbance[1] = v,
+            ("disturbance", "torque_z_n_m") => self.disturbance[2] = v,
+            ("disturbance", "start_s") => self.disturbance_start_s = v,
+            ("disturbance", "duration_s") => self.disturbance_duration_s = v,
+            ("sim", "duration_s") => self.duration_s = v,
+            ("sim", "step_s") => self.step_s = v,
+            ("sim", "divergence_bound") => self.divergence_bound = v,
+            ("model", "period_s") => self.model.period_s = Some(v),
+            ("model", g) => match gain_index(g) {
+                Some((k, a)) => self.model.gains[k][a] = Some(v),
+                None => return false,
+            },
+            _ => return false,
+        }
+        true
+    }
+
+    /// The basic factors, checked.
+    pub fn factors(&self) -> Result<Factors, ParamError> {
+        let [m, x, x1, t] = self.lambda;
+        Factors::new(m, x, x1, t).map_err(|e| ParamError {
+            path: match e.name {
+                "lambda_m" => "scaling.lambda_m",
+                "lambda_x" => "scaling.lambda_x",
+                "lambda_x1" => "scaling.lambda_x1",
+                _ => "scaling.lambda_t",
+            },
+            message: e.to_string(),
+        })
+    }
+
+    /// The prototype scenario, the model scenario and the factors of this run.
+    ///
+    /// The model is the prototype scaled by the laws, then the explicit `[model]` values.
+    pub fn scenarios(&self) -> Result<(Scenario, Scenario, Factors), ParamError> {
+        let f = self.factors()?;
+        let err = |path: &'static str, message: String| ParamError { path, message };
+        let positive = |path: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(err(path, format!("must be finite and > 0, got {v}")))
+            }
+        };
+        let finite = |path: &'static str, v: f64| {
+            if v.is_finite() { Ok(()) } else { Err(err(path, format!("must be finite, got {v}"))) }
+        };
+        positive("prototype.mass_kg", self.mass_kg)?;
+        positive("prototype.inertia_kg_m2", self.inertia_kg_m2)?;
+        const TM: [[&str; 5]; 2] = [
+            [
+                "prototype.test_mass.1.mass_kg",
+                "prototype.test_mass.1.stiffness_per_s2",
+                "prototype.test_mass.1.x_m",
+                "prototype.test_mass.1.y_m",
+                "prototype.test_mass.1.axis_angle_deg",
+            ],
+            [
+                "prototype.test_mass.2.mass_kg",
+                "prototype.test_mass.2.stiffness_per_s2",
+                "prototype.test_mass.2.x_m",
+                "prototype.test_mass.2.y_m",
+                "prototype.test_mass.2.axis_angle_deg",
+            ],
+        ];
+        for (t, p) in self.tm.iter().zip(TM) {
+            positive(p[0], t.mass_kg)?;
+            finite(p[1], t.stiffness_per_s2)?;
+            finite(p[2], t.x_m)?;
+            finite(p[3], t.y_m)?;
+            finite(p[4], t.axis_angle_deg)?;
+        }
+        positive("controller.gain_scale", self.gain_scale)?;
+        for (k, names) in [
+            ["controller.kp_x", "controller.kp_y", "controller.kp_phi"],
+            ["controller.ki_x", "controller.ki_y", "controller.ki_phi"],
+            ["controller.kd_x", "controller.kd_y", "controller.kd_phi"],
+        ]
+        .iter()
+        .enumerate()
+        {
+            for (a, name) in names.iter().enumerate() {
+                finite(name, self.gains[k][a])?;
+            }
+        }
+        for (i, name) in ["controller.setpoint_x1_m", "controller.setpoint_x2_m", "controller.setpoint_phi_rad"]
+            .into_iter()
+            .enumerate()
+        {
+            finite(name, self.setpoint[i])?;
+        }
+        if let Some(t) = self.max_thrust_n {
+            positive("thrusters.max_thrust_n", t)?;
+        }
+        for (i, name) in ["disturbance.force_x_n", "disturbance.force_y_n", "disturbance.torque_z_n_m"]
+            .into_iter()
+            .enumerate()
+        {
+            finite(name, self.disturbance[i])?;
+        }
+        positive("sim.divergence_bound", self.divergence_bound)?;
+
+        let test_mass = |t: &TmParams| {
+            let a = t.axis_angle_deg.to_radians();
+            TestMass {
+                stiffness_per_s2: t.stiffness_per_s2,
+                mass_kg: t.mass_kg,
+                x_m: t.x_m,
+                y_m: t.y_m,
+                cos_axis: a.cos(),
+                sin_axis: a.sin(),
+            }
+        };
+        let plant = Plant {
+            mass_kg: self.mass_kg,
+            inertia_kg_m2: self.inertia_kg_m2,
+            test_masses: [test_mass(&self.tm[0]), test_mass(&self.tm[1])],
+        };
+        sensor_inverse(&plant.test_masses)
+            .map_err(|e| err("prototype.test_mass.2.axis_angle_deg", e.to_string()))?;
+        let g = self.gain_scale;
+        let prototype = Scenario {
+            plant,
+            axis_angle_rad: [self.tm[0].axis_angle_deg.to_radians(), self.tm[1].axis_angle_deg.to_radians()],
+            gains: PidGains {
+                kp: self.gains[0].map(|k| k * g),
+                ki: self.gains[1].map(|k| k * g),
+                kd: self.gains[2].map(|k| k * g),
+            },
+            control_period_s: self.period_s,
+            setpoint: self.setpoint,
+            // A declared model-side maximum is the prototype's times λ_F.
+            max_thrust_n: self
+                .max_thrust_n
+                .map(|t| if self.thrusters_on_model { t / f.force() } else { t }),
+            disturbance: Pulse {
+                wrench: self.disturbance,
+                start_s: self.disturbance_start_s,
+                duration_s: self.disturbance_duration_s,
+            },
+            duration_s: self.duration_s,
+            step_s: self.step_s,
+        };
+        prototype.timing().map_err(|e| {
+            let path = match &e {
+                crate::scenario::TimingError::NotMultipleOfStep { what, .. }
+                | crate::scenario::TimingError::NotPositive { what, .. } => match *what {
+                    "control period" => "controller.period_s",
+                    "duration" => "sim.duration_s",
+                    "integration step" => "sim.step_s",
+                    _ => "disturbance.duration_s",
+                },
+            };
+            err(path, e.to_string())
+        })?;
+
+        let mut model = prototype.scaled(&f);
+        let o = &self.model;
+        if o.unscaled_gains {
+            model.gains = prototype.gains;
+        }
+        for (k, set) in [&mut model.gains.kp, &mut model.gains.ki, &mut model.gains.kd].into_iter().enumerate() {
+            for (a, slot) in set.iter_mut().enumerate() {
+                if let Some(v) = o.gains[k][a] {
+                    *slot = v;
+                }
+            }
+        }
+        if let Some(p) = o.period_s {
+            positive("model.period_s", p)?;
+            model.control_period_s = p;
+        }
+        model.timing().map_err(|e| err("model.period_s", e.to_string()))?;
+        Ok((prototype, model, f))
+    }
+}

@@ -1,0 +1,175 @@
+//! Similarity metrics between the prototype and the scaled-up model.
+//!
+//! For each channel c the model's value is scaled up by 1/λ_c and compared with the
+//! prototype at the homologous time t' = t/λ_t, which is the same step index on both sides
+//! because the model's step is λ_t times the prototype's. Over the N samples after each step:
+//! ```text
+//! nrmse_c   = sqrt( Σ (c_model/λ_c − c')² / N ) / max|c'|
+//! max_err_c = max |c_model/λ_c − c'| / max|c'|
+//! ```
+//! When the prototype channel is identically zero the normaliser is zero: the metric is 0
+//! when the scaled model is also identically zero, and +∞ otherwise.
+//! The accumulator is streaming (no trajectory is stored) and allocation-free.
+
+/// The compared channels, in column order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channel {
+    /// Platform x (m).
+    X,
+    /// Platform y (m).
+    Y,
+    /// Attitude φ (rad).
+    Phi,
+    /// Test mass 1 (m).
+    X1,
+    /// Test mass 2 (m).
+    X2,
+    /// Every thruster's thrust (N), pooled.
+    Thrust,
+}
+
+impl Channel {
+    /// All channels, in column order.
+    pub const ALL: [Channel; 6] =
+        [Channel::X, Channel::Y, Channel::Phi, Channel::X1, Channel::X2, Channel::Thrust];
+
+    /// Column-name stem: `nrmse_{name}`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::X => "x",
+            Channel::Y => "y",
+            Channel::Phi => "phi",
+            Channel::X1 => "x1",
+            Channel::X2 => "x2",
+            Channel::Thrust => "thrust",
+        }
+    }
+
+    /// SI unit of the channel's values.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Channel::Phi => "rad",
+            Channel::Thrust => "N",
+            _ => "m",
+        }
+    }
+}
+
+/// Metrics of one channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChannelMetrics {
+    /// Normalised root-mean-square error (dimensionless).
+    pub nrmse: f64,
+    /// Normalised maximum error (dimensionless).
+    pub max_err: f64,
+    /// max |c'| of the prototype, prototype units.
+    pub peak_prototype: f64,
+    /// max |c| of the model as it ran, model units.
+    pub peak_model: f64,
+}
+
+/// Streaming sums for one channel.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    sum_sq_err: f64,
+    max_abs_err: f64,
+    max_abs_proto: f64,
+    max_abs_model: f64,
+    max_abs_scaled: f64,
+    n: u64,
+}
+
+impl Sums {
+    #[inline(always)]
+    fn add(&mut self, proto: f64, model: f64, inv_scale: f64) {
+        let scaled = model * inv_scale;
+        let e = scaled - proto;
+        self.sum_sq_err += e * e;
+        // f64::max ignores NaN; a non-finite run is flagged by its status, and NaN is then
+        // carried into the sums through sum_sq_err.
+        self.max_abs_err = self.max_abs_err.max(e.abs());
+        self.max_abs_proto = self.max_abs_proto.max(proto.abs());
+        self.max_abs_model = self.max_abs_model.max(model.abs());
+        self.max_abs_scaled = self.max_abs_scaled.max(scaled.abs());
+        self.n += 1;
+    }
+
+    fn finish(&self) -> ChannelMetrics {
+        let norm = |v: f64| {
+            if self.max_abs_proto > 0.0 {
+                v / self.max_abs_proto
+            } else if self.max_abs_scaled == 0.0 && v == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            }
+        };
+        let rms = if self.n == 0 { 0.0 } else { (self.sum_sq_err / self.n as f64).sqrt() };
+        ChannelMetrics {
+            nrmse: norm(rms),
+            max_err: norm(self.max_abs_err),
+            peak_prototype: self.max_abs_proto,
+            peak_model: self.max_abs_model,
+        }
+    }
+}
+
+/// Accumulates the metrics of every channel over a paired run.
+#[derive(Debug, Clone)]
+pub struct Accumulator {
+    sums: [Sums; 6],
+    inv_scale: [f64; 6],
+}
+
+impl Accumulator {
+    /// `scale[c]` is λ_c, the model-over-prototype factor of channel c.
+    pub fn new(scale: [f64; 6]) -> Self {
+        Self { sums: [Sums::default(); 6], inv_scale: scale.map(|s| 1.0 / s) }
+    }
+
+    /// Adds one homologous sample of the five state channels.
+    #[inline(always)]
+    pub fn add_state(&mut self, proto: &[f64; 5], model: &[f64; 5]) {
+        for c in 0..5 {
+            self.sums[c].add(proto[c], model[c], self.inv_scale[c]);
+        }
+    }
+
+    /// Adds one homologous sample of the thrusts (pooled over thrusters).
+    #[inline(always)]
+    pub fn add_thrusts(&mut self, proto: &[f64], model: &[f64]) {
+        for (p, m) in proto.iter().zip(model) {
+            self.sums[5].add(*p, *m, self.inv_scale[5]);
+        }
+    }
+
+    /// The metrics so far, in [`Channel::ALL`] order.
+    pub fn finish(&self) -> [ChannelMetrics; 6] {
+        self.sums.map(|s| s.finish())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_scaling_gives_zero_and_offsets_give_their_size() {
+        let mut a = Accumulator::new([0.5, 1.0, 1.0, 1.0, 1.0, 2.0]);
+        for k in 0..4 {
+            let p = [k as f64, 1.0, 0.0, 0.0, 0.0];
+            // x scaled exactly; y off by 0.1 everywhere; φ identically zero on both sides.
+            a.add_state(&p, &[0.5 * k as f64, 1.1, 0.0, 0.0, 1e-3]);
+            a.add_thrusts(&[1.0, 2.0], &[2.0, 4.0]);
+        }
+        let m = a.finish();
+        assert_eq!(m[0].nrmse, 0.0);
+        assert_eq!(m[0].peak_prototype, 3.0);
+        assert_eq!(m[0].peak_model, 1.5);
+        assert!((m[1].nrmse - 0.1).abs() < 1e-15);
+        assert!((m[1].max_err - 0.1).abs() < 1e-15);
+        assert_eq!(m[2].nrmse, 0.0);
+        assert_eq!(m[4].nrmse, f64::INFINITY);
+        assert_eq!(m[5].nrmse, 0.0);
+    }
+}

@@ -1,0 +1,113 @@
+//! Running a whole campaign: runs in parallel on a rayon pool, results handed in run_id
+//! order to one [`Sink`].
+//!
+//! Runs are processed in chunks: a chunk is computed in parallel, then handed to the sink
+//! in order. Memory is bounded by the chunk, the output is ordered and identical for any
+//! thread count, and the sink (the only place that writes) never runs concurrently.
+
+use super::{PairResult, Status, run_pair};
+use crate::campaign::{Campaign, RunSpec};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// One finished run: what was asked and what came out.
+#[derive(Debug, Clone)]
+pub struct RunRecord {
+    /// The run.
+    pub run: RunSpec,
+    /// λ_M, λ_x, λ_x1, λ_t of the run (after axis values).
+    pub lambda: [f64; 4],
+    /// Its result.
+    pub result: PairResult,
+}
+
+/// Where finished runs go.
+pub trait Sink {
+    /// Receives finished runs in run_id order.
+    fn accept(&mut self, records: &[RunRecord]) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
+}
+
+/// Options of a campaign run.
+#[derive(Debug, Clone, Copy)]
+pub struct BatchOptions {
+    /// Runs per chunk (bounded memory between workers and the sink).
+    pub chunk: usize,
+    /// Stop after the first chunk that holds a failed run.
+    pub fail_fast: bool,
+}
+
+impl Default for BatchOptions {
+    fn default() -> Self {
+        Self { chunk: 1024, fail_fast: false }
+    }
+}
+
+/// What a campaign run did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Summary {
+    /// Runs finished, per status.
+    pub per_status: BTreeMap<Status, u64>,
+    /// Runs finished in all.
+    pub runs: u64,
+    /// True when the run stopped early (fail-fast or cancellation).
+    pub stopped_early: bool,
+}
+
+impl Summary {
+    /// True when every run is `ok`.
+    pub fn all_ok(&self) -> bool {
+        self.per_status.iter().all(|(s, n)| *s == Status::Ok || *n == 0)
+    }
+}
+
+/// Error from a campaign run: only the sink can fail it.
+#[derive(Debug, thiserror::Error)]
+#[error("writing results failed: {0}")]
+pub struct SinkFailed(#[source] pub Box<dyn std::error::Error + Send + Sync>);
+
+/// Computes one run.
+pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
+    let params = campaign.params(&run);
+    let result = match campaign.setup(&run) {
+        Ok(setup) => run_pair(&setup),
+        Err(e) => PairResult::invalid(e.to_string()),
+    };
+    RunRecord { run, lambda: params.lambda, result }
+}
+
+/// Runs the given run_ids (ascending) of `campaign` on the current rayon pool.
+///
+/// `progress` is called from the caller's thread after each chunk with the number of runs
+/// finished so far; `cancel` stops the run between chunks (finished chunks are kept).
+pub fn run_campaign(
+    campaign: &Campaign,
+    run_ids: &[u64],
+    options: &BatchOptions,
+    sink: &mut dyn Sink,
+    progress: &mut dyn FnMut(u64),
+    cancel: &AtomicBool,
+) -> Result<Summary, SinkFailed> {
+    let mut summary = Summary::default();
+    for chunk in run_ids.chunks(options.chunk.max(1)) {
+        if cancel.load(Ordering::Relaxed) {
+            summary.stopped_early = true;
+            break;
+        }
+        let records: Vec<RunRecord> =
+            chunk.par_iter().map(|&id| run_one(campaign, campaign.run(id))).collect();
+        sink.accept(&records).map_err(SinkFailed)?;
+        let mut failed = false;
+        for r in &records {
+            *summary.per_status.entry(r.result.status).or_default() += 1;
+            failed |= r.result.status != Status::Ok;
+        }
+        summary.runs += records.len() as u64;
+        progress(summary.runs);
+        if failed && options.fail_fast {
+            summary.stopped_early = summary.runs < run_ids.len() as u64;
+            break;
+        }
+    }
+    Ok(summary)
+}

@@ -1,0 +1,292 @@
+//! Paired prototype/model simulation: both sides step in lock-step, one homologous sample
+//! at a time, and the metrics accumulate as they go.
+//!
+//! Per integration step k (prototype time k·h', model time k·λ_t·h'):
+//! 1. at each side's control instants, sample (x1, x2, φ), run the PID and allocate thrusts
+//!    (zero-order hold until the next instant, no computation delay);
+//! 2. add the disturbance pulse where it is on (whole steps, see [`Scenario::timing`]);
+//! 3. advance both plants by one RK4 step;
+//! 4. feed the homologous sample to the metric accumulator.
+//!
+//! Nothing here allocates inside the stepping loop: buffers are sized before it starts.
+//! A numeric failure (non-finite state, divergence, time-out) is a [`Status`], not an error.
+
+pub mod batch;
+
+use crate::allocation::{AllocationKernel, Allocator};
+use crate::controller::{Controller, PidState, sensor_inverse};
+use crate::metrics::{Accumulator, ChannelMetrics};
+use crate::plant::{Input, NX, idx};
+use crate::scaling::Factors;
+use crate::scenario::{Scenario, Timing};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How a paired run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Status {
+    /// Ran to the end.
+    Ok,
+    /// A state became NaN or infinite.
+    NonFinite,
+    /// A state exceeded the divergence bound.
+    Diverged,
+    /// The run exceeded its wall-time limit.
+    Timeout,
+    /// The run could not start: its parameters are inconsistent (e.g. timing, sensor layout).
+    Invalid,
+}
+
+impl Status {
+    /// All statuses, for summaries.
+    pub const ALL: [Status; 5] =
+        [Status::Ok, Status::NonFinite, Status::Diverged, Status::Timeout, Status::Invalid];
+
+    /// The string stored in the `status` column.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::NonFinite => "non_finite",
+            Status::Diverged => "diverged",
+            Status::Timeout => "timeout",
+            Status::Invalid => "invalid",
+        }
+    }
+}
+
+/// One side ready to run: its scenario and its allocator.
+#[derive(Debug, Clone)]
+pub struct SideSetup {
+    /// The scenario, in this side's units.
+    pub scenario: Scenario,
+    /// The thrust allocator of this side's layout (shared between runs).
+    pub allocator: Arc<Allocator>,
+}
+
+/// Trajectory recording options.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Recording {
+    /// Record every n-th integration step (n ≥ 1); step 0 is always recorded.
+    pub every: u64,
+}
+
+/// Everything a paired run needs.
+#[derive(Debug, Clone)]
+pub struct PairSetup {
+    /// The space prototype.
+    pub prototype: SideSetup,
+    /// The ground model.
+    pub model: SideSetup,
+    /// The basic factors used to scale the model's outputs back up.
+    pub factors: Factors,
+    /// |state| bound (prototype units, m or rad) past which a run counts as diverged.
+    pub divergence_bound: f64,
+    /// Wall-time limit of the run.
+    pub time_limit: Option<Duration>,
+    /// Record trajectories.
+    pub recording: Option<Recording>,
+}
+
+/// Effort and events of a paired run, reported beside its metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunStats {
+    /// RK4 steps taken per side.
+    pub steps: u64,
+    /// Control updates per side (prototype).
+    pub control_updates: u64,
+    /// Thruster-samples clipped at the maximum thrust, prototype.
+    pub saturation_hits_prototype: u64,
+    /// Thruster-samples clipped at the maximum thrust, model.
+    pub saturation_hits_model: u64,
+    /// Wall time of the run (s).
+    pub wall_time_s: f64,
+}
+
+/// Recorded homologous samples of both sides.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    /// Prototype time t' (s) of each sample.
+    pub t_s: Vec<f64>,
+    /// Model time t = λ_t·t' (s) of each sample.
+    pub model_t_s: Vec<f64>,
+    /// Prototype (x, y, φ, x1, x2).
+    pub prototype: Vec<[f64; 5]>,
+    /// Model (x, y, φ, x1, x2) as it ran, model units.
+    pub model: Vec<[f64; 5]>,
+}
+
+/// The outcome of a paired run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairResult {
+    /// How it ended.
+    pub status: Status,
+    /// What went wrong, when something did.
+    pub message: Option<String>,
+    /// Metrics per channel in [`crate::metrics::Channel::ALL`] order (over the samples run).
+    pub metrics: [ChannelMetrics; 6],
+    /// Effort and events.
+    pub stats: RunStats,
+    /// Trajectories, when recorded.
+    pub trajectory: Option<Trajectory>,
+}
+
+impl PairResult {
+    /// A run that could not start.
+    pub fn invalid(message: String) -> Self {
+        let nan = ChannelMetrics { nrmse: f64::NAN, max_err: f64::NAN, peak_prototype: f64::NAN, peak_model: f64::NAN };
+        Self { status: Status::Invalid, message: Some(message), metrics: [nan; 6], stats: RunStats::default(), trajectory: None }
+    }
+}
+
+/// A side's loop state.
+struct Runner {
+    plant: crate::plant::Plant<f64>,
+    ctrl: Controller<f64>,
+    pid: PidState<f64>,
+    alloc: AllocationKernel<f64>,
+    timing: Timing,
+    h: f64,
+    x: [f64; NX],
+    thrust: Vec<f64>,
+    control_wrench: [f64; 3],
+    pulse: [f64; 3],
+    clipped: f64,
+}
+
+impl Runner {
+    fn new(side: &SideSetup) -> Result<Self, String> {
+        let s = &side.scenario;
+        let timing = s.timing().map_err(|e| e.to_string())?;
+        let n_inv = sensor_inverse(&s.plant.test_masses).map_err(|e| e.to_string())?;
+        Ok(Self {
+            plant: s.plant,
+            ctrl: Controller::new(&s.gains, s.control_period_s, &n_inv, s.setpoint),
+            pid: PidState::new(),
+            alloc: AllocationKernel::new(&side.allocator),
+            timing,
+            h: s.step_s,
+            x: [0.0; NX],
+            thrust: vec![0.0; side.allocator.thruster_count()],
+            control_wrench: [0.0; 3],
+            pulse: s.disturbance.wrench,
+            clipped: 0.0,
+        })
+    }
+
+    /// Steps from k to k+1.
+    #[inline(always)]
+    fn step(&mut self, k: u64) {
+        if k % self.timing.steps_per_control == 0 {
+            let measured = [self.x[idx::X1], self.x[idx::X2], self.x[idx::PHI]];
+            let u = self.ctrl.update(&mut self.pid, measured);
+            let out = self.alloc.allocate(u, &mut self.thrust);
+            self.control_wrench = out.applied;
+            self.clipped += out.clipped;
+        }
+        let on = k >= self.timing.pulse_start_step && k < self.timing.pulse_end_step;
+        let mut u = Input::zero();
+        for a in 0..3 {
+            u.wrench[a] = self.control_wrench[a] + if on { self.pulse[a] } else { 0.0 };
+        }
+        self.plant.rk4_step(&mut self.x, &u, self.h);
+    }
+
+    fn coords(&self) -> [f64; 5] {
+        [self.x[0], self.x[1], self.x[2], self.x[3], self.x[4]]
+    }
+}
+
+/// Runs the prototype and the model side by side and compares them.
+pub fn run_pair(setup: &PairSetup) -> PairResult {
+    let started = Instant::now();
+    let (mut p, mut m) = match (Runner::new(&setup.prototype), Runner::new(&setup.model)) {
+        (Ok(p), Ok(m)) => (p, m),
+        (Err(e), _) => return PairResult::invalid(format!("prototype: {e}")),
+        (_, Err(e)) => return PairResult::invalid(format!("model: {e}")),
+    };
+    if p.timing.steps != m.timing.steps {
+        return PairResult::invalid(format!(
+            "the model runs {} steps and the prototype {}: the model's duration and step must be \
+             λ_t times the prototype's for samples to be homologous",
+            m.timing.steps, p.timing.steps
+        ));
+    }
+    let f = &setup.factors;
+    let mut acc = Accumulator::new([f.length(), f.length(), f.angle(), f.tm_length(), f.tm_length(), f.force()]);
+    let steps = p.timing.steps;
+    let mut traj = setup.recording.map(|r| {
+        let n = (steps / r.every.max(1) + 2) as usize;
+        let mut t = Trajectory {
+            t_s: Vec::with_capacity(n),
+            model_t_s: Vec::with_capacity(n),
+            prototype: Vec::with_capacity(n),
+            model: Vec::with_capacity(n),
+        };
+        t.t_s.push(0.0);
+        t.model_t_s.push(0.0);
+        t.prototype.push([0.0; 5]);
+        t.model.push([0.0; 5]);
+        t
+    });
+    let every = setup.recording.map_or(u64::MAX, |r| r.every.max(1));
+    let bound = setup.divergence_bound;
+    let model_bound = bound * f.length().max(f.tm_length()).max(1.0);
+    let mut status = Status::Ok;
+    let mut message = None;
+    let mut done = 0;
+    for k in 0..steps {
+        p.step(k);
+        m.step(k);
+        let (cp, cm) = (p.coords(), m.coords());
+        acc.add_state(&cp, &cm);
+        acc.add_thrusts(&p.thrust, &m.thrust);
+        done = k + 1;
+        if let Some(t) = traj.as_mut()
+            && (done % every == 0 || done == steps)
+        {
+            t.t_s.push(done as f64 * p.h);
+            t.model_t_s.push(done as f64 * m.h);
+            t.prototype.push(cp);
+            t.model.push(cm);
+        }
+        // Health checks once per prototype control period keep them out of the hot path.
+        if done % p.timing.steps_per_control == 0 || done == steps {
+            let finite = p.x.iter().chain(&m.x).all(|v| v.is_finite());
+            if !finite {
+                status = Status::NonFinite;
+                message = Some(format!("non-finite state at prototype time {} s", done as f64 * p.h));
+                break;
+            }
+            let big_p = cp.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            let big_m = cm.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            if big_p > bound || big_m > model_bound {
+                status = Status::Diverged;
+                message = Some(format!(
+                    "|state| exceeded the divergence bound {bound} at prototype time {} s",
+                    done as f64 * p.h
+                ));
+                break;
+            }
+            if let Some(limit) = setup.time_limit
+                && started.elapsed() > limit
+            {
+                status = Status::Timeout;
+                message = Some(format!("exceeded the time limit of {} s", limit.as_secs_f64()));
+                break;
+            }
+        }
+    }
+    PairResult {
+        status,
+        message,
+        metrics: acc.finish(),
+        stats: RunStats {
+            steps: done,
+            control_updates: done.div_ceil(p.timing.steps_per_control),
+            saturation_hits_prototype: p.clipped as u64,
+            saturation_hits_model: m.clipped as u64,
+            wall_time_s: started.elapsed().as_secs_f64(),
+        },
+        trajectory: traj,
+    }
+}
