@@ -857,6 +857,10 @@ impl<T: Real> AllocationKernel<T> {
 }
 
 /// The paper's thruster data, shared by tests and benches as reference models.
+#[allow(
+    clippy::approx_constant,
+    reason = "the paper prints 0.7071 to four digits; it is data, not 1/√2"
+)]
 pub mod reference {
     use super::{AllocationError, EfficiencyMatrix, Thruster, ThrusterLayout};
 
@@ -1009,6 +1013,37 @@ mod tests {
         let (x, _) = least_norm_on_support(a.as_matrix(), &all, &b).unwrap();
         let pinv = a.as_matrix().clone().pseudo_inverse(1e-14).unwrap();
         assert!((x - pinv * b).amax() < 1e-14);
+    }
+
+    #[test]
+    fn polish_rejects_a_support_that_violates_kkt() {
+        // +F_x of (A7) on thrusters 0..4 (its optimum is 3..7): not feasible with a ≥ 0.
+        let a = reference::a7();
+        let wrong = DVector::from_column_slice(&[1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+        assert!(polish(a.as_matrix(), &wrong, &Vector3::x()).is_none());
+        // Its optimal support, but missing one thruster: the KKT check must catch it.
+        let short = DVector::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0]);
+        assert!(polish(a.as_matrix(), &short, &Vector3::x()).is_none());
+    }
+
+    #[test]
+    fn degenerate_support_of_rank_one_is_polished() {
+        // +F_x and -F_x each come from a single thruster: A_S A_Sᵀ is singular there.
+        let rows = [
+            [1.0, -1.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 1.0, -1.0, -1.0],
+            [0.0, 0.0, 1.0, -1.0, 1.0, -1.0],
+        ];
+        let alloc = Allocator::new(&EfficiencyMatrix::from_rows(&rows).unwrap(), None).unwrap();
+        assert!(alloc.columns().iter().all(|c| c.polished));
+        assert_eq!(alloc.columns()[0].support, [0]);
+        assert_eq!(
+            alloc.a_plus().column(0).as_slice(),
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        );
+        let e = DMatrix::<f64>::identity(3, 3);
+        assert!((alloc.a() * alloc.a_plus() - &e).amax() <= 1e-15);
+        assert!((alloc.a() * alloc.a_minus() + &e).amax() <= 1e-15);
     }
 
     #[test]
