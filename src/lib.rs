@@ -1,7 +1,12 @@
 //! dfsim: similarity campaigns for drag-free satellite ground simulators.
 #![warn(missing_docs)]
 
+pub mod allocation;
+pub mod campaign;
 pub mod controller;
+pub mod metrics;
 pub mod plant;
 pub mod real;
 pub mod scaling;
+pub mod scenario;
+pub mod sim;
