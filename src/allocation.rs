@@ -593,6 +593,26 @@ impl Allocator {
     pub fn stats(&self) -> &QpStats {
         &self.stats
     }
+
+    /// The allocator of the same layout seen through the scaling laws, without a new QP.
+    ///
+    /// Scaling every lever arm by `s` scales the torque row of A by `s`: A' = S·A with
+    /// S = diag(1, 1, s). Then A'·a = E_i ⟺ A·a = E_i/S_ii, and because problem (59) is
+    /// strictly convex with a positively homogeneous solution, column i of A'^± is column i
+    /// of A^± divided by S_ii. So the force columns stay, and the torque column is divided
+    /// by `s`: the exact image of the solved problem, where a second QP solve would only
+    /// agree to its tolerance. `max_thrust_n` is the other side's saturation (N).
+    pub fn scaled(&self, s: f64, max_thrust_n: Option<f64>) -> Self {
+        let mut a = self.a.clone();
+        let mut a_plus = self.a_plus.clone();
+        let mut a_minus = self.a_minus.clone();
+        for j in 0..a.ncols() {
+            a[(2, j)] *= s;
+            a_plus[(j, 2)] /= s;
+            a_minus[(j, 2)] /= s;
+        }
+        Self { a, a_plus, a_minus, max_thrust_n, columns: self.columns.clone(), stats: self.stats.clone() }
+    }
 }
 
 /// Outcome of one clarabel solve.

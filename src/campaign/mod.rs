@@ -16,7 +16,7 @@ pub use error::ConfigError;
 use error::Locator;
 pub use params::{ModelOverrides, PATHS, ParamError, Params, TmParams};
 
-use crate::allocation::{Allocator, EfficiencyMatrix, ThrusterLayout, Thruster};
+use crate::allocation::{Allocator, EfficiencyMatrix, Thruster, ThrusterLayout};
 use crate::sim::{PairSetup, Recording, SideSetup};
 use sha2::{Digest, Sha256};
 use spec::{CampaignSpec, SideSpec};
@@ -191,14 +191,14 @@ impl Campaign {
             (Some(m), None) => EfficiencyMatrix::from_rows(m.get_ref())
                 .map_err(|e| loc.error(span(m), format!("thrusters.efficiency: {e}")))?,
             (None, Some(u)) => {
-                let layout = ThrusterLayout {
-                    thrusters: u
-                        .get_ref()
-                        .iter()
-                        .map(|t| Thruster { position_m: [t.x_m, t.y_m], direction: t.direction })
-                        .collect(),
-                };
-                layout.efficiency_matrix().map_err(|e| loc.error(span(u), format!("thrusters.unit: {e}")))?
+                let thrusters = u
+                    .get_ref()
+                    .iter()
+                    .map(|t| Thruster { position_m: [t.x_m, t.y_m], direction: t.direction })
+                    .collect();
+                ThrusterLayout::new(thrusters)
+                    .and_then(|l| EfficiencyMatrix::from_layout(&l))
+                    .map_err(|e| loc.error(span(u), format!("thrusters.unit: {e}")))?
             }
             _ => {
                 return Err(loc.error(
@@ -340,11 +340,9 @@ impl Campaign {
         let (prototype, model, factors) = p.scenarios()?;
         // The allocator of the other side is the declared one seen through the laws: the
         // torque row scales with λ_x (lever arms), the force rows not at all.
-        let (proto_alloc, model_alloc) = if self.thrusters_on_model {
-            (Arc::new(self.declared.with_lever_arm_scale(1.0 / factors.length())), self.declared.clone())
-        } else {
-            (self.declared.clone(), Arc::new(self.declared.with_lever_arm_scale(factors.length())))
-        };
+        let (ps, ms) = if self.thrusters_on_model { (1.0 / factors.length(), 1.0) } else { (1.0, factors.length()) };
+        let proto_alloc = Arc::new(self.declared.scaled(ps, prototype.max_thrust_n));
+        let model_alloc = Arc::new(self.declared.scaled(ms, model.max_thrust_n));
         Ok(PairSetup {
             prototype: SideSetup { scenario: prototype, allocator: proto_alloc },
             model: SideSetup { scenario: model, allocator: model_alloc },
