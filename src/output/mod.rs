@@ -1,0 +1,31 @@
+//! The output layer: table layouts, columnar row batches and Parquet part files.
+//!
+//! This module owns every file dfsim writes. Other modules produce rows and hand them
+//! over as [`Cell`]s or [`RowBatch`]es; this module turns them into Parquet parts that
+//! pyarrow, pandas, Polars and DuckDB all read as one dataset. It is generic over the
+//! [`TableLayout`], because the metrics table gains one column per campaign grid axis
+//! while the trajectories table is fixed.
+//!
+//! A dataset is a folder, such as `DIR/metrics/`, that holds nothing but
+//! `part-NNNNN.parquet` files. A [`PartWriter`] builds its part under
+//! `DIR/.staging/metrics/`, beside the dataset, then `fsync`s and renames it into place,
+//! so a reader never sees a half-written or stray file, and a writer dropped before
+//! [`PartWriter::finish`] leaves the dataset folder untouched.
+//!
+//! What it must not do: run simulations, compute metrics, choose part indices, or know
+//! what the columns mean. Column meaning comes from the caller's layout, and the part
+//! index comes from the caller, which knows the shard and resume state.
+
+mod batch;
+mod doc;
+mod error;
+mod layout;
+mod part;
+mod read;
+
+pub use batch::{Cell, RowBatch};
+pub use doc::{layout_json, layout_markdown};
+pub use error::{Difference, Mismatch, OutputError};
+pub use layout::{ColumnKind, ColumnSpec, TableLayout};
+pub use part::{PartOptions, PartSummary, PartWriter, part_file_name, staging_dir};
+pub use read::{PartFile, check_file_against_layout, list_parts, read_u64_column};

@@ -1,0 +1,350 @@
+//! Writing one Parquet part: staged beside the dataset, synced, then renamed into place.
+
+use std::fs::{self, File};
+use std::path::{Path, PathBuf};
+
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+
+use super::batch::{Cell, RowBatch};
+use super::error::OutputError;
+use super::layout::TableLayout;
+
+/// Name of the hidden folder, beside the dataset folders, where parts are built.
+const STAGING: &str = ".staging";
+
+/// Most rows buffered as Arrow arrays before they are handed to the Parquet encoder.
+const BATCH_ROWS: usize = 4096;
+
+/// How a part is encoded, and the provenance stored in its footer.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PartOptions {
+    /// Most rows per row group (default: `65_536`). The encoder holds one row group in
+    /// memory, so this bounds the writer's memory; readers can skip whole row groups.
+    pub max_row_group_rows: usize,
+    /// zstd compression level, 1 to 22 (default: `3`). Parquet's own default is no
+    /// compression, so the level is always explicit.
+    pub zstd_level: i32,
+    /// Key-value pairs written to the file footer, where pyarrow, Polars and DuckDB read
+    /// them: campaign hash, dfsim version, seed, start time. Keys must be unique and must
+    /// not start with `ARROW:`, which Arrow reserves.
+    pub key_value: Vec<(String, String)>,
+}
+
+impl Default for PartOptions {
+    fn default() -> Self {
+        PartOptions {
+            max_row_group_rows: 65_536,
+            zstd_level: 3,
+            key_value: Vec::new(),
+        }
+    }
+}
+
+impl PartOptions {
+    fn properties(&self) -> Result<WriterProperties, OutputError> {
+        if self.max_row_group_rows == 0 {
+            return Err(OutputError::InvalidOption {
+                option: "max_row_group_rows",
+                reason: "must be at least 1".into(),
+            });
+        }
+        let level =
+            ZstdLevel::try_new(self.zstd_level).map_err(|e| OutputError::InvalidOption {
+                option: "zstd_level",
+                reason: format!("{} is not a zstd level ({e})", self.zstd_level),
+            })?;
+        let mut pairs = Vec::with_capacity(self.key_value.len());
+        for (i, (key, value)) in self.key_value.iter().enumerate() {
+            if key.starts_with("ARROW:") {
+                return Err(OutputError::InvalidOption {
+                    option: "key_value",
+                    reason: format!("key '{key}' is reserved by Arrow; choose another key"),
+                });
+            }
+            if self.key_value[..i].iter().any(|(k, _)| k == key) {
+                return Err(OutputError::InvalidOption {
+                    option: "key_value",
+                    reason: format!("key '{key}' is given twice; keys must be unique"),
+                });
+            }
+            pairs.push(KeyValue::new(key.clone(), value.clone()));
+        }
+        Ok(WriterProperties::builder()
+            .set_compression(Compression::ZSTD(level))
+            .set_max_row_group_row_count(Some(self.max_row_group_rows))
+            .set_key_value_metadata((!pairs.is_empty()).then_some(pairs))
+            .build())
+    }
+}
+
+/// What a finished part holds, so the caller can log it or record it in a manifest.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PartSummary {
+    /// Final path of the part, inside the dataset folder.
+    pub path: PathBuf,
+    /// Rows written.
+    pub rows: u64,
+    /// Row groups written.
+    pub row_groups: usize,
+    /// File size in bytes.
+    pub bytes: u64,
+}
+
+/// File name of part `index`: `part-{index:05}.parquet`, so that parts sort by index up
+/// to 99 999 and stay distinct beyond.
+pub fn part_file_name(index: u32) -> String {
+    format!("part-{index:05}.parquet")
+}
+
+/// The staging folder for `dataset_dir`: `DIR/.staging/NAME` for a dataset `DIR/NAME`.
+///
+/// It sits beside the dataset, on the same file system so that the final rename is
+/// atomic, and outside it so that readers of the dataset never see it.
+pub fn staging_dir(dataset_dir: &Path) -> Result<PathBuf, OutputError> {
+    let name = dataset_dir
+        .file_name()
+        .ok_or_else(|| OutputError::InvalidDatasetDir {
+            path: dataset_dir.to_path_buf(),
+            reason: "the path has no final folder name (it ends in '..' or is a root)",
+        })?;
+    let parent = dataset_dir
+        .parent()
+        .ok_or_else(|| OutputError::InvalidDatasetDir {
+            path: dataset_dir.to_path_buf(),
+            reason: "the path has no parent folder to hold the staging folder",
+        })?;
+    Ok(parent.join(STAGING).join(name))
+}
+
+/// Writes one part of a dataset, as Parquet with zstd, bounded row groups and provenance
+/// in the footer.
+///
+/// The part is built in the [staging folder](staging_dir) and appears in the dataset
+/// folder only when [`finish`](Self::finish) has written, synced and renamed it. Dropping
+/// the writer before then removes the staged file and leaves the dataset folder as it
+/// was, so an interrupted campaign never leaves a partial part for readers to trip on.
+///
+/// ```no_run
+/// use dfsim::output::{Cell, ColumnKind, ColumnSpec, PartOptions, PartWriter, TableLayout};
+/// # fn main() -> Result<(), dfsim::output::OutputError> {
+/// let layout = TableLayout::new(vec![
+///     ColumnSpec::new("run_id", ColumnKind::U64, "Run identifier"),
+///     ColumnSpec::new("settle_time_s", ColumnKind::F64, "Settling time").unit("s"),
+/// ])?;
+/// let options = PartOptions {
+///     key_value: vec![("dfsim_version".into(), "0.1.0".into())],
+///     ..PartOptions::default()
+/// };
+/// let mut part = PartWriter::create("out/metrics".as_ref(), 0, &layout, &options)?;
+/// part.push_row(&[Cell::U64(7), Cell::F64(12.5)])?;
+/// let summary = part.finish()?; // out/metrics/part-00000.parquet
+/// # let _ = summary; Ok(()) }
+/// ```
+pub struct PartWriter {
+    layout: TableLayout,
+    writer: Option<ArrowWriter<File>>,
+    batch: RowBatch,
+    batch_rows: usize,
+    staged: PathBuf,
+    dataset_dir: PathBuf,
+    final_path: PathBuf,
+    rows: u64,
+    finished: bool,
+}
+
+impl PartWriter {
+    /// Starts part `index` of the dataset in `dataset_dir`.
+    ///
+    /// Creates the staging folder if needed, but not the dataset folder, which is
+    /// created on [`finish`](Self::finish). Fails with [`OutputError::PartExists`] if the
+    /// part is already in the dataset: parts are never overwritten.
+    pub fn create(
+        dataset_dir: &Path,
+        index: u32,
+        layout: &TableLayout,
+        options: &PartOptions,
+    ) -> Result<Self, OutputError> {
+        let props = options.properties()?;
+        let file_name = part_file_name(index);
+        let final_path = dataset_dir.join(&file_name);
+        if final_path.exists() {
+            return Err(OutputError::PartExists { path: final_path });
+        }
+        let staging = staging_dir(dataset_dir)?;
+        fs::create_dir_all(&staging)
+            .map_err(|e| OutputError::io("create the staging folder", &staging, e))?;
+        let staged = staging.join(&file_name);
+        // A staged file left by a crashed writer is ours to replace.
+        let file = File::create(&staged).map_err(|e| OutputError::io("create", &staged, e))?;
+        let writer = ArrowWriter::try_new(file, layout.schema().clone(), Some(props))
+            .map_err(|e| OutputError::parquet(&staged, e))?;
+        let batch_rows = options.max_row_group_rows.min(BATCH_ROWS);
+        Ok(PartWriter {
+            layout: layout.clone(),
+            writer: Some(writer),
+            batch: RowBatch::with_capacity(layout, batch_rows),
+            batch_rows,
+            staged,
+            dataset_dir: dataset_dir.to_path_buf(),
+            final_path,
+            rows: 0,
+            finished: false,
+        })
+    }
+
+    /// The layout this part is written with.
+    pub fn layout(&self) -> &TableLayout {
+        &self.layout
+    }
+
+    /// Where the part will be once finished.
+    pub fn path(&self) -> &Path {
+        &self.final_path
+    }
+
+    /// Rows accepted so far.
+    pub fn rows(&self) -> u64 {
+        self.rows + self.batch.len() as u64
+    }
+
+    /// Appends one row, one cell per column in layout order.
+    ///
+    /// A row that does not match the layout is refused with the specific error and the
+    /// part is unchanged; the writer stays usable.
+    pub fn push_row(&mut self, row: &[Cell<'_>]) -> Result<(), OutputError> {
+        self.batch.push_row(row)?;
+        if self.batch.len() >= self.batch_rows {
+            self.flush_batch()?;
+        }
+        Ok(())
+    }
+
+    /// Appends every row of `batch` and empties it, for producers that fill batches on
+    /// their own threads.
+    pub fn write_batch(&mut self, batch: &mut RowBatch) -> Result<(), OutputError> {
+        if !batch.layout().same_schema(&self.layout) {
+            return Err(OutputError::BatchLayout {
+                path: self.final_path.clone(),
+            });
+        }
+        // Rows pushed one by one come first, so the file keeps the order of arrival.
+        self.flush_batch()?;
+        self.rows += write_rows(&mut self.writer, &self.staged, batch)?;
+        Ok(())
+    }
+
+    fn flush_batch(&mut self) -> Result<(), OutputError> {
+        self.rows += write_rows(&mut self.writer, &self.staged, &mut self.batch)?;
+        Ok(())
+    }
+
+    /// Writes the footer, syncs the file, renames it into the dataset folder and syncs
+    /// that folder, so that after a crash the part is either whole or absent.
+    pub fn finish(mut self) -> Result<PartSummary, OutputError> {
+        self.flush_batch()?;
+        let mut writer = self
+            .writer
+            .take()
+            .expect("the Arrow writer lives until finish consumes the part");
+        writer
+            .flush()
+            .map_err(|e| OutputError::parquet(&self.staged, e))?;
+        let row_groups = writer.flushed_row_groups().len();
+        // `into_inner` writes the footer; calling `finish` first would write it twice.
+        let file = writer
+            .into_inner()
+            .map_err(|e| OutputError::parquet(&self.staged, e))?;
+        file.sync_all()
+            .map_err(|e| OutputError::io("sync", &self.staged, e))?;
+        let bytes = file
+            .metadata()
+            .map_err(|e| OutputError::io("read the size of", &self.staged, e))?
+            .len();
+        drop(file);
+
+        if !self.dataset_dir.is_dir() {
+            fs::create_dir_all(&self.dataset_dir)
+                .map_err(|e| OutputError::io("create the dataset folder", &self.dataset_dir, e))?;
+            if let Some(parent) = self.dataset_dir.parent() {
+                sync_dir(parent)?;
+            }
+        }
+        // `rename` replaces silently, so check again in case another writer got here first.
+        if self.final_path.exists() {
+            return Err(OutputError::PartExists {
+                path: self.final_path.clone(),
+            });
+        }
+        fs::rename(&self.staged, &self.final_path)
+            .map_err(|e| OutputError::io("rename into place", &self.final_path, e))?;
+        self.finished = true;
+        sync_dir(&self.dataset_dir)?;
+        Ok(PartSummary {
+            path: self.final_path.clone(),
+            rows: self.rows,
+            row_groups,
+            bytes,
+        })
+    }
+}
+
+impl Drop for PartWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            // Close the file before removing it; errors are moot for an abandoned part.
+            drop(self.writer.take());
+            let _ = fs::remove_file(&self.staged);
+        }
+    }
+}
+
+impl std::fmt::Debug for PartWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PartWriter")
+            .field("path", &self.final_path)
+            .field("staged", &self.staged)
+            .field("rows", &self.rows())
+            .finish()
+    }
+}
+
+/// Encodes and empties `batch`, returning how many rows it held.
+fn write_rows(
+    writer: &mut Option<ArrowWriter<File>>,
+    staged: &Path,
+    batch: &mut RowBatch,
+) -> Result<u64, OutputError> {
+    if batch.is_empty() {
+        return Ok(0);
+    }
+    let rows = batch.len() as u64;
+    let record = batch.take();
+    writer
+        .as_mut()
+        .expect("the Arrow writer lives until finish consumes the part")
+        .write(&record)
+        .map_err(|e| OutputError::parquet(staged, e))?;
+    Ok(rows)
+}
+
+/// Makes a folder's entries durable, so a rename survives a crash.
+#[cfg(unix)]
+fn sync_dir(dir: &Path) -> Result<(), OutputError> {
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|e| OutputError::io("sync the folder", dir, e))
+}
+
+/// Folders cannot be opened for syncing here; the rename is still atomic.
+#[cfg(not(unix))]
+fn sync_dir(_dir: &Path) -> Result<(), OutputError> {
+    Ok(())
+}
