@@ -807,7 +807,8 @@ fn python_readers_agree_on_the_dataset() {
         output.status.success(),
         "stdout:\n{stdout}\nstderr:\n{stderr}"
     );
-    assert!(stdout.contains("OK"), "{stdout}");
+    assert!(stdout.contains("read_dataset: OK"), "{stdout}");
+    println!("{stdout}");
 }
 
 /// `PartWriter` moves into a writer thread.
