@@ -5,6 +5,7 @@ pub mod allocation;
 pub mod campaign;
 pub mod controller;
 pub mod metrics;
+pub mod output;
 pub mod plant;
 pub mod real;
 pub mod scaling;
