@@ -611,7 +611,14 @@ impl Allocator {
             a_plus[(j, 2)] /= s;
             a_minus[(j, 2)] /= s;
         }
-        Self { a, a_plus, a_minus, max_thrust_n, columns: self.columns.clone(), stats: self.stats.clone() }
+        Self {
+            a,
+            a_plus,
+            a_minus,
+            max_thrust_n,
+            columns: self.columns.clone(),
+            stats: self.stats.clone(),
+        }
     }
 }
 

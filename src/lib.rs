@@ -4,6 +4,7 @@
 pub mod allocation;
 pub mod campaign;
 pub mod controller;
+pub mod dataset;
 pub mod metrics;
 pub mod output;
 pub mod plant;

@@ -1,1 +1,239 @@
-fn main() {}
+//! The `dfsim` command line: parse, load, run, report, exit with a status.
+//!
+//! Exit status: 0 when every run is ok, 1 when some runs failed, 2 for unusable input or
+//! an I/O failure.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use dfsim::campaign::Campaign;
+use dfsim::dataset::ParquetSink;
+use dfsim::sim::Recording;
+use dfsim::sim::batch::{BatchOptions, run_campaign};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+#[derive(Parser)]
+#[command(
+    name = "dfsim",
+    version,
+    about = "Similarity campaigns for drag-free satellite ground simulators"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a campaign and write its metrics (and trajectories) as Parquet under DIR.
+    Run {
+        /// The campaign file (TOML).
+        campaign: PathBuf,
+        /// Output folder: DIR/metrics/part-00000.parquet, DIR/trajectories/..., DIR/manifest.json.
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Also write trajectories (same as [output] trajectories = true).
+        #[arg(long)]
+        trajectories: bool,
+        /// No progress bar and no log lines.
+        #[arg(long, short)]
+        quiet: bool,
+        /// Stop at the first failed run.
+        #[arg(long)]
+        fail_fast: bool,
+    },
+    /// Print the number of runs and the axes of a campaign, without running it.
+    Plan {
+        /// The campaign file (TOML).
+        campaign: PathBuf,
+    },
+}
+
+/// An error that means the input or the environment is unusable (exit status 2).
+fn load(path: &Path) -> Result<Campaign> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read campaign file {}", path.display()))?;
+    Ok(Campaign::from_toml(&text, &path.display().to_string())?)
+}
+
+fn utc_now() -> String {
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+fn run(
+    campaign_path: &Path,
+    out: &Path,
+    threads: Option<usize>,
+    trajectories: bool,
+    quiet: bool,
+    fail_fast: bool,
+) -> Result<ExitCode> {
+    let mut campaign = load(campaign_path)?;
+    if trajectories && campaign.recording.is_none() {
+        campaign.set_recording(Some(Recording { every: 1 }));
+    }
+    let threads = threads.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start worker threads")?;
+    let started_at = utc_now();
+    let kv = vec![
+        (
+            "dfsim_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+        ("campaign_name".to_string(), campaign.name.clone()),
+        ("campaign_hash".to_string(), campaign.source_hash.clone()),
+        ("campaign_seed".to_string(), campaign.seed.to_string()),
+        ("start_time".to_string(), started_at.clone()),
+    ];
+    let mut sink = ParquetSink::create(out, 0, &campaign, kv, campaign.recording.is_some())
+        .with_context(|| format!("cannot write results under {}", out.display()))?;
+    let n = campaign.len();
+    let ids: Vec<u64> = (0..n).collect();
+    let show_bar = !quiet && std::io::stderr().is_terminal();
+    let bar = if show_bar {
+        let b = ProgressBar::new(n);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {pos}/{len} runs, ETA {eta}",
+            )
+            .expect("static template")
+            .progress_chars("=> "),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    if !quiet && !show_bar {
+        eprintln!(
+            "dfsim: campaign '{}': {n} paired runs on {} threads",
+            campaign.name,
+            pool.current_num_threads()
+        );
+    }
+    let t0 = Instant::now();
+    let cancel = AtomicBool::new(false);
+    let mut last_log = Instant::now();
+    let summary = pool.install(|| {
+        run_campaign(
+            &campaign,
+            &ids,
+            &BatchOptions {
+                fail_fast,
+                ..BatchOptions::default()
+            },
+            &mut sink,
+            &mut |done| {
+                bar.set_position(done);
+                if !quiet && !show_bar && (last_log.elapsed().as_secs() >= 10 || done == n) {
+                    eprintln!("dfsim: {done}/{n} runs");
+                    last_log = Instant::now();
+                }
+            },
+            &cancel,
+        )
+    })?;
+    bar.finish_and_clear();
+    let parts = sink.finish().context("cannot finish the Parquet parts")?;
+    let secs = t0.elapsed().as_secs_f64();
+    let counts: Vec<String> = summary
+        .per_status
+        .iter()
+        .map(|(s, c)| format!("{} {c}", s.as_str()))
+        .collect();
+    let manifest = serde_json::json!({
+        "campaign": campaign.name,
+        "campaign_file": campaign_path.display().to_string(),
+        "campaign_hash": campaign.source_hash,
+        "dfsim_version": env!("CARGO_PKG_VERSION"),
+        "seed": campaign.seed,
+        "start_time": started_at,
+        "runs": summary.runs,
+        "per_status": summary.per_status.iter().map(|(s, c)| (s.as_str(), c)).collect::<std::collections::BTreeMap<_, _>>(),
+        "parts": parts.iter().map(|p| p.path.strip_prefix(out).unwrap_or(&p.path).display().to_string()).collect::<Vec<_>>(),
+    });
+    std::fs::write(
+        out.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest)? + "\n",
+    )
+    .with_context(|| format!("cannot write {}", out.join("manifest.json").display()))?;
+    if !quiet {
+        eprintln!(
+            "dfsim: {} runs in {secs:.2} s ({:.0} runs/s): {}; results in {}",
+            summary.runs,
+            summary.runs as f64 / secs.max(1e-9),
+            counts.join(", "),
+            out.join("metrics").display()
+        );
+    }
+    Ok(if summary.all_ok() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn plan(path: &Path) -> Result<ExitCode> {
+    let c = load(path)?;
+    println!("campaign {}: {} runs", c.name, c.len());
+    for a in c.axes() {
+        let vals: Vec<String> = a.values.iter().map(|v| v.to_string()).collect();
+        println!(
+            "  {} ({} values): {}",
+            a.param,
+            a.values.len(),
+            vals.join(", ")
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run {
+            campaign,
+            out,
+            threads,
+            trajectories,
+            quiet,
+            fail_fast,
+        } => run(&campaign, &out, threads, trajectories, quiet, fail_fast),
+        Command::Plan { campaign } => plan(&campaign),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("dfsim: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -30,8 +30,14 @@ pub enum Channel {
 
 impl Channel {
     /// All channels, in column order.
-    pub const ALL: [Channel; 6] =
-        [Channel::X, Channel::Y, Channel::Phi, Channel::X1, Channel::X2, Channel::Thrust];
+    pub const ALL: [Channel; 6] = [
+        Channel::X,
+        Channel::Y,
+        Channel::Phi,
+        Channel::X1,
+        Channel::X2,
+        Channel::Thrust,
+    ];
 
     /// Column-name stem: `nrmse_{name}`.
     pub fn name(self) -> &'static str {
@@ -104,7 +110,11 @@ impl Sums {
                 f64::INFINITY
             }
         };
-        let rms = if self.n == 0 { 0.0 } else { (self.sum_sq_err / self.n as f64).sqrt() };
+        let rms = if self.n == 0 {
+            0.0
+        } else {
+            (self.sum_sq_err / self.n as f64).sqrt()
+        };
         ChannelMetrics {
             nrmse: norm(rms),
             max_err: norm(self.max_abs_err),
@@ -124,7 +134,10 @@ pub struct Accumulator {
 impl Accumulator {
     /// `scale[c]` is λ_c, the model-over-prototype factor of channel c.
     pub fn new(scale: [f64; 6]) -> Self {
-        Self { sums: [Sums::default(); 6], inv_scale: scale.map(|s| 1.0 / s) }
+        Self {
+            sums: [Sums::default(); 6],
+            inv_scale: scale.map(|s| 1.0 / s),
+        }
     }
 
     /// Adds one homologous sample of the five state channels.

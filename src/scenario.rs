@@ -91,7 +91,12 @@ fn whole_steps(what: &'static str, value_s: f64, step_s: f64) -> Result<u64, Tim
     let ratio = value_s / step_s;
     let n = ratio.round();
     if !(ratio.is_finite() && n >= 0.0 && (ratio - n).abs() <= 1e-9 * n.max(1.0)) {
-        return Err(TimingError::NotMultipleOfStep { what, value_s, step_s, ratio });
+        return Err(TimingError::NotMultipleOfStep {
+            what,
+            value_s,
+            step_s,
+            ratio,
+        });
     }
     Ok(n as u64)
 }
@@ -114,11 +119,21 @@ impl Scenario {
         }
         let steps_per_control = whole_steps("control period", self.control_period_s, self.step_s)?;
         if steps_per_control == 0 {
-            return Err(TimingError::NotPositive { what: "control period", value_s: self.control_period_s });
+            return Err(TimingError::NotPositive {
+                what: "control period",
+                value_s: self.control_period_s,
+            });
         }
         let d = &self.disturbance;
-        if !(d.start_s.is_finite() && d.start_s >= 0.0 && d.duration_s.is_finite() && d.duration_s >= 0.0) {
-            return Err(TimingError::NotPositive { what: "disturbance start and duration", value_s: d.start_s.min(d.duration_s) });
+        if !(d.start_s.is_finite()
+            && d.start_s >= 0.0
+            && d.duration_s.is_finite()
+            && d.duration_s >= 0.0)
+        {
+            return Err(TimingError::NotPositive {
+                what: "disturbance start and duration",
+                value_s: d.start_s.min(d.duration_s),
+            });
         }
         Ok(Timing {
             steps: whole_steps("duration", self.duration_s, self.step_s)?,

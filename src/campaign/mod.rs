@@ -135,9 +135,21 @@ impl Campaign {
         if let Some(m) = model {
             model_overrides.period_s = m.period_s.as_ref().map(|s| put("model.period_s", s));
             let g = [
-                [(&m.kp_x, "model.kp_x"), (&m.kp_y, "model.kp_y"), (&m.kp_phi, "model.kp_phi")],
-                [(&m.ki_x, "model.ki_x"), (&m.ki_y, "model.ki_y"), (&m.ki_phi, "model.ki_phi")],
-                [(&m.kd_x, "model.kd_x"), (&m.kd_y, "model.kd_y"), (&m.kd_phi, "model.kd_phi")],
+                [
+                    (&m.kp_x, "model.kp_x"),
+                    (&m.kp_y, "model.kp_y"),
+                    (&m.kp_phi, "model.kp_phi"),
+                ],
+                [
+                    (&m.ki_x, "model.ki_x"),
+                    (&m.ki_y, "model.ki_y"),
+                    (&m.ki_phi, "model.ki_phi"),
+                ],
+                [
+                    (&m.kd_x, "model.kd_x"),
+                    (&m.kd_y, "model.kd_y"),
+                    (&m.kd_phi, "model.kd_phi"),
+                ],
             ];
             for (k, row) in g.iter().enumerate() {
                 for (a, (v, path)) in row.iter().enumerate() {
@@ -158,28 +170,62 @@ impl Campaign {
             tm: [tm(0, &mut put), tm(1, &mut put)],
             period_s: put("controller.period_s", &c.period_s),
             gains: [
-                [put("controller.kp_x", &c.kp_x), put("controller.kp_y", &c.kp_y), put("controller.kp_phi", &c.kp_phi)],
-                [put("controller.ki_x", &c.ki_x), put("controller.ki_y", &c.ki_y), put("controller.ki_phi", &c.ki_phi)],
-                [put("controller.kd_x", &c.kd_x), put("controller.kd_y", &c.kd_y), put("controller.kd_phi", &c.kd_phi)],
+                [
+                    put("controller.kp_x", &c.kp_x),
+                    put("controller.kp_y", &c.kp_y),
+                    put("controller.kp_phi", &c.kp_phi),
+                ],
+                [
+                    put("controller.ki_x", &c.ki_x),
+                    put("controller.ki_y", &c.ki_y),
+                    put("controller.ki_phi", &c.ki_phi),
+                ],
+                [
+                    put("controller.kd_x", &c.kd_x),
+                    put("controller.kd_y", &c.kd_y),
+                    put("controller.kd_phi", &c.kd_phi),
+                ],
             ],
             gain_scale: opt(&mut put, "controller.gain_scale", &c.gain_scale, 1.0),
             setpoint: [
                 opt(&mut put, "controller.setpoint_x1_m", &c.setpoint_x1_m, 0.0),
                 opt(&mut put, "controller.setpoint_x2_m", &c.setpoint_x2_m, 0.0),
-                opt(&mut put, "controller.setpoint_phi_rad", &c.setpoint_phi_rad, 0.0),
+                opt(
+                    &mut put,
+                    "controller.setpoint_phi_rad",
+                    &c.setpoint_phi_rad,
+                    0.0,
+                ),
             ],
-            max_thrust_n: spec.thrusters.max_thrust_n.as_ref().map(|s| put("thrusters.max_thrust_n", s)),
+            max_thrust_n: spec
+                .thrusters
+                .max_thrust_n
+                .as_ref()
+                .map(|s| put("thrusters.max_thrust_n", s)),
             thrusters_on_model,
             disturbance: [
-                d.map_or(0.0, |d| opt(&mut put, "disturbance.force_x_n", &d.force_x_n, 0.0)),
-                d.map_or(0.0, |d| opt(&mut put, "disturbance.force_y_n", &d.force_y_n, 0.0)),
-                d.map_or(0.0, |d| opt(&mut put, "disturbance.torque_z_n_m", &d.torque_z_n_m, 0.0)),
+                d.map_or(0.0, |d| {
+                    opt(&mut put, "disturbance.force_x_n", &d.force_x_n, 0.0)
+                }),
+                d.map_or(0.0, |d| {
+                    opt(&mut put, "disturbance.force_y_n", &d.force_y_n, 0.0)
+                }),
+                d.map_or(0.0, |d| {
+                    opt(&mut put, "disturbance.torque_z_n_m", &d.torque_z_n_m, 0.0)
+                }),
             ],
-            disturbance_start_s: d.map_or(0.0, |d| opt(&mut put, "disturbance.start_s", &d.start_s, 0.0)),
+            disturbance_start_s: d.map_or(0.0, |d| {
+                opt(&mut put, "disturbance.start_s", &d.start_s, 0.0)
+            }),
             disturbance_duration_s: d.map_or(0.0, |d| put("disturbance.duration_s", &d.duration_s)),
             duration_s: put("sim.duration_s", &spec.sim.duration_s),
             step_s: put("sim.step_s", &spec.sim.step_s),
-            divergence_bound: opt(&mut put, "sim.divergence_bound", &spec.sim.divergence_bound, 1.0e3),
+            divergence_bound: opt(
+                &mut put,
+                "sim.divergence_bound",
+                &spec.sim.divergence_bound,
+                1.0e3,
+            ),
             model: model_overrides,
         };
         let at = |e: ParamError| loc.error(spans.get(e.path).cloned(), e.to_string());
@@ -194,7 +240,10 @@ impl Campaign {
                 let thrusters = u
                     .get_ref()
                     .iter()
-                    .map(|t| Thruster { position_m: [t.x_m, t.y_m], direction: t.direction })
+                    .map(|t| Thruster {
+                        position_m: [t.x_m, t.y_m],
+                        direction: t.direction,
+                    })
                     .collect();
                 ThrusterLayout::new(thrusters)
                     .and_then(|l| EfficiencyMatrix::from_layout(&l))
@@ -208,21 +257,32 @@ impl Campaign {
             }
         };
         let declared = Allocator::new(&matrix, None).map_err(|e| {
-            let s = t.efficiency.as_ref().map(|m| m.span()).or(t.unit.as_ref().map(|u| u.span()));
+            let s = t
+                .efficiency
+                .as_ref()
+                .map(|m| m.span())
+                .or(t.unit.as_ref().map(|u| u.span()));
             loc.error(s, format!("thrust allocation (eq. 59): {e}"))
         })?;
 
         // Axes: known paths, non-empty, unique, and every value valid against the base.
         let mut axes: Vec<Axis> = Vec::with_capacity(spec.axis.len());
         let mut runs: u64 = 1;
-        let max_runs = spec.campaign.max_runs.as_ref().map_or(DEFAULT_MAX_RUNS, |m| *m.get_ref());
+        let max_runs = spec
+            .campaign
+            .max_runs
+            .as_ref()
+            .map_or(DEFAULT_MAX_RUNS, |m| *m.get_ref());
         for a in &spec.axis {
             let name = a.param.get_ref();
             let mut probe = base.clone();
             if !probe.set(name, 0.0) {
                 return Err(loc.error(
                     span(&a.param),
-                    format!("unknown parameter path '{name}'; expected one of: {}", PATHS.join(", ")),
+                    format!(
+                        "unknown parameter path '{name}'; expected one of: {}",
+                        PATHS.join(", ")
+                    ),
                 ));
             }
             if axes.iter().any(|b| &b.param == name) {
@@ -233,13 +293,18 @@ impl Campaign {
             }
             let values = a.values.get_ref();
             if values.is_empty() {
-                return Err(loc.error(span(&a.values), format!("axis '{name}' has no values; give at least one")));
+                return Err(loc.error(
+                    span(&a.values),
+                    format!("axis '{name}' has no values; give at least one"),
+                ));
             }
             for v in values {
                 let mut p = base.clone();
                 p.set(name, *v.get_ref());
                 if let Err(e) = p.scenarios() {
-                    return Err(loc.error(span(v), format!("axis '{name}' value {}: {e}", v.get_ref())));
+                    return Err(
+                        loc.error(span(v), format!("axis '{name}' value {}: {e}", v.get_ref()))
+                    );
                 }
             }
             runs = runs.saturating_mul(values.len() as u64);
@@ -252,7 +317,10 @@ impl Campaign {
                     ),
                 ));
             }
-            axes.push(Axis { param: name.clone(), values: values.iter().map(|v| *v.get_ref()).collect() });
+            axes.push(Axis {
+                param: name.clone(),
+                values: values.iter().map(|v| *v.get_ref()).collect(),
+            });
         }
 
         let run_time_limit = match &spec.campaign.run_time_limit_s {
@@ -314,7 +382,11 @@ impl Campaign {
 
     /// The run with id `run_id` (< [`Campaign::len`]): mixed radix, first axis slowest.
     pub fn run(&self, run_id: u64) -> RunSpec {
-        assert!(run_id < self.runs, "run_id {run_id} out of range 0..{}", self.runs);
+        assert!(
+            run_id < self.runs,
+            "run_id {run_id} out of range 0..{}",
+            self.runs
+        );
         let mut rest = run_id;
         let mut values = vec![0.0; self.axes.len()];
         for (a, axis) in self.axes.iter().enumerate().rev() {
@@ -340,12 +412,22 @@ impl Campaign {
         let (prototype, model, factors) = p.scenarios()?;
         // The allocator of the other side is the declared one seen through the laws: the
         // torque row scales with λ_x (lever arms), the force rows not at all.
-        let (ps, ms) = if self.thrusters_on_model { (1.0 / factors.length(), 1.0) } else { (1.0, factors.length()) };
+        let (ps, ms) = if self.thrusters_on_model {
+            (1.0 / factors.length(), 1.0)
+        } else {
+            (1.0, factors.length())
+        };
         let proto_alloc = Arc::new(self.declared.scaled(ps, prototype.max_thrust_n));
         let model_alloc = Arc::new(self.declared.scaled(ms, model.max_thrust_n));
         Ok(PairSetup {
-            prototype: SideSetup { scenario: prototype, allocator: proto_alloc },
-            model: SideSetup { scenario: model, allocator: model_alloc },
+            prototype: SideSetup {
+                scenario: prototype,
+                allocator: proto_alloc,
+            },
+            model: SideSetup {
+                scenario: model,
+                allocator: model_alloc,
+            },
             factors,
             divergence_bound: p.divergence_bound,
             time_limit: self.run_time_limit,

@@ -235,7 +235,11 @@ impl Params {
             }
         };
         let finite = |path: &'static str, v: f64| {
-            if v.is_finite() { Ok(()) } else { Err(err(path, format!("must be finite, got {v}"))) }
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(err(path, format!("must be finite, got {v}")))
+            }
         };
         positive("prototype.mass_kg", self.mass_kg)?;
         positive("prototype.inertia_kg_m2", self.inertia_kg_m2)?;
@@ -275,18 +279,26 @@ impl Params {
                 finite(name, self.gains[k][a])?;
             }
         }
-        for (i, name) in ["controller.setpoint_x1_m", "controller.setpoint_x2_m", "controller.setpoint_phi_rad"]
-            .into_iter()
-            .enumerate()
+        for (i, name) in [
+            "controller.setpoint_x1_m",
+            "controller.setpoint_x2_m",
+            "controller.setpoint_phi_rad",
+        ]
+        .into_iter()
+        .enumerate()
         {
             finite(name, self.setpoint[i])?;
         }
         if let Some(t) = self.max_thrust_n {
             positive("thrusters.max_thrust_n", t)?;
         }
-        for (i, name) in ["disturbance.force_x_n", "disturbance.force_y_n", "disturbance.torque_z_n_m"]
-            .into_iter()
-            .enumerate()
+        for (i, name) in [
+            "disturbance.force_x_n",
+            "disturbance.force_y_n",
+            "disturbance.torque_z_n_m",
+        ]
+        .into_iter()
+        .enumerate()
         {
             finite(name, self.disturbance[i])?;
         }
@@ -313,7 +325,10 @@ impl Params {
         let g = self.gain_scale;
         let prototype = Scenario {
             plant,
-            axis_angle_rad: [self.tm[0].axis_angle_deg.to_radians(), self.tm[1].axis_angle_deg.to_radians()],
+            axis_angle_rad: [
+                self.tm[0].axis_angle_deg.to_radians(),
+                self.tm[1].axis_angle_deg.to_radians(),
+            ],
             gains: PidGains {
                 kp: self.gains[0].map(|k| k * g),
                 ki: self.gains[1].map(|k| k * g),
@@ -322,9 +337,13 @@ impl Params {
             control_period_s: self.period_s,
             setpoint: self.setpoint,
             // A declared model-side maximum is the prototype's times λ_F.
-            max_thrust_n: self
-                .max_thrust_n
-                .map(|t| if self.thrusters_on_model { t / f.force() } else { t }),
+            max_thrust_n: self.max_thrust_n.map(|t| {
+                if self.thrusters_on_model {
+                    t / f.force()
+                } else {
+                    t
+                }
+            }),
             disturbance: Pulse {
                 wrench: self.disturbance,
                 start_s: self.disturbance_start_s,
@@ -351,7 +370,14 @@ impl Params {
         if o.unscaled_gains {
             model.gains = prototype.gains;
         }
-        for (k, set) in [&mut model.gains.kp, &mut model.gains.ki, &mut model.gains.kd].into_iter().enumerate() {
+        for (k, set) in [
+            &mut model.gains.kp,
+            &mut model.gains.ki,
+            &mut model.gains.kd,
+        ]
+        .into_iter()
+        .enumerate()
+        {
             for (a, slot) in set.iter_mut().enumerate() {
                 if let Some(v) = o.gains[k][a] {
                     *slot = v;
@@ -362,7 +388,9 @@ impl Params {
             positive("model.period_s", p)?;
             model.control_period_s = p;
         }
-        model.timing().map_err(|e| err("model.period_s", e.to_string()))?;
+        model
+            .timing()
+            .map_err(|e| err("model.period_s", e.to_string()))?;
         Ok((prototype, model, f))
     }
 }

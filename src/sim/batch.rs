@@ -25,7 +25,10 @@ pub struct RunRecord {
 /// Where finished runs go.
 pub trait Sink {
     /// Receives finished runs in run_id order.
-    fn accept(&mut self, records: &[RunRecord]) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
+    fn accept(
+        &mut self,
+        records: &[RunRecord],
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
 }
 
 /// Options of a campaign run.
@@ -39,7 +42,10 @@ pub struct BatchOptions {
 
 impl Default for BatchOptions {
     fn default() -> Self {
-        Self { chunk: 1024, fail_fast: false }
+        Self {
+            chunk: 1024,
+            fail_fast: false,
+        }
     }
 }
 
@@ -57,7 +63,9 @@ pub struct Summary {
 impl Summary {
     /// True when every run is `ok`.
     pub fn all_ok(&self) -> bool {
-        self.per_status.iter().all(|(s, n)| *s == Status::Ok || *n == 0)
+        self.per_status
+            .iter()
+            .all(|(s, n)| *s == Status::Ok || *n == 0)
     }
 }
 
@@ -73,7 +81,11 @@ pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
         Ok(setup) => run_pair(&setup),
         Err(e) => PairResult::invalid(e.to_string()),
     };
-    RunRecord { run, lambda: params.lambda, result }
+    RunRecord {
+        run,
+        lambda: params.lambda,
+        result,
+    }
 }
 
 /// Runs the given run_ids (ascending) of `campaign` on the current rayon pool.
@@ -94,8 +106,10 @@ pub fn run_campaign(
             summary.stopped_early = true;
             break;
         }
-        let records: Vec<RunRecord> =
-            chunk.par_iter().map(|&id| run_one(campaign, campaign.run(id))).collect();
+        let records: Vec<RunRecord> = chunk
+            .par_iter()
+            .map(|&id| run_one(campaign, campaign.run(id)))
+            .collect();
         sink.accept(&records).map_err(SinkFailed)?;
         let mut failed = false;
         for r in &records {

@@ -39,8 +39,13 @@ pub enum Status {
 
 impl Status {
     /// All statuses, for summaries.
-    pub const ALL: [Status; 5] =
-        [Status::Ok, Status::NonFinite, Status::Diverged, Status::Timeout, Status::Invalid];
+    pub const ALL: [Status; 5] = [
+        Status::Ok,
+        Status::NonFinite,
+        Status::Diverged,
+        Status::Timeout,
+        Status::Invalid,
+    ];
 
     /// The string stored in the `status` column.
     pub fn as_str(self) -> &'static str {
@@ -133,8 +138,19 @@ pub struct PairResult {
 impl PairResult {
     /// A run that could not start.
     pub fn invalid(message: String) -> Self {
-        let nan = ChannelMetrics { nrmse: f64::NAN, max_err: f64::NAN, peak_prototype: f64::NAN, peak_model: f64::NAN };
-        Self { status: Status::Invalid, message: Some(message), metrics: [nan; 6], stats: RunStats::default(), trajectory: None }
+        let nan = ChannelMetrics {
+            nrmse: f64::NAN,
+            max_err: f64::NAN,
+            peak_prototype: f64::NAN,
+            peak_model: f64::NAN,
+        };
+        Self {
+            status: Status::Invalid,
+            message: Some(message),
+            metrics: [nan; 6],
+            stats: RunStats::default(),
+            trajectory: None,
+        }
     }
 }
 
@@ -212,7 +228,14 @@ pub fn run_pair(setup: &PairSetup) -> PairResult {
         ));
     }
     let f = &setup.factors;
-    let mut acc = Accumulator::new([f.length(), f.length(), f.angle(), f.tm_length(), f.tm_length(), f.force()]);
+    let mut acc = Accumulator::new([
+        f.length(),
+        f.length(),
+        f.angle(),
+        f.tm_length(),
+        f.tm_length(),
+        f.force(),
+    ]);
     let steps = p.timing.steps;
     let mut traj = setup.recording.map(|r| {
         let n = (steps / r.every.max(1) + 2) as usize;
@@ -254,7 +277,10 @@ pub fn run_pair(setup: &PairSetup) -> PairResult {
             let finite = p.x.iter().chain(&m.x).all(|v| v.is_finite());
             if !finite {
                 status = Status::NonFinite;
-                message = Some(format!("non-finite state at prototype time {} s", done as f64 * p.h));
+                message = Some(format!(
+                    "non-finite state at prototype time {} s",
+                    done as f64 * p.h
+                ));
                 break;
             }
             let big_p = cp.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
@@ -271,7 +297,10 @@ pub fn run_pair(setup: &PairSetup) -> PairResult {
                 && started.elapsed() > limit
             {
                 status = Status::Timeout;
-                message = Some(format!("exceeded the time limit of {} s", limit.as_secs_f64()));
+                message = Some(format!(
+                    "exceeded the time limit of {} s",
+                    limit.as_secs_f64()
+                ));
                 break;
             }
         }

@@ -1,0 +1,282 @@
+//! The two datasets a campaign writes, `metrics/` and `trajectories/`: what their columns
+//! mean and how a finished run becomes rows.
+//!
+//! [`crate::output`] knows how to write a table; this module knows which table. Every
+//! column is documented here once, and `schemas/metrics.json` / `schemas/trajectories.json`
+//! are rendered from these layouts (a test fails when the committed files drift).
+
+use crate::campaign::Campaign;
+use crate::metrics::Channel;
+use crate::output::{
+    Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartWriter, TableLayout,
+};
+use crate::sim::batch::{RunRecord, Sink};
+use std::path::Path;
+
+/// Columns that describe effort rather than results: they differ between machines and
+/// thread counts, and are excluded from bit-for-bit comparisons.
+pub const TIMING_COLUMNS: &[&str] = &["wall_time_s"];
+
+/// The metrics layout of `campaign`: fixed columns, then one `axis_*` column per grid axis,
+/// then the metrics and statistics.
+pub fn metrics_layout(campaign: &Campaign) -> TableLayout {
+    use ColumnKind::*;
+    let mut c = vec![
+        ColumnSpec::new(
+            "run_id",
+            U64,
+            "Stable run id: mixed-radix index over the grid axes, first axis slowest.",
+        ),
+        ColumnSpec::new("campaign", Utf8Dict, "Campaign name from [campaign] name."),
+        ColumnSpec::new(
+            "status",
+            Utf8Dict,
+            "ok, non_finite, diverged, timeout or invalid.",
+        ),
+        ColumnSpec::new("message", Utf8, "What went wrong; null when status is ok.").nullable(),
+        ColumnSpec::new("lambda_t", F64, "Time scale factor λ_t = t/t'.").unit("1"),
+        ColumnSpec::new("lambda_m", F64, "Mass scale factor λ_M = M/M'.").unit("1"),
+        ColumnSpec::new(
+            "lambda_x",
+            F64,
+            "Satellite-frame length scale factor λ_x = x/x'.",
+        )
+        .unit("1"),
+        ColumnSpec::new(
+            "lambda_x1",
+            F64,
+            "Test-mass length scale factor λ_x1 = x1/x1'.",
+        )
+        .unit("1"),
+    ];
+    for axis in campaign.axes() {
+        c.push(ColumnSpec::new(
+            axis.column(),
+            F64,
+            format!("Value of grid axis '{}' for this run.", axis.param),
+        ));
+    }
+    for ch in Channel::ALL {
+        let n = ch.name();
+        c.push(
+            ColumnSpec::new(
+                format!("nrmse_{n}"),
+                F64,
+                format!("rms(scaled model − prototype)/max|prototype| of {n}, over every step."),
+            )
+            .unit("1"),
+        );
+    }
+    for ch in Channel::ALL {
+        let n = ch.name();
+        c.push(
+            ColumnSpec::new(
+                format!("max_err_{n}"),
+                F64,
+                format!("max|scaled model − prototype|/max|prototype| of {n}."),
+            )
+            .unit("1"),
+        );
+    }
+    for ch in Channel::ALL {
+        let (n, u) = (ch.name(), ch.unit());
+        c.push(
+            ColumnSpec::new(
+                format!("peak_{n}"),
+                F64,
+                format!("max|{n}| of the prototype."),
+            )
+            .unit(u),
+        );
+        c.push(
+            ColumnSpec::new(
+                format!("peak_model_{n}"),
+                F64,
+                format!("max|{n}| of the model as it ran, model units."),
+            )
+            .unit(u),
+        );
+    }
+    c.extend([
+        ColumnSpec::new("steps", U64, "RK4 steps taken per side."),
+        ColumnSpec::new("control_updates", U64, "Controller updates per side."),
+        ColumnSpec::new(
+            "saturation_hits_prototype",
+            U64,
+            "Thruster-samples clipped at max thrust, prototype.",
+        ),
+        ColumnSpec::new(
+            "saturation_hits_model",
+            U64,
+            "Thruster-samples clipped at max thrust, model.",
+        ),
+        ColumnSpec::new(
+            "saturated",
+            Bool,
+            "True when any thruster hit its maximum on either side.",
+        ),
+        ColumnSpec::new(
+            "wall_time_s",
+            F64,
+            "Wall time of the paired run (timing column).",
+        )
+        .unit("s"),
+    ]);
+    TableLayout::new(c).expect("metrics column names are unique: axis columns carry a prefix")
+}
+
+/// The long-form trajectories layout: one row per system and recorded sample.
+pub fn trajectories_layout() -> TableLayout {
+    use ColumnKind::*;
+    let mut c = vec![
+        ColumnSpec::new("run_id", U64, "Run id, as in metrics."),
+        ColumnSpec::new("system", Utf8Dict, "prototype or model."),
+        ColumnSpec::new("t_s", F64, "Prototype-equivalent time t' = t/λ_t.").unit("s"),
+    ];
+    let q = [
+        ("x", "m"),
+        ("y", "m"),
+        ("phi", "rad"),
+        ("x1", "m"),
+        ("x2", "m"),
+    ];
+    for (n, u) in q {
+        c.push(
+            ColumnSpec::new(
+                n,
+                F64,
+                format!("{n} in prototype units (model rows scaled up by 1/λ)."),
+            )
+            .unit(u),
+        );
+    }
+    c.push(ColumnSpec::new("raw_t_s", F64, "The system's own time (model: t = λ_t·t').").unit("s"));
+    for (n, u) in q {
+        c.push(
+            ColumnSpec::new(
+                format!("raw_{n}"),
+                F64,
+                format!("{n} as the system ran, its own units."),
+            )
+            .unit(u),
+        );
+    }
+    TableLayout::new(c).expect("trajectory column names are unique")
+}
+
+/// A sink that writes `DIR/metrics/part-NNNNN.parquet` and, when asked,
+/// `DIR/trajectories/part-NNNNN.parquet`.
+pub struct ParquetSink {
+    metrics: PartWriter,
+    trajectories: Option<PartWriter>,
+    campaign: String,
+}
+
+impl ParquetSink {
+    /// Starts part `part` of both datasets under `dir`.
+    pub fn create(
+        dir: &Path,
+        part: u32,
+        campaign: &Campaign,
+        key_value: Vec<(String, String)>,
+        trajectories: bool,
+    ) -> Result<Self, OutputError> {
+        let opts = PartOptions {
+            key_value,
+            ..PartOptions::default()
+        };
+        let metrics =
+            PartWriter::create(&dir.join("metrics"), part, &metrics_layout(campaign), &opts)?;
+        let trajectories = if trajectories {
+            Some(PartWriter::create(
+                &dir.join("trajectories"),
+                part,
+                &trajectories_layout(),
+                &opts,
+            )?)
+        } else {
+            None
+        };
+        Ok(Self {
+            metrics,
+            trajectories,
+            campaign: campaign.name.clone(),
+        })
+    }
+
+    /// Completes the parts and renames them into place.
+    pub fn finish(self) -> Result<Vec<crate::output::PartSummary>, OutputError> {
+        let mut out = vec![self.metrics.finish()?];
+        if let Some(t) = self.trajectories {
+            out.push(t.finish()?);
+        }
+        Ok(out)
+    }
+
+    fn write(&mut self, r: &RunRecord) -> Result<(), OutputError> {
+        let res = &r.result;
+        let mut row: Vec<Cell<'_>> = Vec::with_capacity(self.metrics.layout().len());
+        row.push(Cell::U64(r.run.run_id));
+        row.push(Cell::Str(&self.campaign));
+        row.push(Cell::Str(res.status.as_str()));
+        row.push(res.message.as_deref().map_or(Cell::Null, Cell::Str));
+        let [lm, lx, lx1, lt] = r.lambda;
+        row.extend([Cell::F64(lt), Cell::F64(lm), Cell::F64(lx), Cell::F64(lx1)]);
+        row.extend(r.run.values.iter().map(|v| Cell::F64(*v)));
+        row.extend(res.metrics.iter().map(|m| Cell::F64(m.nrmse)));
+        row.extend(res.metrics.iter().map(|m| Cell::F64(m.max_err)));
+        for m in &res.metrics {
+            row.extend([Cell::F64(m.peak_prototype), Cell::F64(m.peak_model)]);
+        }
+        let s = &res.stats;
+        row.extend([
+            Cell::U64(s.steps),
+            Cell::U64(s.control_updates),
+            Cell::U64(s.saturation_hits_prototype),
+            Cell::U64(s.saturation_hits_model),
+            Cell::Bool(s.saturation_hits_prototype + s.saturation_hits_model > 0),
+            Cell::F64(s.wall_time_s),
+        ]);
+        self.metrics.push_row(&row)?;
+        if let (Some(w), Some(t)) = (self.trajectories.as_mut(), res.trajectory.as_ref()) {
+            let [_, lx, lx1, _] = r.lambda;
+            let up = [1.0 / lx, 1.0 / lx, 1.0, 1.0 / lx1, 1.0 / lx1];
+            for k in 0..t.t_s.len() {
+                let p = t.prototype[k];
+                let m = t.model[k];
+                let mut cells = vec![
+                    Cell::U64(r.run.run_id),
+                    Cell::Str("prototype"),
+                    Cell::F64(t.t_s[k]),
+                ];
+                cells.extend(p.iter().map(|v| Cell::F64(*v)));
+                cells.push(Cell::F64(t.t_s[k]));
+                cells.extend(p.iter().map(|v| Cell::F64(*v)));
+                w.push_row(&cells)?;
+                cells.clear();
+                cells.extend([
+                    Cell::U64(r.run.run_id),
+                    Cell::Str("model"),
+                    Cell::F64(t.t_s[k]),
+                ]);
+                cells.extend(m.iter().zip(up).map(|(v, s)| Cell::F64(v * s)));
+                cells.push(Cell::F64(t.model_t_s[k]));
+                cells.extend(m.iter().map(|v| Cell::F64(*v)));
+                w.push_row(&cells)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Sink for ParquetSink {
+    fn accept(
+        &mut self,
+        records: &[RunRecord],
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        for r in records {
+            self.write(r)?;
+        }
+        Ok(())
+    }
+}
