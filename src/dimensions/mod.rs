@@ -1,0 +1,86 @@
+//! Dimensional analysis of the prototype and model systems (sections 2.3, 3.2 and 4.2).
+//!
+//! This module owns the dimensions of dfsim's physical variables and everything that
+//! follows from them alone: the Pi groups (eqs. 8–12, 55), the scaling law of every
+//! variable in terms of the basic factors `λ_M`, `λ_x`, `λ_x1`, `λ_t` (eqs. 39, 56), the
+//! number of independent factors, a term-by-term homogeneity check of the governing
+//! equations (eqs. 5, 7/16, 54), and the scale-factor table that `dfsim scaling` prints.
+//!
+//! Nothing here is hard-coded from the paper's results: laws come from exact rational
+//! elimination on the dimension matrix, and the tie `λ_x1 = λ_x` comes from checking
+//! eq. (7). It does no I/O; renderers return `String`s for the binary to print.
+//!
+
+mod dimension;
+mod linalg;
+
+pub use dimension::{BASE_COUNT, BaseDim, Dimension, Kind};
+pub use linalg::{RatMatrix, Rref};
+
+/// Unusable input to the dimensional analysis; each message says how to fix it.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DimensionError {
+    /// A variable id that the registry does not hold.
+    #[error("unknown variable '{id}'; expected one of {known}")]
+    UnknownVariable {
+        /// The id asked for.
+        id: String,
+        /// Every known id, comma-separated.
+        known: String,
+    },
+    /// Two variables with one id.
+    #[error("variable id '{id}' is defined twice; ids must be unique")]
+    DuplicateVariable {
+        /// The repeated id.
+        id: String,
+    },
+    /// A basic variable listed twice.
+    #[error("basic variable '{id}' is listed twice; list each basic variable once")]
+    DuplicateBasic {
+        /// The repeated id.
+        id: String,
+    },
+    /// A basic variable whose dimension is a product of powers of the earlier basics.
+    #[error(
+        "basic variable {basic} ({id}) is dimensionally dependent on the other basics \
+         ([{basic}] = [{relation}]); choose basics with independent dimensions, \
+         e.g. M', x', x'_1, t'"
+    )]
+    DependentBasics {
+        /// Symbol of the dependent basic.
+        basic: String,
+        /// Its id.
+        id: String,
+        /// Its dimension as a product of the earlier basics, e.g. `x'`.
+        relation: String,
+    },
+    /// Basics that do not span every variable's dimension.
+    #[error(
+        "{given} basic variables span fewer than the {rank} independent dimensions: \
+         {symbol} [{dimension}] cannot be expressed; add a basic carrying that dimension"
+    )]
+    TooFewBasics {
+        /// Number of basics given.
+        given: usize,
+        /// Rank of the dimension matrix.
+        rank: usize,
+        /// Symbol of a variable outside their span.
+        symbol: String,
+        /// Its dimension.
+        dimension: String,
+    },
+    /// A scale factor that is not a finite positive number.
+    #[error("scale factor {name} must be finite and positive, got {value}")]
+    InvalidFactor {
+        /// Factor symbol, e.g. `λ_M`.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// An output format name that is not known.
+    #[error("unknown format '{name}'; expected one of text, json, csv")]
+    UnknownFormat {
+        /// The name given.
+        name: String,
+    },
+}
