@@ -11,11 +11,15 @@
 //! eq. (7). It does no I/O; renderers return `String`s for the binary to print.
 //!
 
+mod analysis;
 mod dimension;
 mod linalg;
+mod registry;
 
+pub use analysis::{Analysis, DEFAULT_BASICS, PiGroup, ScaleLaw};
 pub use dimension::{BASE_COUNT, BaseDim, Dimension, Kind};
 pub use linalg::{RatMatrix, Rref};
+pub use registry::{Registry, Source, Variable};
 
 /// Unusable input to the dimensional analysis; each message says how to fix it.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
