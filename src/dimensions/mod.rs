@@ -13,11 +13,16 @@
 
 mod analysis;
 mod dimension;
+mod equations;
 mod linalg;
 mod registry;
 
 pub use analysis::{Analysis, DEFAULT_BASICS, PiGroup, ScaleLaw};
 pub use dimension::{BASE_COUNT, BaseDim, Dimension, Kind};
+pub use equations::{
+    Constraint, Equation, EquationSet, Func, HomogeneityReport, Issue, Term, TermDimension,
+    Witness, eq5, eq7, eq54, paper_equations,
+};
 pub use linalg::{RatMatrix, Rref};
 pub use registry::{Registry, Source, Variable};
 
