@@ -10,12 +10,22 @@
 //! elimination on the dimension matrix, and the tie `λ_x1 = λ_x` comes from checking
 //! eq. (7). It does no I/O; renderers return `String`s for the binary to print.
 //!
+//! ```
+//! use dfsim::dimensions::{Factors, OutputFormat, ScalingTable};
+//! let factors = Factors::new(0.2, 0.25, 0.25, 1.0).unwrap();
+//! let table = ScalingTable::new(&factors);
+//! let iz = table.row("inertia_sc_z_kg_m2").unwrap();
+//! assert_eq!(iz.formula, "λ_M·λ_x^2");
+//! assert!((iz.value - 0.0125).abs() < 1e-15);
+//! let _text = table.render(OutputFormat::Text);
+//! ```
 
 mod analysis;
 mod dimension;
 mod equations;
 mod linalg;
 mod registry;
+mod table;
 
 pub use analysis::{Analysis, DEFAULT_BASICS, PiGroup, ScaleLaw};
 pub use dimension::{BASE_COUNT, BaseDim, Dimension, Kind};
@@ -25,6 +35,7 @@ pub use equations::{
 };
 pub use linalg::{RatMatrix, Rref};
 pub use registry::{Registry, Source, Variable};
+pub use table::{ConstraintCheck, FactorValue, Factors, OutputFormat, ScalingRow, ScalingTable};
 
 /// Unusable input to the dimensional analysis; each message says how to fix it.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
