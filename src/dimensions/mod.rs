@@ -10,6 +10,9 @@
 //! elimination on the dimension matrix, and the tie `λ_x1 = λ_x` comes from checking
 //! eq. (7). It does no I/O; renderers return `String`s for the binary to print.
 //!
+//! Greek letters appear only in strings (symbols such as `φ'`, `λ_M`); identifiers stay
+//! ASCII (`phi`), so no `confusable_idents` allowance is needed.
+//!
 //! ```
 //! use dfsim::dimensions::{Factors, OutputFormat, ScalingTable};
 //! let factors = Factors::new(0.2, 0.25, 0.25, 1.0).unwrap();
