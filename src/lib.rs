@@ -5,6 +5,7 @@ pub mod allocation;
 pub mod campaign;
 pub mod controller;
 pub mod dataset;
+pub mod dimensions;
 pub mod metrics;
 pub mod output;
 pub mod plant;
