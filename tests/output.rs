@@ -262,6 +262,13 @@ fn footer_holds_zstd_and_key_value_metadata() {
             );
         }
     }
+    // Strings are dictionary-encoded, numbers are not (see PartOptions).
+    let rg = meta.row_group(0);
+    for (spec, col) in layout.columns().iter().zip(rg.columns()) {
+        let dictionary = col.dictionary_page_offset().is_some();
+        let strings = matches!(spec.kind, ColumnKind::Utf8 | ColumnKind::Utf8Dict);
+        assert_eq!(dictionary, strings, "dictionary encoding of {}", spec.name);
+    }
     let kv = meta.file_metadata().key_value_metadata().unwrap();
     for (key, value) in &options(100).key_value {
         let found = kv.iter().find(|e| &e.key == key).unwrap_or_else(|| {

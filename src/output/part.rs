@@ -7,10 +7,11 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+use parquet::schema::types::ColumnPath;
 
 use super::batch::{Cell, RowBatch};
 use super::error::OutputError;
-use super::layout::TableLayout;
+use super::layout::{ColumnKind, TableLayout};
 
 /// Name of the hidden folder, beside the dataset folders, where parts are built.
 const STAGING: &str = ".staging";
@@ -25,7 +26,9 @@ pub struct PartOptions {
     /// memory, so this bounds the writer's memory; readers can skip whole row groups.
     pub max_row_group_rows: usize,
     /// zstd compression level, 1 to 22 (default: `3`). Parquet's own default is no
-    /// compression, so the level is always explicit.
+    /// compression, so the level is always explicit. Only string columns are also
+    /// dictionary-encoded: numeric metrics rarely repeat, and a dictionary made writing
+    /// them 3-4 times slower.
     pub zstd_level: i32,
     /// Key-value pairs written to the file footer, where pyarrow, Polars and DuckDB read
     /// them: campaign hash, dfsim version, seed, start time. Keys must be unique and must
@@ -44,7 +47,7 @@ impl Default for PartOptions {
 }
 
 impl PartOptions {
-    fn properties(&self) -> Result<WriterProperties, OutputError> {
+    fn properties(&self, layout: &TableLayout) -> Result<WriterProperties, OutputError> {
         if self.max_row_group_rows == 0 {
             return Err(OutputError::InvalidOption {
                 option: "max_row_group_rows",
@@ -72,11 +75,21 @@ impl PartOptions {
             }
             pairs.push(KeyValue::new(key.clone(), value.clone()));
         }
-        Ok(WriterProperties::builder()
+        // Parquet dictionary encoding pays off for strings, which repeat; numeric columns
+        // are mostly unique metrics, where a dictionary costs 3-4x the write time and
+        // grows the file, and zstd already packs the repeating ones (grid axes, counters).
+        let mut builder = WriterProperties::builder()
             .set_compression(Compression::ZSTD(level))
+            .set_dictionary_enabled(false)
             .set_max_row_group_row_count(Some(self.max_row_group_rows))
-            .set_key_value_metadata((!pairs.is_empty()).then_some(pairs))
-            .build())
+            .set_key_value_metadata((!pairs.is_empty()).then_some(pairs));
+        for column in layout.columns() {
+            if matches!(column.kind, ColumnKind::Utf8 | ColumnKind::Utf8Dict) {
+                builder = builder
+                    .set_column_dictionary_enabled(ColumnPath::from(column.name.as_str()), true);
+            }
+        }
+        Ok(builder.build())
     }
 }
 
@@ -167,7 +180,7 @@ impl PartWriter {
         layout: &TableLayout,
         options: &PartOptions,
     ) -> Result<Self, OutputError> {
-        let props = options.properties()?;
+        let props = options.properties(layout)?;
         let file_name = part_file_name(index);
         let final_path = dataset_dir.join(&file_name);
         if final_path.exists() {
