@@ -408,7 +408,11 @@ impl Campaign {
 
     /// Everything the paired simulation of `run` needs, or why this combination is invalid.
     pub fn setup(&self, run: &RunSpec) -> Result<PairSetup, ParamError> {
-        let p = self.params(run);
+        self.setup_params(&self.params(run))
+    }
+
+    /// Like [`Campaign::setup`], for parameters built or edited by the caller.
+    pub fn setup_params(&self, p: &Params) -> Result<PairSetup, ParamError> {
         let (prototype, model, factors) = p.scenarios()?;
         // The allocator of the other side is the declared one seen through the laws: the
         // torque row scales with λ_x (lever arms), the force rows not at all.

@@ -1,0 +1,174 @@
+//! The paired closed loop against what the theory says it must do.
+
+use dfsim::campaign::{Campaign, Params};
+use dfsim::metrics::Channel;
+use dfsim::sim::{PairResult, Recording, Status, run_pair};
+
+const PAPER: &str = include_str!("../campaigns/paper.toml");
+
+fn paper() -> Campaign {
+    Campaign::from_toml(PAPER, "campaigns/paper.toml").expect("paper campaign is valid")
+}
+
+fn run_params(c: &Campaign, p: &Params) -> PairResult {
+    run_pair(&c.setup_params(p).expect("valid parameters"))
+}
+
+fn group(c: &Campaign, lambda_t: f64) -> Params {
+    let mut p = c.base().clone();
+    p.lambda[3] = lambda_t;
+    p
+}
+
+/// Section 5: with the ideal model and the laws applied, the scaled model reproduces the
+/// prototype. Both sides perform the same operations on values that differ by exact
+/// factors, so what remains is round-off: ~1e4 steps × a few ulp, amplified little by a
+/// stable loop. 1e-9 leaves five orders of magnitude of margin over that, and is still
+/// six orders below the smallest physical distortion tested below.
+#[test]
+fn both_paper_groups_are_similar_to_round_off() {
+    let c = paper();
+    assert_eq!(c.len(), 2);
+    for lambda_t in [1.0, 0.1] {
+        let r = run_params(&c, &group(&c, lambda_t));
+        assert_eq!(r.status, Status::Ok, "{:?}", r.message);
+        for (ch, m) in Channel::ALL.iter().zip(&r.metrics) {
+            assert!(
+                m.nrmse <= 1e-9,
+                "λ_t = {lambda_t}: nrmse_{} = {:e}",
+                ch.name(),
+                m.nrmse
+            );
+            assert!(
+                m.max_err <= 1e-9,
+                "λ_t = {lambda_t}: max_err_{} = {:e}",
+                ch.name(),
+                m.max_err
+            );
+            // The pulse excites every channel, so a zero error is not a zero signal.
+            assert!(
+                m.peak_prototype > 0.0,
+                "channel {} is not excited",
+                ch.name()
+            );
+        }
+        // 100 s at h' = 0.01 s, Ts' = 0.1 s.
+        assert_eq!(r.stats.steps, 10_000);
+        assert_eq!(r.stats.control_updates, 1_000);
+    }
+}
+
+/// With every factor 1 the model is the prototype, operation for operation: exactly zero.
+#[test]
+fn identity_scaling_is_exact() {
+    let c = paper();
+    let mut p = c.base().clone();
+    p.lambda = [1.0; 4];
+    let r = run_params(&c, &p);
+    for m in &r.metrics {
+        assert_eq!(m.nrmse, 0.0);
+        assert_eq!(m.peak_model, m.peak_prototype);
+    }
+}
+
+/// λ_t changes how fast the model runs, not how far it moves (section 5, Fig. 10):
+/// the model's raw peaks are λ times the prototype's, whatever λ_t.
+#[test]
+fn model_peaks_scale_by_their_lambda() {
+    let c = paper();
+    for lambda_t in [1.0, 0.1] {
+        let r = run_params(&c, &group(&c, lambda_t));
+        let lambda = [
+            0.25,
+            0.25,
+            1.0,
+            0.25,
+            0.25,
+            0.2 * 0.25 / (lambda_t * lambda_t),
+        ];
+        for (m, l) in r.metrics.iter().zip(lambda) {
+            let ratio = m.peak_model / m.peak_prototype;
+            assert!(
+                (ratio / l - 1.0).abs() < 1e-9,
+                "λ_t = {lambda_t}: peak ratio {ratio} vs λ {l}"
+            );
+        }
+    }
+}
+
+/// A classic mistake: the prototype's gains copied to a lighter model (λ_M = 0.2).
+#[test]
+fn unscaled_model_gains_are_clearly_dissimilar() {
+    let c = paper();
+    let mut p = group(&c, 1.0);
+    p.model.unscaled_gains = true;
+    let r = run_params(&c, &p);
+    // Five times too stiff a loop for the lighter model; whether it stays stable or not,
+    // the model no longer follows the prototype.
+    let worst = r.metrics.iter().map(|m| m.nrmse).fold(0.0, f64::max);
+    assert!(worst > 1e-3, "worst nrmse {worst:e}");
+}
+
+/// Non-homologous sampling: the Group 2 model (λ_t = 0.1) sampled at the prototype's
+/// 0.1 s instead of λ_t·Ts' = 0.01 s.
+#[test]
+fn non_homologous_control_period_is_clearly_dissimilar() {
+    let c = paper();
+    let mut p = group(&c, 0.1);
+    p.model.period_s = Some(0.1);
+    let r = run_params(&c, &p);
+    let worst = r.metrics.iter().map(|m| m.nrmse).fold(0.0, f64::max);
+    assert!(worst > 1e-3, "worst nrmse {worst:e}");
+}
+
+/// An independent limit: with the controller off, the platform is a free mass under the
+/// pulse, x(t) = F t²/(2M) while it lasts, which RK4 integrates exactly (a quadratic).
+#[test]
+fn open_loop_pulse_gives_free_mass_motion() {
+    let mut c = paper();
+    c.set_recording(Some(Recording { every: 100 }));
+    let mut p = group(&c, 0.1);
+    p.gain_scale = 1e-300; // gains must be > 0 as a factor; this switches the loop off
+    p.duration_s = 10.0;
+    let r = run_params(&c, &p);
+    let t = r.trajectory.expect("recorded");
+    let last = t.t_s.len() - 1;
+    assert!((t.t_s[last] - 10.0).abs() < 1e-12);
+    let expected = 0.5 * 1e-4 / 500.0 * 10.0 * 10.0;
+    assert!(
+        (t.prototype[last][0] / expected - 1.0).abs() < 1e-12,
+        "{} vs {expected}",
+        t.prototype[last][0]
+    );
+    // The model moved λ_x times as far in λ_t times the time.
+    assert!((t.model[last][0] / (0.25 * expected) - 1.0).abs() < 1e-12);
+}
+
+/// Closed loop: the pulse response decays. With the loop stable, the largest excursion over
+/// each later window is smaller than over the one before (the disturbance ends at 10 s).
+#[test]
+fn closed_loop_response_decays_after_the_pulse() {
+    let mut c = paper();
+    c.set_recording(Some(Recording { every: 10 }));
+    let r = run_params(&c, &group(&c, 1.0));
+    let t = r.trajectory.expect("recorded");
+    let window = |ch: usize, a: f64, b: f64| {
+        t.t_s
+            .iter()
+            .zip(&t.prototype)
+            .filter(|(ts, _)| **ts >= a && **ts < b)
+            .map(|(_, q)| q[ch].abs())
+            .fold(0.0, f64::max)
+    };
+    for ch in 0..5 {
+        let (early, mid, late) = (
+            window(ch, 0.0, 30.0),
+            window(ch, 40.0, 60.0),
+            window(ch, 80.0, 100.1),
+        );
+        assert!(
+            early > mid && mid > late,
+            "channel {ch}: {early:e} {mid:e} {late:e}"
+        );
+    }
+}
