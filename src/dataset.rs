@@ -20,6 +20,15 @@ pub const TIMING_COLUMNS: &[&str] = &["wall_time_s"];
 /// The metrics layout of `campaign`: fixed columns, then one `axis_*` column per grid axis,
 /// then the metrics and statistics.
 pub fn metrics_layout(campaign: &Campaign) -> TableLayout {
+    metrics_layout_for(campaign.axes().iter().map(|a| a.param.as_str()))
+}
+
+/// The placeholder that stands for a grid axis's parameter path in the documented layout.
+pub const AXIS_PLACEHOLDER: &str = "<param>";
+
+/// The metrics layout for grid axes over the given parameter paths (in axis order). The
+/// committed `schemas/metrics.json` is this layout for one axis named [`AXIS_PLACEHOLDER`].
+pub fn metrics_layout_for<'a>(axis_params: impl Iterator<Item = &'a str>) -> TableLayout {
     use ColumnKind::*;
     let mut c = vec![
         ColumnSpec::new(
@@ -49,11 +58,11 @@ pub fn metrics_layout(campaign: &Campaign) -> TableLayout {
         )
         .unit("1"),
     ];
-    for axis in campaign.axes() {
+    for param in axis_params {
         c.push(ColumnSpec::new(
-            axis.column(),
+            crate::campaign::Axis::column_for(param),
             F64,
-            format!("Value of grid axis '{}' for this run.", axis.param),
+            format!("Value of grid axis '{param}' for this run: one such column per [[axis]], in file order, dots in the path replaced by underscores."),
         ));
     }
     for ch in Channel::ALL {

@@ -114,6 +114,12 @@ fn run(
         ("campaign_seed".to_string(), campaign.seed.to_string()),
         ("start_time".to_string(), started_at.clone()),
     ];
+    if dfsim::output::list_parts(&out.join("metrics")).is_ok_and(|p| !p.is_empty()) {
+        anyhow::bail!(
+            "{} already holds results; choose another --out or remove that folder",
+            out.join("metrics").display()
+        );
+    }
     let mut sink = ParquetSink::create(out, 0, &campaign, kv, campaign.recording.is_some())
         .with_context(|| format!("cannot write results under {}", out.display()))?;
     let n = campaign.len();

@@ -41,7 +41,12 @@ pub struct Axis {
 impl Axis {
     /// Column name in the metrics table: the path with dots as underscores.
     pub fn column(&self) -> String {
-        format!("axis_{}", self.param.replace('.', "_"))
+        Self::column_for(&self.param)
+    }
+
+    /// The column name of an axis over `param`.
+    pub fn column_for(param: &str) -> String {
+        format!("axis_{}", param.replace('.', "_"))
     }
 }
 
