@@ -1,4 +1,5 @@
 //! dfsim: similarity campaigns for drag-free satellite ground simulators.
 #![warn(missing_docs)]
 
+pub mod noise;
 pub mod real;

@@ -1,0 +1,82 @@
+//! Welch's averaged periodogram, as a one-sided amplitude spectral density.
+//!
+//! The tests verify generated noise against its declaration with it, and reports may use
+//! it on trajectories. It is small on purpose: Hann window, 50 % overlap, mean removed per
+//! segment, FFT by `rustfft`.
+//!
+//! # Scaling
+//! For segments `x_k[n]` of length `N`, window `w[n]` and `U = Σ w²`, the one-sided PSD is
+//! `P[m] = c_m · ⟨|Σ w[n]·x_k[n]·e^{−j2πmn/N}|²⟩_k / (fs·U)` with `c_m = 2` for
+//! `0 < m < N/2` and `c_m = 1` at DC and at the Nyquist bin, so that `Σ P[m]·fs/N` is the
+//! mean square of the (windowed) signal. White noise of standard deviation σ then has
+//! `ASD = √P = σ·√(2/fs)`, and a sine of amplitude `a` has `Σ P[m]·Δf = a²/2` over the bins
+//! of its peak. The returned ASD is `√P`.
+
+use rustfft::FftPlanner;
+use rustfft::num_complex::Complex;
+
+/// The number of segments [`welch_asd`] averages for `len` samples and segments of
+/// `segment_len`, with 50 % overlap.
+pub fn welch_averages(len: usize, segment_len: usize) -> usize {
+    let hop = segment_len / 2;
+    if segment_len < 2 || len < segment_len {
+        0
+    } else {
+        (len - segment_len) / hop + 1
+    }
+}
+
+/// The Welch estimate of the one-sided ASD of `x` sampled at `fs` Hz: `(freqs_hz, asd)` at
+/// `m·fs/segment_len` for `m = 0..=segment_len/2`, in units of `x` per √Hz.
+///
+/// Hann window (periodic), 50 % overlap, segment means removed; trailing samples that do
+/// not fill a segment are ignored.
+///
+/// # Panics
+/// If `segment_len` is odd or below 2, or `x` is shorter than one segment.
+pub fn welch_asd(x: &[f64], fs: f64, segment_len: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = segment_len;
+    assert!(
+        n >= 2 && n % 2 == 0,
+        "welch_asd: segment_len = {n} must be even and ≥ 2"
+    );
+    assert!(
+        x.len() >= n,
+        "welch_asd: {} samples do not fill one segment of {n}",
+        x.len()
+    );
+    let window: Vec<f64> = (0..n)
+        .map(|i| {
+            let s = (core::f64::consts::PI * i as f64 / n as f64).sin();
+            s * s // Hann: ½(1 − cos(2πi/N)) = sin²(πi/N)
+        })
+        .collect();
+    let u: f64 = window.iter().map(|w| w * w).sum();
+    let fft = FftPlanner::<f64>::new().plan_fft_forward(n);
+    let mut buf = vec![Complex::new(0.0, 0.0); n];
+    let mut scratch = vec![Complex::new(0.0, 0.0); fft.get_inplace_scratch_len()];
+    let mut acc = vec![0.0; n / 2 + 1];
+    let k = welch_averages(x.len(), n);
+    for seg in 0..k {
+        let chunk = &x[seg * (n / 2)..seg * (n / 2) + n];
+        let mean = chunk.iter().sum::<f64>() / n as f64;
+        for ((b, &v), &w) in buf.iter_mut().zip(chunk).zip(&window) {
+            *b = Complex::new((v - mean) * w, 0.0);
+        }
+        fft.process_with_scratch(&mut buf, &mut scratch);
+        for (a, b) in acc.iter_mut().zip(&buf) {
+            *a += b.norm_sqr();
+        }
+    }
+    let scale = 1.0 / (fs * u * k as f64);
+    let asd = acc
+        .iter()
+        .enumerate()
+        .map(|(m, a)| {
+            let one_sided = if m == 0 || m == n / 2 { 1.0 } else { 2.0 };
+            (one_sided * a * scale).sqrt()
+        })
+        .collect();
+    let freqs = (0..=n / 2).map(|m| m as f64 * fs / n as f64).collect();
+    (freqs, asd)
+}
