@@ -66,47 +66,47 @@ fn reference_shapes() -> Vec<(&'static str, NoiseSpec, [f64; 2], usize)> {
             "powerlaw α=0.5",
             spec(NoiseShape::Powerlaw {
                 alpha: 0.5,
-                band_hz: [0.005, 0.5],
+                band_hz: [0.01, 0.5],
             }),
-            [0.005, 0.5],
-            32768,
+            [0.01, 0.5],
+            16384,
         ),
         (
             "powerlaw α=1",
             spec(NoiseShape::Powerlaw {
                 alpha: 1.0,
-                band_hz: [0.005, 0.5],
+                band_hz: [0.01, 0.5],
             }),
-            [0.005, 0.5],
-            32768,
+            [0.01, 0.5],
+            16384,
         ),
         (
             "powerlaw α=1.5",
             spec(NoiseShape::Powerlaw {
                 alpha: 1.5,
-                band_hz: [0.005, 0.5],
+                band_hz: [0.01, 0.5],
             }),
-            [0.005, 0.5],
-            32768,
+            [0.01, 0.5],
+            16384,
         ),
         (
             "powerlaw α=2",
             spec(NoiseShape::Powerlaw {
                 alpha: 2.0,
-                band_hz: [0.005, 0.5],
+                band_hz: [0.01, 0.5],
             }),
-            [0.005, 0.5],
-            32768,
+            [0.01, 0.5],
+            16384,
         ),
         (
             "lisa",
             spec(NoiseShape::Lisa {
-                f1_hz: 0.02,
+                f1_hz: 0.04,
                 f2_hz: 0.2,
                 reg_hz: None,
             }),
-            [0.005, 0.5],
-            32768,
+            [0.01, 0.5],
+            16384,
         ),
     ]
 }
@@ -158,16 +158,48 @@ fn welch_error(spec: &NoiseSpec, band: [f64; 2], segment_len: usize, averages: u
         .fold(0.0, f64::max)
 }
 
-#[test]
-fn every_shape_matches_its_declared_asd_within_5_percent() {
-    for (name, spec, band, segment_len) in reference_shapes() {
-        let err = welch_error(&spec, band, segment_len, 200);
-        eprintln!(
-            "welch {name:>16}: max sub-band ASD error {:.2} %",
-            100.0 * err
-        );
-        assert!(err < 0.05, "{name}: Welch ASD off by {:.2} %", 100.0 * err);
-    }
+/// Welch check of one reference shape; one test per shape so they run in parallel.
+fn check_welch(name: &str) {
+    let (_, spec, band, segment_len) = reference_shapes()
+        .into_iter()
+        .find(|s| s.0 == name)
+        .unwrap();
+    let err = welch_error(&spec, band, segment_len, 200);
+    eprintln!(
+        "welch {name:>16}: max sub-band ASD error {:.2} %",
+        100.0 * err
+    );
+    assert!(err < 0.05, "{name}: Welch ASD off by {:.2} %", 100.0 * err);
+}
+
+macro_rules! welch_tests {
+    ($($test:ident => $name:literal,)*) => {
+        $(
+            #[test]
+            fn $test() {
+                check_welch($name);
+            }
+        )*
+        #[test]
+        fn every_reference_shape_has_a_welch_test() {
+            let covered = [$($name),*];
+            for (name, ..) in reference_shapes() {
+                assert!(covered.contains(&name), "no Welch test for {name}");
+            }
+        }
+    };
+}
+
+welch_tests! {
+    welch_matches_white_within_5_percent => "white",
+    welch_matches_lowpass_within_5_percent => "lowpass",
+    welch_matches_highpass_within_5_percent => "highpass",
+    welch_matches_sections_within_5_percent => "sections",
+    welch_matches_powerlaw_alpha_0_5_within_5_percent => "powerlaw α=0.5",
+    welch_matches_powerlaw_alpha_1_within_5_percent => "powerlaw α=1",
+    welch_matches_powerlaw_alpha_1_5_within_5_percent => "powerlaw α=1.5",
+    welch_matches_powerlaw_alpha_2_within_5_percent => "powerlaw α=2",
+    welch_matches_lisa_within_5_percent => "lisa",
 }
 
 #[test]

@@ -250,6 +250,10 @@ fn cascade_response(sections: &[Biquad], omega: f64) -> Complex<f64> {
 /// multiplications and 4 additions per section plus one for the gain, in a fixed order
 /// with no fused multiply-add, no allocation and no branch on a value: a lane type and
 /// `f64` agree bit for bit.
+///
+/// The white standard deviation is applied after the sections, not before: two sources
+/// that differ only in level (a prototype and its homologous model) then run the cascade
+/// on identical numbers and differ by the final multiplication alone.
 #[derive(Clone, Debug)]
 pub struct NoiseGenerator<T: Real> {
     /// Per section `[b0, b1, b2, a1, a2]`.
