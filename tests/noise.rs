@@ -11,9 +11,9 @@
 //!   (asserted deterministically below, without noise).
 
 use dfsim::noise::{
-    Channel, NoiseDecl, NoiseError, NoisePair, NoiseScaling, NoiseShape, NoiseSource, NoiseSpec,
-    Pairing, Section, SectionKind, ShapingFilter, Side, SourceId, stream_for, welch_asd,
-    welch_averages,
+    Channel, NoiseDecl, NoiseError, NoiseGenerator, NoisePair, NoiseScaling, NoiseShape,
+    NoiseSource, NoiseSpec, Pairing, Section, SectionKind, ShapingFilter, Side, SourceId,
+    standard_normal, stream_for, welch_asd, welch_averages, white_sigma,
 };
 use proptest::prelude::*;
 use rand_distr::{Distribution, StandardNormal};
@@ -728,6 +728,90 @@ proptest! {
         prop_assert!((back.level / level - 1.0).abs() < 1e-13);
         for f in [fc / 10.0, fc, 10.0 * fc] {
             prop_assert!((back.asd(f) / spec.asd(f) - 1.0).abs() < 1e-12);
+        }
+    }
+}
+
+/// A two-lane stand-in for the SIMD lane types to come, to show that the kernel is generic
+/// and that lanes reproduce the scalar sources bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Lanes2([f64; 2]);
+
+macro_rules! lanewise {
+    ($tr:ident, $f:ident, $op:tt, $tra:ident, $fa:ident) => {
+        impl std::ops::$tr for Lanes2 {
+            type Output = Lanes2;
+            fn $f(self, o: Lanes2) -> Lanes2 {
+                Lanes2([self.0[0] $op o.0[0], self.0[1] $op o.0[1]])
+            }
+        }
+        impl std::ops::$tra for Lanes2 {
+            fn $fa(&mut self, o: Lanes2) {
+                *self = std::ops::$tr::$f(*self, o);
+            }
+        }
+    };
+}
+lanewise!(Add, add, +, AddAssign, add_assign);
+lanewise!(Sub, sub, -, SubAssign, sub_assign);
+lanewise!(Mul, mul, *, MulAssign, mul_assign);
+impl std::ops::Div for Lanes2 {
+    type Output = Lanes2;
+    fn div(self, o: Lanes2) -> Lanes2 {
+        Lanes2([self.0[0] / o.0[0], self.0[1] / o.0[1]])
+    }
+}
+impl std::ops::Neg for Lanes2 {
+    type Output = Lanes2;
+    fn neg(self) -> Lanes2 {
+        Lanes2([-self.0[0], -self.0[1]])
+    }
+}
+impl dfsim::real::Real for Lanes2 {
+    const LANES: usize = 2;
+    fn splat(v: f64) -> Self {
+        Lanes2([v, v])
+    }
+    fn abs(self) -> Self {
+        Lanes2(self.0.map(f64::abs))
+    }
+    fn max(self, o: Self) -> Self {
+        Lanes2([self.0[0].max(o.0[0]), self.0[1].max(o.0[1])])
+    }
+    fn min(self, o: Self) -> Self {
+        Lanes2([self.0[0].min(o.0[0]), self.0[1].min(o.0[1])])
+    }
+    fn sqrt(self) -> Self {
+        Lanes2(self.0.map(f64::sqrt))
+    }
+    fn select_gt(self, o: Self, a: Self, b: Self) -> Self {
+        let pick = |i: usize| if self.0[i] > o.0[i] { a.0[i] } else { b.0[i] };
+        Lanes2([pick(0), pick(1)])
+    }
+    fn all_finite(self) -> bool {
+        self.0.iter().all(|v| v.is_finite())
+    }
+    fn lane(self, i: usize) -> f64 {
+        self.0[i]
+    }
+}
+
+#[test]
+fn a_lane_generator_reproduces_scalar_sources_bit_for_bit() {
+    let spec = reference_shapes().pop().unwrap().1; // lisa
+    let filter = ShapingFilter::design(&spec.shape, FS).unwrap();
+    let streams = |noise_seed| stream_for(SEED, noise_seed, 3, Side::Prototype);
+    let mut scalar = [
+        NoiseSource::new(&spec, FS, streams(10)).unwrap(),
+        NoiseSource::new(&spec, FS, streams(11)).unwrap(),
+    ];
+    let mut rngs = [streams(10), streams(11)];
+    let mut lanes = NoiseGenerator::<Lanes2>::new(&filter, white_sigma(spec.level, FS));
+    for _ in 0..5000 {
+        let w = Lanes2([standard_normal(&mut rngs[0]), standard_normal(&mut rngs[1])]);
+        let y = lanes.next(w);
+        for (i, s) in scalar.iter_mut().enumerate() {
+            assert_eq!(y.0[i].to_bits(), s.next_sample().to_bits());
         }
     }
 }

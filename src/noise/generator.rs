@@ -149,6 +149,24 @@ pub fn stream_for(campaign_seed: u64, noise_seed: u64, source_id: u32, side: Sid
     rng
 }
 
+/// The white-noise standard deviation for a one-sided ASD `asd` (units/√Hz) sampled at
+/// `fs_hz`: `σ = asd·√(fs/2)`, since the variance `asd²·fs/2` is spread over `0..fs/2`.
+///
+/// The one place this convention is written; `asd·√fs` would be √2 too loud.
+pub fn white_sigma(asd: f64, fs_hz: f64) -> f64 {
+    asd * (0.5 * fs_hz).sqrt()
+}
+
+/// One N(0, 1) draw from a source's stream, as every [`NoiseSource`] draws it.
+///
+/// Code that advances lanes of runs with a [`NoiseGenerator`] of a vector type draws each
+/// lane's input with this, from that lane's stream, and so reproduces the scalar sources
+/// bit for bit.
+#[inline]
+pub fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+    StandardNormal.sample(rng)
+}
+
 /// The scale factors a noise source sees: `λ_q` for its quantity and `λ_t` for time.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NoiseScaling {
@@ -210,8 +228,7 @@ impl NoiseSource {
     /// A source reusing a designed filter; the caller guarantees that `filter` realises
     /// `spec.shape` at `fs_hz` (up to the frequency ratios, as for a scaled model).
     fn with_filter(spec: &NoiseSpec, filter: &ShapingFilter, fs_hz: f64, rng: ChaCha8Rng) -> Self {
-        // One-sided ASD A over 0..fs/2 carries σ² = A²·fs/2 (see the module `noise`).
-        let sigma = spec.level * (0.5 * fs_hz).sqrt();
+        let sigma = white_sigma(spec.level, fs_hz);
         NoiseSource {
             rng,
             generator: NoiseGenerator::new(filter, sigma),
@@ -224,7 +241,7 @@ impl NoiseSource {
     /// The next sample, in the source's units.
     #[inline]
     pub fn next_sample(&mut self) -> f64 {
-        let w: f64 = StandardNormal.sample(&mut self.rng);
+        let w = standard_normal(&mut self.rng);
         self.generator.next(w)
     }
 

@@ -31,7 +31,8 @@ pub mod welch;
 
 pub use filter::{Biquad, NoiseGenerator, ShapingFilter};
 pub use generator::{
-    Channel, NoiseDecl, NoisePair, NoiseScaling, NoiseSource, Pairing, Side, SourceId, stream_for,
+    Channel, NoiseDecl, NoisePair, NoiseScaling, NoiseSource, Pairing, Side, SourceId,
+    standard_normal, stream_for, white_sigma,
 };
 pub use shape::{NoiseShape, NoiseSpec, Section, SectionKind};
 pub use welch::{welch_asd, welch_averages};
