@@ -218,7 +218,8 @@ fn digital_designs_follow_the_analog_shapes_within_1_percent_up_to_fs_over_20() 
 
 #[test]
 fn powerlaw_with_two_sections_per_decade_has_small_ripple_across_its_band() {
-    // The brief's folklore says "< 1 dB"; measured here it is far less.
+    // The usual rule of thumb promises < 1 dB for two sections per decade; with pairs
+    // centred in their intervals and a guard decade at each edge it is far less.
     for alpha in [0.25, 0.5, 1.0, 1.5, 1.75, 2.0] {
         let shape = NoiseShape::Powerlaw {
             alpha,

@@ -29,13 +29,14 @@
 //! - powerlaw: a PSD ∝ 1/f^α is an ASD ∝ f^(−a), `a = α/2`. A first-order pole-zero pair
 //!   `(s + ωz)/(s + ωp)` with `ωz = ωp·rᵃ` steps the log-magnitude down by `a·ln r` across
 //!   one interval of ratio `r`; a cascade of such pairs, one per interval of a geometric
-//!   grid, approximates the slope −a (the "fractional integrator" of Kasdin 1995, and of
-//!   many 1/f generators). The grid spans `band_hz` widened by [`POWERLAW_GUARD`] on each
+//!   grid, approximates the slope −a (the pole-zero ladder of Keshner 1982 and of Corsini
+//!   & Saletti 1988, reviewed by Kasdin 1995 beside fractional differencing). The grid spans `band_hz` widened by [`POWERLAW_GUARD`] on each
 //!   side, 2 intervals per decade, each pair centred in its interval: pole at
-//!   `f_k·r^((1−a)/2)`, zero at `f_k·r^((1+a)/2)`. The ripple is below 0.2 % and the edge
-//!   rounding below 0.7 % inside the band (measured in the tests). For α = 2 the pairs
-//!   cancel into one pole and one zero at the ends of the grid, the exact regularised
-//!   integrator. The overall gain is set so that the ASD at the geometric centre of the
+//!   `f_k·r^((1−a)/2)`, zero at `f_k·r^((1+a)/2)`. Ripple and edge rounding together stay
+//!   within 0.7 % (0.06 dB) of the declared power law across the band, for every α
+//!   (measured in the tests); without the guard the edges alone cost 5 % at α = 2. For
+//!   α = 2 the pairs cancel (to rounding) into one pole and one zero at the ends of the
+//!   grid, the regularised integrator. The overall gain is set so that the ASD at the geometric centre of the
 //!   band is exact.
 //! - lisa: a shelf `(s + ω1)/(s + ω0)` (high-frequency gain 1, DC gain `f1/f0`) for the 1/f
 //!   rise, regularised by the pole at `f0 = reg_hz` well below the band; times
