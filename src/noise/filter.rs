@@ -30,14 +30,15 @@
 //!   `(s + ωz)/(s + ωp)` with `ωz = ωp·rᵃ` steps the log-magnitude down by `a·ln r` across
 //!   one interval of ratio `r`; a cascade of such pairs, one per interval of a geometric
 //!   grid, approximates the slope −a (the pole-zero ladder of Keshner 1982 and of Corsini
-//!   & Saletti 1988, reviewed by Kasdin 1995 beside fractional differencing). The grid spans `band_hz` widened by [`POWERLAW_GUARD`] on each
-//!   side, 2 intervals per decade, each pair centred in its interval: pole at
-//!   `f_k·r^((1−a)/2)`, zero at `f_k·r^((1+a)/2)`. Ripple and edge rounding together stay
+//!   & Saletti 1988, reviewed by Kasdin 1995 beside fractional differencing). The grid
+//!   spans `band_hz` widened by [`POWERLAW_GUARD`] on each side, 2 intervals per decade,
+//!   each pair centred in its interval: pole at `f_k·r^((1−a)/2)`, zero at
+//!   `f_k·r^((1+a)/2)`. Ripple and edge rounding together stay
 //!   within 0.7 % (0.06 dB) of the declared power law across the band, for every α
-//!   (measured in the tests); without the guard the edges alone cost 5 % at α = 2. For
-//!   α = 2 the pairs cancel (to rounding) into one pole and one zero at the ends of the
-//!   grid, the regularised integrator. The overall gain is set so that the ASD at the geometric centre of the
-//!   band is exact.
+//!   (measured in the tests); without the guard, the edge corners still bend it by 5 % a
+//!   factor 3 inside the band at α = 2. For α = 2 the pairs cancel (to rounding) into one
+//!   pole and one zero at the ends of the grid, the regularised integrator. The overall
+//!   gain is set so that the ASD at the geometric centre of the band is exact.
 //! - lisa: a shelf `(s + ω1)/(s + ω0)` (high-frequency gain 1, DC gain `f1/f0`) for the 1/f
 //!   rise, regularised by the pole at `f0 = reg_hz` well below the band; times
 //!   `(s² + √2·ω2·s + ω2²)/ω2²`, whose squared magnitude is exactly `1 + (f/f2)⁴` (the
