@@ -7,6 +7,7 @@ pub mod controller;
 pub mod dataset;
 pub mod dimensions;
 pub mod metrics;
+pub mod noise;
 pub mod output;
 pub mod plant;
 pub mod real;
