@@ -21,7 +21,10 @@ fn paired_run(c: &mut Criterion) {
     let setup = campaign.setup(&campaign.run(0)).unwrap();
     let plant = setup.prototype.scenario.plant;
     let x = [1e-7; 10];
-    let u = Input { wrench: [1e-4, -1e-4, 1e-4], tm_force_n: [0.0; 2] };
+    let u = Input {
+        wrench: [1e-4, -1e-4, 1e-4],
+        tm_force_n: [0.0; 2],
+    };
     g.bench_function("plant_rk4_step", |b| {
         b.iter(|| {
             let mut y = black_box(x);

@@ -617,7 +617,7 @@ impl Allocator {
             a_minus,
             max_thrust_n,
             columns: self.columns.clone(),
-            stats: self.stats.clone(),
+            stats: self.stats,
         }
     }
 }

@@ -5,7 +5,7 @@
 //! column is documented here once, and `schemas/metrics.json` / `schemas/trajectories.json`
 //! are rendered from these layouts (a test fails when the committed files drift).
 
-use crate::campaign::Campaign;
+use crate::campaign::{Campaign, Value};
 use crate::metrics::Channel;
 use crate::output::{
     Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartWriter, TableLayout,
@@ -20,15 +20,27 @@ pub const TIMING_COLUMNS: &[&str] = &["wall_time_s"];
 /// The metrics layout of `campaign`: fixed columns, then one `axis_*` column per grid axis,
 /// then the metrics and statistics.
 pub fn metrics_layout(campaign: &Campaign) -> TableLayout {
-    metrics_layout_for(campaign.axes().iter().map(|a| a.param.as_str()))
+    let axes: Vec<(&str, bool)> = campaign
+        .axes()
+        .iter()
+        .map(|a| (a.param.as_str(), a.is_word()))
+        .collect();
+    metrics_layout_for(
+        &axes,
+        campaign.noise.as_ref().map(|n| n.bands_hz.as_slice()),
+    )
 }
+
+/// Names of the five state channels, in state order.
+const STATE: [&str; 5] = ["x", "y", "phi", "x1", "x2"];
 
 /// The placeholder that stands for a grid axis's parameter path in the documented layout.
 pub const AXIS_PLACEHOLDER: &str = "<param>";
 
-/// The metrics layout for grid axes over the given parameter paths (in axis order). The
-/// committed `schemas/metrics.json` is this layout for one axis named [`AXIS_PLACEHOLDER`].
-pub fn metrics_layout_for<'a>(axis_params: impl Iterator<Item = &'a str>) -> TableLayout {
+/// The metrics layout for grid axes `(parameter path, takes words)` in axis order, and the
+/// noise bands when the campaign declares noise. The committed `schemas/metrics.json` is
+/// this layout for one numeric axis named [`AXIS_PLACEHOLDER`] and one noise band.
+pub fn metrics_layout_for(axes: &[(&str, bool)], noise_bands: Option<&[[f64; 2]]>) -> TableLayout {
     use ColumnKind::*;
     let mut c = vec![
         ColumnSpec::new(
@@ -58,10 +70,10 @@ pub fn metrics_layout_for<'a>(axis_params: impl Iterator<Item = &'a str>) -> Tab
         )
         .unit("1"),
     ];
-    for param in axis_params {
+    for (param, word) in axes {
         c.push(ColumnSpec::new(
             crate::campaign::Axis::column_for(param),
-            F64,
+            if *word { Utf8Dict } else { F64 },
             format!("Value of grid axis '{param}' for this run: one such column per [[axis]], in file order, dots in the path replaced by underscores."),
         ));
     }
@@ -105,6 +117,51 @@ pub fn metrics_layout_for<'a>(axis_params: impl Iterator<Item = &'a str>) -> Tab
             )
             .unit(u),
         );
+    }
+    if let Some(bands) = noise_bands {
+        c.push(ColumnSpec::new(
+            "noise_seed",
+            U64,
+            "The run's noise seed (present when [noise] is declared).",
+        ));
+        c.push(ColumnSpec::new(
+            "noise_pairing",
+            Utf8Dict,
+            "homologous or independent model noise.",
+        ));
+        for (n, u) in STATE.iter().zip(["m", "m", "rad", "m", "m"]) {
+            c.push(
+                ColumnSpec::new(
+                    format!("rms_{n}"),
+                    F64,
+                    format!("rms of the prototype's {n} at the control instants (with noise)."),
+                )
+                .unit(u),
+            );
+            c.push(
+                ColumnSpec::new(
+                    format!("rms_model_{n}"),
+                    F64,
+                    format!("rms of the scaled-up model's {n} at the control instants."),
+                )
+                .unit(u),
+            );
+        }
+        for (b, band) in bands.iter().enumerate() {
+            for n in STATE {
+                c.push(
+                    ColumnSpec::new(
+                        format!("asd_ratio_{n}_band{b}"),
+                        F64,
+                        format!(
+                            "sqrt(Σ PSD_model/Σ PSD_prototype) of {n} over band {b} = [{}, {}] Hz (prototype frequencies; one column set per [noise] bands_hz entry).",
+                            band[0], band[1]
+                        ),
+                    )
+                    .unit("1"),
+                );
+            }
+        }
     }
     c.extend([
         ColumnSpec::new("steps", U64, "RK4 steps taken per side."),
@@ -179,6 +236,8 @@ pub struct ParquetSink {
     metrics: PartWriter,
     trajectories: Option<PartWriter>,
     campaign: String,
+    /// 1 + number of noise bands when the campaign has noise, else 0.
+    noise_bands: usize,
 }
 
 impl ParquetSink {
@@ -206,10 +265,12 @@ impl ParquetSink {
         } else {
             None
         };
+        let noise_bands = campaign.noise.as_ref().map_or(0, |n| 1 + n.bands_hz.len());
         Ok(Self {
             metrics,
             trajectories,
             campaign: campaign.name.clone(),
+            noise_bands,
         })
     }
 
@@ -231,11 +292,35 @@ impl ParquetSink {
         row.push(res.message.as_deref().map_or(Cell::Null, Cell::Str));
         let [lm, lx, lx1, lt] = r.lambda;
         row.extend([Cell::F64(lt), Cell::F64(lm), Cell::F64(lx), Cell::F64(lx1)]);
-        row.extend(r.run.values.iter().map(|v| Cell::F64(*v)));
+        row.extend(r.run.values.iter().map(|v| match v {
+            Value::Num(x) => Cell::F64(*x),
+            Value::Word(w) => Cell::Str(w),
+        }));
         row.extend(res.metrics.iter().map(|m| Cell::F64(m.nrmse)));
         row.extend(res.metrics.iter().map(|m| Cell::F64(m.max_err)));
         for m in &res.metrics {
             row.extend([Cell::F64(m.peak_prototype), Cell::F64(m.peak_model)]);
+        }
+        if self.noise_bands > 0 {
+            row.push(Cell::U64(r.noise_seed));
+            row.push(Cell::Str(match r.noise_pairing {
+                crate::noise::Pairing::Homologous => "homologous",
+                crate::noise::Pairing::Independent => "independent",
+            }));
+            match &res.noise {
+                Some(n) => {
+                    for c in 0..5 {
+                        row.extend([Cell::F64(n.rms_prototype[c]), Cell::F64(n.rms_model[c])]);
+                    }
+                    for band in &n.asd_ratio {
+                        row.extend(band.iter().map(|v| Cell::F64(*v)));
+                    }
+                }
+                None => row.extend(std::iter::repeat_n(
+                    Cell::F64(f64::NAN),
+                    10 + 5 * (self.noise_bands - 1),
+                )),
+            }
         }
         let s = &res.stats;
         row.extend([

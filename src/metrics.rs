@@ -162,6 +162,79 @@ impl Accumulator {
     }
 }
 
+/// Spectral similarity of a noisy run, per state channel (x, y, φ, x1, x2).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoiseMetrics {
+    /// rms of the prototype channel over the control instants (prototype units).
+    pub rms_prototype: [f64; 5],
+    /// rms of the scaled-up model channel (prototype units).
+    pub rms_model: [f64; 5],
+    /// Per declared band, the band ASD ratio of the scaled model to the prototype:
+    /// sqrt(Σ_band PSD_model / Σ_band PSD_prototype), Welch (Hann, 50 % overlap) on the
+    /// homologous control-instant samples at the prototype's rate 1/Ts'.
+    pub asd_ratio: Vec<[f64; 5]>,
+}
+
+/// Computes [`NoiseMetrics`] from the control-instant samples of both sides.
+///
+/// The model's samples are homologous (the same index is the same t'), so the scaled-up
+/// model series is a series at the prototype's rate and both spectra share one grid.
+pub fn noise_metrics(
+    proto: &[[f64; 5]],
+    model: &[[f64; 5]],
+    scale: [f64; 5],
+    fs_hz: f64,
+    config: &crate::campaign::NoiseConfig,
+) -> NoiseMetrics {
+    let n = proto.len().min(model.len());
+    let mut rms_prototype = [0.0; 5];
+    let mut rms_model = [0.0; 5];
+    let mut asd_ratio = vec![[f64::NAN; 5]; config.bands_hz.len()];
+    let mut pc = vec![0.0; n];
+    let mut mc = vec![0.0; n];
+    for c in 0..5 {
+        for k in 0..n {
+            pc[k] = proto[k][c];
+            mc[k] = model[k][c] / scale[c];
+        }
+        let rms = |v: &[f64]| {
+            if v.is_empty() {
+                0.0
+            } else {
+                (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+            }
+        };
+        rms_prototype[c] = rms(&pc);
+        rms_model[c] = rms(&mc);
+        if config.bands_hz.is_empty() || n < config.welch_segment {
+            continue;
+        }
+        let (freqs, ap) = crate::noise::welch_asd(&pc, fs_hz, config.welch_segment);
+        let (_, am) = crate::noise::welch_asd(&mc, fs_hz, config.welch_segment);
+        for (b, band) in config.bands_hz.iter().enumerate() {
+            let (mut sp, mut sm) = (0.0, 0.0);
+            for ((f, p), m) in freqs.iter().zip(&ap).zip(&am) {
+                if *f >= band[0] && *f <= band[1] {
+                    sp += p * p;
+                    sm += m * m;
+                }
+            }
+            asd_ratio[b][c] = if sp > 0.0 {
+                (sm / sp).sqrt()
+            } else if sm == 0.0 {
+                1.0
+            } else {
+                f64::INFINITY
+            };
+        }
+    }
+    NoiseMetrics {
+        rms_prototype,
+        rms_model,
+        asd_ratio,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

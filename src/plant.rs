@@ -105,10 +105,8 @@ impl<T: Real> Plant<T> {
     #[inline(always)]
     pub fn derivative(&self, x: &[T; NX], u: &Input<T>, dx: &mut [T; NX]) {
         let a = self.accelerations(x, u);
-        for k in 0..NQ {
-            dx[k] = x[NQ + k];
-            dx[NQ + k] = a[k];
-        }
+        dx[..NQ].copy_from_slice(&x[NQ..]);
+        dx[NQ..].copy_from_slice(&a);
     }
 
     /// One classical fourth-order Runge–Kutta step of length `h` with `u` held (zero-order hold).

@@ -1,7 +1,7 @@
 //! Campaign files: every shipped file plans, and every way a file can be malformed gives
 //! its own `file:line:col` and a message that says how to fix it.
 
-use dfsim::campaign::{Campaign, ConfigError};
+use dfsim::campaign::{Campaign, ConfigError, Value};
 
 const PAPER: &str = include_str!("../campaigns/paper.toml");
 
@@ -187,10 +187,10 @@ fn run_ids_are_mixed_radix_first_axis_slowest() {
         format!("{PAPER}\n[[axis]]\nparam = \"controller.gain_scale\"\nvalues = [0.5, 1.0, 2.0]\n");
     let c = Campaign::from_toml(&t, "c.toml").unwrap();
     assert_eq!(c.len(), 6);
-    assert_eq!(c.run(0).values, vec![1.0, 0.5]);
-    assert_eq!(c.run(2).values, vec![1.0, 2.0]);
-    assert_eq!(c.run(3).values, vec![0.1, 0.5]);
-    assert_eq!(c.run(5).values, vec![0.1, 2.0]);
+    assert_eq!(c.run(0).values, vec![Value::Num(1.0), Value::Num(0.5)]);
+    assert_eq!(c.run(2).values, vec![Value::Num(1.0), Value::Num(2.0)]);
+    assert_eq!(c.run(3).values, vec![Value::Num(0.1), Value::Num(0.5)]);
+    assert_eq!(c.run(5).values, vec![Value::Num(0.1), Value::Num(2.0)]);
 }
 
 mod expansion {
@@ -213,7 +213,7 @@ mod expansion {
             prop_assert_eq!(c.len() as usize, product);
             let mut seen = std::collections::HashSet::new();
             for id in 0..c.len() {
-                let key: Vec<u64> = c.run(id).values.iter().map(|v| v.to_bits()).collect();
+                let key: Vec<String> = c.run(id).values.iter().map(|v| v.to_string()).collect();
                 prop_assert!(seen.insert(key));
             }
         }

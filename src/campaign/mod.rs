@@ -14,10 +14,11 @@ pub mod spec;
 
 pub use error::ConfigError;
 use error::Locator;
-pub use params::{ModelOverrides, PATHS, ParamError, Params, TmParams};
+pub use params::{ModelOverrides, PATHS, ParamError, Params, TmParams, Value, WORD_PATHS};
 
 use crate::allocation::{Allocator, EfficiencyMatrix, Thruster, ThrusterLayout};
-use crate::sim::{PairSetup, Recording, SideSetup};
+use crate::noise::NoiseDecl;
+use crate::sim::{NoiseSetup, PairSetup, Recording, SideSetup};
 use sha2::{Digest, Sha256};
 use spec::{CampaignSpec, SideSpec};
 use std::collections::HashMap;
@@ -35,10 +36,15 @@ pub struct Axis {
     /// The parameter path (one of [`PATHS`]).
     pub param: String,
     /// Its values, in file order.
-    pub values: Vec<f64>,
+    pub values: Vec<Value>,
 }
 
 impl Axis {
+    /// True when the axis takes words (e.g. `noise.pairing`), false for numbers.
+    pub fn is_word(&self) -> bool {
+        WORD_PATHS.iter().any(|(p, _)| *p == self.param)
+    }
+
     /// Column name in the metrics table: the path with dots as underscores.
     pub fn column(&self) -> String {
         Self::column_for(&self.param)
@@ -56,7 +62,7 @@ pub struct RunSpec {
     /// Stable id: the mixed-radix index over the axes.
     pub run_id: u64,
     /// The value on each axis, in axis order.
-    pub values: Vec<f64>,
+    pub values: Vec<Value>,
 }
 
 /// A validated campaign.
@@ -74,12 +80,28 @@ pub struct Campaign {
     pub run_time_limit: Option<Duration>,
     /// Record trajectories, and how often.
     pub recording: Option<Recording>,
+    /// Noise sources and spectral metrics, when the campaign declares `[noise]`.
+    pub noise: Option<Arc<NoiseConfig>>,
     base: Params,
     axes: Vec<Axis>,
     runs: u64,
     declared: Arc<Allocator>,
     thrusters_on_model: bool,
 }
+
+/// A campaign's noise: what to inject and how to measure it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoiseConfig {
+    /// The prototype's sources (the model's follow by the laws).
+    pub decl: NoiseDecl,
+    /// Prototype frequency bands (Hz) for the band-averaged ASD ratios.
+    pub bands_hz: Vec<[f64; 2]>,
+    /// Welch segment length, in control samples.
+    pub welch_segment: usize,
+}
+
+/// Default Welch segment length (control samples).
+pub const DEFAULT_WELCH_SEGMENT: usize = 256;
 
 fn span<T>(s: &Spanned<T>) -> Option<Range<usize>> {
     Some(s.span())
@@ -232,9 +254,72 @@ impl Campaign {
                 1.0e3,
             ),
             model: model_overrides,
+            noise_seed: spec.noise.as_ref().map_or(0, |n| n.seed),
+            noise_pairing: spec
+                .noise
+                .as_ref()
+                .map_or(Default::default(), |n| n.pairing),
         };
         let at = |e: ParamError| loc.error(spans.get(e.path).cloned(), e.to_string());
         base.scenarios().map_err(at)?;
+
+        let noise = match &spec.noise {
+            None => None,
+            Some(n) => {
+                let decl = NoiseDecl {
+                    pairing: n.pairing,
+                    thrust: n.thrust.clone(),
+                    x1: n.x1.clone(),
+                    x2: n.x2.clone(),
+                    phi: n.phi.clone(),
+                };
+                // Noise is drawn at the control instants: fs = 1/Ts'.
+                let fs = 1.0 / base.period_s;
+                let noise_at = || {
+                    let off = text.find("[noise").unwrap_or(text.len());
+                    Some(off..off)
+                };
+                decl.validate(fs)
+                    .map_err(|e| loc.error(noise_at(), format!("[noise]: {e}")))?;
+                let segment = match &n.welch_segment {
+                    Some(w) => {
+                        let v = *w.get_ref() as usize;
+                        if v < 4 || v % 2 != 0 {
+                            return Err(loc.error(
+                                span(w),
+                                format!("welch_segment = {v} must be even and ≥ 4"),
+                            ));
+                        }
+                        v
+                    }
+                    None => DEFAULT_WELCH_SEGMENT,
+                };
+                let bands = n
+                    .bands_hz
+                    .as_ref()
+                    .map_or_else(Vec::new, |b| b.get_ref().clone());
+                let df = fs / segment as f64;
+                for b in &bands {
+                    if !(b[0] >= df && b[1] > b[0] && b[1] <= fs / 2.0) {
+                        let s = n.bands_hz.as_ref().map(|b| b.span());
+                        return Err(loc.error(
+                            s,
+                            format!(
+                                "band [{}, {}] Hz must satisfy {df} ≤ lo < hi ≤ {} Hz (Welch resolution fs/welch_segment to Nyquist at the control rate)",
+                                b[0],
+                                b[1],
+                                fs / 2.0
+                            ),
+                        ));
+                    }
+                }
+                Some(Arc::new(NoiseConfig {
+                    decl,
+                    bands_hz: bands,
+                    welch_segment: segment,
+                }))
+            }
+        };
 
         // Thrusters: declared on one side, solved once (eq. 59).
         let t = &spec.thrusters;
@@ -280,8 +365,7 @@ impl Campaign {
             .map_or(DEFAULT_MAX_RUNS, |m| *m.get_ref());
         for a in &spec.axis {
             let name = a.param.get_ref();
-            let mut probe = base.clone();
-            if !probe.set(name, 0.0) {
+            if !PATHS.contains(&name.as_str()) {
                 return Err(loc.error(
                     span(&a.param),
                     format!(
@@ -303,14 +387,25 @@ impl Campaign {
                     format!("axis '{name}' has no values; give at least one"),
                 ));
             }
+            let mut converted = Vec::with_capacity(values.len());
             for v in values {
+                let value = match v.get_ref() {
+                    spec::AxisValueSpec::Num(x) => Value::Num(*x),
+                    spec::AxisValueSpec::Word(w) => Value::Word(w.clone()),
+                };
                 let mut p = base.clone();
-                p.set(name, *v.get_ref());
+                p.set_value(name, &value)
+                    .map_err(|e| loc.error(span(v), format!("axis '{name}': {e}")))?;
                 if let Err(e) = p.scenarios() {
-                    return Err(
-                        loc.error(span(v), format!("axis '{name}' value {}: {e}", v.get_ref()))
-                    );
+                    return Err(loc.error(span(v), format!("axis '{name}' value {value}: {e}")));
                 }
+                if converted.contains(&value) {
+                    return Err(loc.error(
+                        span(v),
+                        format!("axis '{name}' lists {value} twice; give each value once"),
+                    ));
+                }
+                converted.push(value);
             }
             runs = runs.saturating_mul(values.len() as u64);
             if runs > max_runs {
@@ -324,7 +419,7 @@ impl Campaign {
             }
             axes.push(Axis {
                 param: name.clone(),
-                values: values.iter().map(|v| *v.get_ref()).collect(),
+                values: converted,
             });
         }
 
@@ -352,6 +447,7 @@ impl Campaign {
             source_hash,
             run_time_limit,
             recording: output.trajectories.then_some(Recording { every }),
+            noise,
             base,
             axes,
             runs,
@@ -393,12 +489,18 @@ impl Campaign {
             self.runs
         );
         let mut rest = run_id;
-        let mut values = vec![0.0; self.axes.len()];
+        let mut index = vec![0usize; self.axes.len()];
         for (a, axis) in self.axes.iter().enumerate().rev() {
             let n = axis.values.len() as u64;
-            values[a] = axis.values[(rest % n) as usize];
+            index[a] = (rest % n) as usize;
             rest /= n;
         }
+        let values = self
+            .axes
+            .iter()
+            .zip(index)
+            .map(|(axis, i)| axis.values[i].clone())
+            .collect();
         RunSpec { run_id, values }
     }
 
@@ -406,7 +508,8 @@ impl Campaign {
     pub fn params(&self, run: &RunSpec) -> Params {
         let mut p = self.base.clone();
         for (axis, v) in self.axes.iter().zip(&run.values) {
-            p.set(&axis.param, *v);
+            p.set_value(&axis.param, v)
+                .expect("axis values were checked when the campaign was built");
         }
         p
     }
@@ -441,6 +544,12 @@ impl Campaign {
             divergence_bound: p.divergence_bound,
             time_limit: self.run_time_limit,
             recording: self.recording,
+            noise: self.noise.as_ref().map(|config| NoiseSetup {
+                config: config.clone(),
+                campaign_seed: self.seed,
+                noise_seed: p.noise_seed,
+                pairing: p.noise_pairing,
+            }),
         })
     }
 }

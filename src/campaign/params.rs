@@ -72,7 +72,32 @@ pub struct Params {
     pub divergence_bound: f64,
     /// Model-side overrides.
     pub model: ModelOverrides,
+    /// The run's noise seed.
+    pub noise_seed: u64,
+    /// How model noise relates to prototype noise.
+    pub noise_pairing: crate::noise::Pairing,
 }
+
+/// The value of one axis point: numbers for most paths, words for a few.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    /// A number.
+    Num(f64),
+    /// A word.
+    Word(String),
+}
+
+impl std::fmt::Display for Value {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Value::Num(v) => write!(f, "{v}"),
+            Value::Word(w) => write!(f, "{w}"),
+        }
+    }
+}
+
+/// Paths whose values are words, with the words they take.
+pub const WORD_PATHS: &[(&str, &[&str])] = &[("noise.pairing", &["homologous", "independent"])];
 
 /// Every settable path, for error messages and documentation.
 pub const PATHS: &[&str] = &[
@@ -127,6 +152,8 @@ pub const PATHS: &[&str] = &[
     "model.kp_phi",
     "model.ki_phi",
     "model.kd_phi",
+    "noise.seed",
+    "noise.pairing",
 ];
 
 /// A parameter value that cannot make a scenario.
@@ -147,6 +174,55 @@ fn gain_index(name: &str) -> Option<(usize, usize)> {
 }
 
 impl Params {
+    /// Sets `path` to `value`, or says why it cannot be: an unknown path, a word for a
+    /// numeric path or the reverse, or a seed that is not a whole number.
+    pub fn set_value(&mut self, path: &str, value: &Value) -> Result<(), String> {
+        match (path, value) {
+            ("noise.pairing", Value::Word(w)) => {
+                self.noise_pairing = match w.as_str() {
+                    "homologous" => crate::noise::Pairing::Homologous,
+                    "independent" => crate::noise::Pairing::Independent,
+                    _ => {
+                        return Err(format!(
+                            "noise.pairing is 'homologous' or 'independent', not '{w}'"
+                        ));
+                    }
+                };
+                Ok(())
+            }
+            ("noise.seed", Value::Num(v)) => {
+                if !(v.fract() == 0.0 && *v >= 0.0 && *v < 2f64.powi(53)) {
+                    return Err(format!("noise.seed must be a whole number ≥ 0, got {v}"));
+                }
+                self.noise_seed = *v as u64;
+                Ok(())
+            }
+            (p, Value::Word(w)) => match WORD_PATHS.iter().find(|(wp, _)| *wp == p) {
+                Some(_) => Err(format!("{p} takes a word, not '{w}'")),
+                None if PATHS.contains(&p) => {
+                    Err(format!("{p} takes a number, not the word '{w}'"))
+                }
+                None => Err(format!(
+                    "unknown parameter path '{p}'; expected one of: {}",
+                    PATHS.join(", ")
+                )),
+            },
+            ("noise.pairing", Value::Num(v)) => Err(format!(
+                "noise.pairing takes a word (homologous, independent), not {v}"
+            )),
+            (p, Value::Num(v)) => {
+                if self.set(p, *v) {
+                    Ok(())
+                } else {
+                    Err(format!(
+                        "unknown parameter path '{p}'; expected one of: {}",
+                        PATHS.join(", ")
+                    ))
+                }
+            }
+        }
+    }
+
     /// Sets the scalar at `path`; false if no such path exists.
     pub fn set(&mut self, path: &str, v: f64) -> bool {
         let tm_field = |tm: &mut TmParams, field: &str, v: f64| -> bool {

@@ -28,6 +28,9 @@ pub struct CampaignSpec {
     /// `[model]`: explicit model-side values that override the scaling laws.
     #[serde(default)]
     pub model: Option<ModelSpec>,
+    /// `[noise]`: thruster and sensor noise (section 5), declared on the prototype.
+    #[serde(default)]
+    pub noise: Option<NoiseTableSpec>,
     /// `[output]`: what to write beside the metrics.
     #[serde(default)]
     pub output: Option<OutputSpec>,
@@ -260,6 +263,46 @@ pub struct OutputSpec {
     pub trajectory_every: Option<Spanned<u64>>,
 }
 
+/// `[noise]`: the prototype's noise sources, sampled at the control instants.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseTableSpec {
+    /// `homologous` (default) or `independent`.
+    #[serde(default)]
+    pub pairing: crate::noise::Pairing,
+    /// The run's noise seed (default 0); a grid axis as `noise.seed`.
+    #[serde(default)]
+    pub seed: u64,
+    /// Every thruster's force noise (N/√Hz), each thruster its own stream.
+    #[serde(default)]
+    pub thrust: Option<crate::noise::NoiseSpec>,
+    /// The x1 sensor noise (m/√Hz).
+    #[serde(default)]
+    pub x1: Option<crate::noise::NoiseSpec>,
+    /// The x2 sensor noise (m/√Hz).
+    #[serde(default)]
+    pub x2: Option<crate::noise::NoiseSpec>,
+    /// The φ sensor noise (rad/√Hz).
+    #[serde(default)]
+    pub phi: Option<crate::noise::NoiseSpec>,
+    /// Prototype frequency bands `[lo, hi]` (Hz) over which the ASD ratio is averaged.
+    #[serde(default)]
+    pub bands_hz: Option<Spanned<Vec<[f64; 2]>>>,
+    /// Welch segment length in control samples (default 256, even).
+    #[serde(default)]
+    pub welch_segment: Option<Spanned<u64>>,
+}
+
+/// One value of a grid axis: a number, or a word for word-valued parameters.
+#[derive(Debug, Deserialize, Clone, PartialEq)]
+#[serde(untagged)]
+pub enum AxisValueSpec {
+    /// A number (integers are read as numbers too).
+    Num(f64),
+    /// A word, e.g. `"independent"` for `noise.pairing`.
+    Word(String),
+}
+
 /// `[[axis]]`: one grid axis over a scalar parameter.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -267,5 +310,5 @@ pub struct AxisSpec {
     /// Parameter path, e.g. `scaling.lambda_t` or `controller.kp_x`.
     pub param: Spanned<String>,
     /// The values, in order.
-    pub values: Spanned<Vec<Spanned<f64>>>,
+    pub values: Spanned<Vec<Spanned<AxisValueSpec>>>,
 }

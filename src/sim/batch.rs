@@ -18,6 +18,10 @@ pub struct RunRecord {
     pub run: RunSpec,
     /// λ_M, λ_x, λ_x1, λ_t of the run (after axis values).
     pub lambda: [f64; 4],
+    /// The run's noise seed.
+    pub noise_seed: u64,
+    /// The run's noise pairing.
+    pub noise_pairing: crate::noise::Pairing,
     /// Its result.
     pub result: PairResult,
 }
@@ -84,6 +88,8 @@ pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
     RunRecord {
         run,
         lambda: params.lambda,
+        noise_seed: params.noise_seed,
+        noise_pairing: params.noise_pairing,
         result,
     }
 }

@@ -14,8 +14,12 @@
 pub mod batch;
 
 use crate::allocation::{AllocationKernel, Allocator};
+use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
-use crate::metrics::{Accumulator, ChannelMetrics};
+use crate::metrics::{Accumulator, ChannelMetrics, NoiseMetrics, noise_metrics};
+use crate::noise::{
+    Channel as NoiseChannel, NoisePair, NoiseScaling, NoiseSource, Pairing, SourceId,
+};
 use crate::plant::{Input, NX, idx};
 use crate::scaling::Factors;
 use crate::scenario::{Scenario, Timing};
@@ -75,6 +79,19 @@ pub struct Recording {
     pub every: u64,
 }
 
+/// The noise of one run: the campaign's declaration and this run's seed and pairing.
+#[derive(Debug, Clone)]
+pub struct NoiseSetup {
+    /// What to inject and how to measure it.
+    pub config: Arc<NoiseConfig>,
+    /// The campaign seed.
+    pub campaign_seed: u64,
+    /// The run's noise seed.
+    pub noise_seed: u64,
+    /// Homologous or independent realisations.
+    pub pairing: Pairing,
+}
+
 /// Everything a paired run needs.
 #[derive(Debug, Clone)]
 pub struct PairSetup {
@@ -90,6 +107,8 @@ pub struct PairSetup {
     pub time_limit: Option<Duration>,
     /// Record trajectories.
     pub recording: Option<Recording>,
+    /// Thruster and sensor noise, if any.
+    pub noise: Option<NoiseSetup>,
 }
 
 /// Effort and events of a paired run, reported beside its metrics.
@@ -133,6 +152,8 @@ pub struct PairResult {
     pub stats: RunStats,
     /// Trajectories, when recorded.
     pub trajectory: Option<Trajectory>,
+    /// Spectral metrics, when the run has noise.
+    pub noise: Option<NoiseMetrics>,
 }
 
 impl PairResult {
@@ -150,6 +171,7 @@ impl PairResult {
             metrics: [nan; 6],
             stats: RunStats::default(),
             trajectory: None,
+            noise: None,
         }
     }
 }
@@ -167,6 +189,15 @@ struct Runner {
     control_wrench: [f64; 3],
     pulse: [f64; 3],
     clipped: f64,
+    /// Columns of A, to add the thrust noise's wrench.
+    wrench_cols: Vec<[f64; 3]>,
+    /// One source per thruster, or none.
+    thrust_noise: Vec<NoiseSource>,
+    /// Sensor sources for (x1, x2, φ).
+    sensor_noise: [Option<NoiseSource>; 3],
+    /// (x, y, φ, x1, x2) at each control instant, when spectra are wanted.
+    samples: Vec<[f64; 5]>,
+    record_samples: bool,
 }
 
 impl Runner {
@@ -186,6 +217,19 @@ impl Runner {
             control_wrench: [0.0; 3],
             pulse: s.disturbance.wrench,
             clipped: 0.0,
+            wrench_cols: (0..side.allocator.thruster_count())
+                .map(|j| {
+                    [
+                        side.allocator.a()[(0, j)],
+                        side.allocator.a()[(1, j)],
+                        side.allocator.a()[(2, j)],
+                    ]
+                })
+                .collect(),
+            thrust_noise: Vec::new(),
+            sensor_noise: [None, None, None],
+            samples: Vec::new(),
+            record_samples: false,
         })
     }
 
@@ -193,11 +237,33 @@ impl Runner {
     #[inline(always)]
     fn step(&mut self, k: u64) {
         if k % self.timing.steps_per_control == 0 {
-            let measured = [self.x[idx::X1], self.x[idx::X2], self.x[idx::PHI]];
+            if self.record_samples {
+                self.samples.push(self.coords());
+            }
+            let mut measured = [self.x[idx::X1], self.x[idx::X2], self.x[idx::PHI]];
+            for (m, src) in measured.iter_mut().zip(&mut self.sensor_noise) {
+                if let Some(src) = src {
+                    *m += src.next_sample();
+                }
+            }
             let u = self.ctrl.update(&mut self.pid, measured);
             let out = self.alloc.allocate(u, &mut self.thrust);
             self.control_wrench = out.applied;
             self.clipped += out.clipped;
+            // Thruster noise perturbs each delivered thrust, held with it until the next
+            // instant; its wrench adds to the commanded one through A.
+            for ((t, src), col) in self
+                .thrust
+                .iter_mut()
+                .zip(&mut self.thrust_noise)
+                .zip(&self.wrench_cols)
+            {
+                let n = src.next_sample();
+                *t += n;
+                for (w, c) in self.control_wrench.iter_mut().zip(col) {
+                    *w += c * n;
+                }
+            }
         }
         let on = k >= self.timing.pulse_start_step && k < self.timing.pulse_end_step;
         let mut u = Input::zero();
@@ -228,6 +294,11 @@ pub fn run_pair(setup: &PairSetup) -> PairResult {
         ));
     }
     let f = &setup.factors;
+    if let Some(noise) = &setup.noise
+        && let Err(e) = attach_noise(noise, f, &setup.prototype.scenario, &mut p, &mut m)
+    {
+        return PairResult::invalid(format!("noise: {e}"));
+    }
     let mut acc = Accumulator::new([
         f.length(),
         f.length(),
@@ -305,9 +376,26 @@ pub fn run_pair(setup: &PairSetup) -> PairResult {
             }
         }
     }
+    let noise = setup.noise.as_ref().map(|n| {
+        let scale = [
+            f.length(),
+            f.length(),
+            f.angle(),
+            f.tm_length(),
+            f.tm_length(),
+        ];
+        noise_metrics(
+            &p.samples,
+            &m.samples,
+            scale,
+            1.0 / setup.prototype.scenario.control_period_s,
+            &n.config,
+        )
+    });
     PairResult {
         status,
         message,
+        noise,
         metrics: acc.finish(),
         stats: RunStats {
             steps: done,
@@ -318,4 +406,55 @@ pub fn run_pair(setup: &PairSetup) -> PairResult {
         },
         trajectory: traj,
     }
+}
+
+/// Builds both sides' noise sources for one run, each from (campaign seed, noise seed,
+/// source id) and scaled by its quantity's λ: thrusts by λ_F, x_i by λ_x1, φ by 1.
+fn attach_noise(
+    n: &NoiseSetup,
+    f: &Factors,
+    prototype: &Scenario,
+    p: &mut Runner,
+    m: &mut Runner,
+) -> Result<(), crate::noise::NoiseError> {
+    let fs = 1.0 / prototype.control_period_s;
+    let pair = |spec, lambda_q, source| {
+        NoisePair::new(
+            spec,
+            fs,
+            NoiseScaling::new(lambda_q, f.time())?,
+            n.pairing,
+            n.campaign_seed,
+            n.noise_seed,
+            source,
+        )
+    };
+    let decl = &n.config.decl;
+    if let Some(spec) = &decl.thrust {
+        for j in 0..p.thrust.len() {
+            let np = pair(spec, f.force(), SourceId::Thrust(j as u16))?;
+            p.thrust_noise.push(np.prototype);
+            m.thrust_noise.push(np.model);
+        }
+    }
+    for (i, (spec, ch, lambda)) in [
+        (&decl.x1, NoiseChannel::X1, f.tm_length()),
+        (&decl.x2, NoiseChannel::X2, f.tm_length()),
+        (&decl.phi, NoiseChannel::Phi, f.angle()),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        if let Some(spec) = spec {
+            let np = pair(spec, lambda, SourceId::Sensor(ch))?;
+            p.sensor_noise[i] = Some(np.prototype);
+            m.sensor_noise[i] = Some(np.model);
+        }
+    }
+    let n_ctrl = p.timing.steps.div_ceil(p.timing.steps_per_control) as usize;
+    for r in [p, m] {
+        r.record_samples = true;
+        r.samples.reserve_exact(n_ctrl);
+    }
+    Ok(())
 }
