@@ -2,9 +2,11 @@
 //! Tables 2–5, the homogeneity of eqs. (5), (7), (54), and malformed inputs.
 
 use dfsim::dimensions::{
-    Analysis, BaseDim, DEFAULT_BASICS, Dimension, DimensionError, Equation, EquationSet, Factors,
-    Issue, OutputFormat, RatMatrix, Registry, ScalingTable, Source, Term, Variable, eq5, eq7, eq54,
+    Analysis, BaseDim, DEFAULT_BASICS, Dimension, DimensionError, Equation, EquationSet, Issue,
+    OutputFormat, PAPER_GROUP1, PAPER_GROUP2, RatMatrix, Registry, ScalingTable, Source, Term,
+    Variable, basic_values, eq5, eq7, eq54,
 };
+use dfsim::scaling::{FactorError, Factors};
 use num_rational::Rational64;
 use proptest::prelude::*;
 
@@ -182,7 +184,7 @@ fn table2_follows_from_eq54() {
 
 #[test]
 fn table3_basic_parameters() {
-    let t = ScalingTable::new(&Factors::paper_group1());
+    let t = ScalingTable::new(&PAPER_GROUP1);
     let v = |id| t.row(id).unwrap().value;
     assert!(close(v("inertia_sc_z_kg_m2"), 0.0125));
     assert!(close(640.0 * v("inertia_sc_z_kg_m2"), 8.0)); // I'_z = 640 kg·m² → I_z = 8
@@ -195,10 +197,7 @@ fn table3_basic_parameters() {
 
 #[test]
 fn table4_two_groups() {
-    for (factors, lambda_k, lambda_fx) in [
-        (Factors::paper_group1(), 1.0, 0.05),
-        (Factors::paper_group2(), 100.0, 5.0),
-    ] {
+    for (factors, lambda_k, lambda_fx) in [(PAPER_GROUP1, 1.0, 0.05), (PAPER_GROUP2, 100.0, 5.0)] {
         let t = ScalingTable::new(&factors);
         let v = |id| t.row(id).unwrap().value;
         assert!(close(v("stiffness_tm1_per_s2"), lambda_k));
@@ -207,7 +206,7 @@ fn table4_two_groups() {
         assert!(close(v("disturbance_force_x_n"), lambda_fx));
     }
     // K' = −0.00015 s^-2 and F'_x = 100 μN give K = −0.015 s^-2 and F_x = 500 μN in Group 2.
-    let g2 = ScalingTable::new(&Factors::paper_group2());
+    let g2 = ScalingTable::new(&PAPER_GROUP2);
     assert!(close(
         -0.00015 * g2.row("stiffness_tm1_per_s2").unwrap().value,
         -0.015
@@ -230,17 +229,14 @@ fn table5_control_laws() {
     ];
     let group1 = [0.2, 0.2, 0.0125, 0.2, 0.2, 0.0125, 0.2, 0.2, 0.0125];
     let group2 = [20.0, 20.0, 1.25, 200.0, 200.0, 12.5, 2.0, 2.0, 0.125];
-    for (factors, expect) in [
-        (Factors::paper_group1(), group1),
-        (Factors::paper_group2(), group2),
-    ] {
+    for (factors, expect) in [(PAPER_GROUP1, group1), (PAPER_GROUP2, group2)] {
         let t = ScalingTable::new(&factors);
         for (id, e) in ids.iter().zip(expect) {
             let got = t.row(id).unwrap().value;
             assert!(
                 close(got, e),
                 "{id}: {got} vs {e} at λ_t = {}",
-                factors.lambda_t()
+                factors.lambda_t
             );
         }
     }
@@ -261,10 +257,7 @@ fn table7_gains_follow_the_laws_with_kp_phi_corrected() {
         ("disturbance_duration_s", 10.0, 10.0, 1.0),
     ];
     let a = Analysis::standard();
-    let (g1, g2) = (
-        Factors::paper_group1().values(),
-        Factors::paper_group2().values(),
-    );
+    let (g1, g2) = (basic_values(&PAPER_GROUP1), basic_values(&PAPER_GROUP2));
     for (id, p, m1, m2) in rows {
         let law = a.law(id).unwrap();
         assert!((law.scale(p, &g1) - m1).abs() < 1e-9 * m1, "{id} group 1");
@@ -305,13 +298,16 @@ fn eq7_forces_exactly_lambda_x1_equals_lambda_x() {
     // Both test-mass rows force it.
     assert_eq!(c.witnesses.len(), 2);
     assert_eq!(c.witnesses[1].reference, "ẍ'_2");
-    assert!(c.holds(&Factors::paper_group1().values(), 1e-12));
-    assert!(!c.holds(&Factors::new(0.2, 0.25, 0.5, 1.0).unwrap().values(), 1e-12));
+    assert!(c.holds(&basic_values(&PAPER_GROUP1), 1e-12));
+    assert!(!c.holds(
+        &basic_values(&Factors::new(0.2, 0.25, 0.5, 1.0).unwrap()),
+        1e-12
+    ));
 }
 
 #[test]
 fn scaling_table_reports_the_eq7_constraint() {
-    let ok = ScalingTable::new(&Factors::paper_group2());
+    let ok = ScalingTable::new(&PAPER_GROUP2);
     assert_eq!(ok.constraints.len(), 1);
     assert_eq!(ok.constraints[0].statement, "λ_x1 = λ_x");
     assert!(ok.constraints[0].holds);
@@ -454,7 +450,10 @@ fn factors_must_be_finite_and_positive() {
     for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         assert!(matches!(
             Factors::new(0.2, bad, 0.25, 1.0),
-            Err(DimensionError::InvalidFactor { name: "λ_x", .. })
+            Err(FactorError {
+                name: "lambda_x",
+                ..
+            })
         ));
     }
 }
@@ -471,7 +470,7 @@ fn laws_are_independent_of_the_choice_of_basics() {
         "rate_sc_rad_per_s",
     ];
     let alt = Analysis::new(&vars, &alt_ids).unwrap();
-    let g = Factors::new(0.3, 0.7, 1.9, 0.45).unwrap().values();
+    let g = basic_values(&Factors::new(0.3, 0.7, 1.9, 0.45).unwrap());
     let alt_values: Vec<f64> = alt_ids
         .iter()
         .map(|id| std.law(id).unwrap().eval(&g))
@@ -490,7 +489,7 @@ fn laws_are_independent_of_the_choice_of_basics() {
 
 #[test]
 fn renderers() {
-    let t = ScalingTable::new(&Factors::paper_group1());
+    let t = ScalingTable::new(&PAPER_GROUP1);
     let text = t.render(OutputFormat::Text);
     assert!(text.contains("λ_M = 0.2 (M')"));
     let iz = text
@@ -549,7 +548,7 @@ proptest! {
         m in factor(), x in factor(), x1 in factor(), t in factor(),
         value in -1e6f64..1e6,
     ) {
-        let g = Factors::new(m, x, x1, t).unwrap().values();
+        let g = basic_values(&Factors::new(m, x, x1, t).unwrap());
         for (_, law) in Analysis::standard().laws() {
             let back = law.unscale(law.scale(value, &g), &g);
             prop_assert!((back - value).abs() <= 1e-12 * value.abs().max(1e-300));
@@ -570,8 +569,127 @@ proptest! {
         let expect = a.law(u.id).unwrap() * &a.law(v.id).unwrap().pow(p);
         prop_assert_eq!(&law, &expect);
         // And numerically.
-        let g = Factors::new(m, x, x1, t).unwrap().values();
+        let g = basic_values(&Factors::new(m, x, x1, t).unwrap());
         let rhs = a.law(u.id).unwrap().eval(&g) * a.law(v.id).unwrap().eval(&g).powf(half_p as f64 / 2.0);
         prop_assert!((law.eval(&g) - rhs).abs() <= 1e-9 * rhs);
+    }
+}
+
+/// Each runtime shortcut of `scaling::Factors` beside the registry variables it scales.
+#[allow(clippy::type_complexity)]
+const RUNTIME_LAWS: [(&str, fn(&Factors) -> f64, &[&str]); 17] = [
+    (
+        "mass",
+        Factors::mass,
+        &["mass_sc_kg", "mass_tm1_kg", "mass_tm2_kg"],
+    ),
+    (
+        "length",
+        Factors::length,
+        &["disp_sc_x_m", "pos_tm1_x_m", "pos_tm2_y_m"],
+    ),
+    (
+        "tm_length",
+        Factors::tm_length,
+        &["disp_tm1_m", "disp_tm2_m"],
+    ),
+    ("inertia", Factors::inertia, &["inertia_sc_z_kg_m2"]),
+    (
+        "stiffness",
+        Factors::stiffness,
+        &["stiffness_tm1_per_s2", "stiffness_tm2_per_s2"],
+    ),
+    (
+        "force",
+        Factors::force,
+        &[
+            "force_sc_x_n",
+            "force_sc_y_n",
+            "disturbance_force_x_n",
+            "force_thruster_n",
+        ],
+    ),
+    (
+        "tm_force",
+        Factors::tm_force,
+        &["force_tm1_n", "force_tm2_n"],
+    ),
+    (
+        "torque",
+        Factors::torque,
+        &["torque_sc_z_nm", "disturbance_torque_z_nm"],
+    ),
+    (
+        "kp_translation",
+        Factors::kp_translation,
+        &["gain_p_x_n_per_m", "gain_p_y_n_per_m"],
+    ),
+    (
+        "ki_translation",
+        Factors::ki_translation,
+        &["gain_i_x_n_per_m_s", "gain_i_y_n_per_m_s"],
+    ),
+    (
+        "kd_translation",
+        Factors::kd_translation,
+        &["gain_d_x_n_s_per_m", "gain_d_y_n_s_per_m"],
+    ),
+    (
+        "kp_rotation",
+        Factors::kp_rotation,
+        &["gain_p_phi_nm_per_rad"],
+    ),
+    (
+        "ki_rotation",
+        Factors::ki_rotation,
+        &["gain_i_phi_nm_per_rad_s"],
+    ),
+    (
+        "kd_rotation",
+        Factors::kd_rotation,
+        &["gain_d_phi_nm_s_per_rad"],
+    ),
+    (
+        "time",
+        Factors::time,
+        &[
+            "time_s",
+            "control_period_s",
+            "integration_step_s",
+            "disturbance_duration_s",
+        ],
+    ),
+    (
+        "frequency",
+        Factors::frequency,
+        &["rate_sc_rad_per_s", "corner_freq_sensor_hz"],
+    ),
+    (
+        "angle",
+        Factors::angle,
+        &["angle_sc_rad", "angle_tm1_axis_rad"],
+    ),
+];
+
+proptest! {
+    /// The shortcuts the simulation applies (eqs. 39, 56) are the laws the dimension
+    /// matrix gives, to round-off, for any factors.
+    #[test]
+    fn runtime_laws_equal_the_derived_laws(
+        m in factor(), x in factor(), x1 in factor(), t in factor(),
+    ) {
+        let a = Analysis::standard();
+        let f = Factors::new(m, x, x1, t).unwrap();
+        let g = basic_values(&f);
+        for (name, runtime, ids) in RUNTIME_LAWS {
+            for id in ids {
+                let derived = a.law(id).unwrap().eval(&g);
+                let fast = runtime(&f);
+                prop_assert!(
+                    (fast - derived).abs() <= 8.0 * f64::EPSILON * derived.abs(),
+                    "Factors::{name} = {fast} but the law of {id} gives {derived}"
+                );
+            }
+        }
     }
 }

@@ -14,7 +14,8 @@
 //! ASCII (`phi`), so no `confusable_idents` allowance is needed.
 //!
 //! ```
-//! use dfsim::dimensions::{Factors, OutputFormat, ScalingTable};
+//! use dfsim::dimensions::{OutputFormat, ScalingTable};
+//! use dfsim::scaling::Factors;
 //! let factors = Factors::new(0.2, 0.25, 0.25, 1.0).unwrap();
 //! let table = ScalingTable::new(&factors);
 //! let iz = table.row("inertia_sc_z_kg_m2").unwrap();
@@ -38,7 +39,30 @@ pub use equations::{
 };
 pub use linalg::{RatMatrix, Rref};
 pub use registry::{Registry, Source, Variable};
-pub use table::{ConstraintCheck, FactorValue, Factors, OutputFormat, ScalingRow, ScalingTable};
+pub use table::{ConstraintCheck, FactorValue, OutputFormat, ScalingRow, ScalingTable};
+
+use crate::scaling::Factors;
+
+/// The paper's Group 1 (Tables 3–5): `λ_M = 0.2`, `λ_x = λ_x1 = 0.25`, `λ_t = 1`.
+pub const PAPER_GROUP1: Factors = Factors {
+    lambda_m: 0.2,
+    lambda_x: 0.25,
+    lambda_x1: 0.25,
+    lambda_t: 1.0,
+};
+
+/// The paper's Group 2 (Tables 4, 5): Group 1 with `λ_t = 0.1`.
+pub const PAPER_GROUP2: Factors = Factors {
+    lambda_t: 0.1,
+    ..PAPER_GROUP1
+};
+
+/// `[λ_M, λ_x, λ_x1, λ_t]`: the order of [`DEFAULT_BASICS`], which every law of
+/// [`Analysis::standard`] uses for its exponents, so `law.eval(&basic_values(f))` is the
+/// law's value for the runtime factors `f`.
+pub fn basic_values(f: &Factors) -> [f64; 4] {
+    [f.lambda_m, f.lambda_x, f.lambda_x1, f.lambda_t]
+}
 
 /// Unusable input to the dimensional analysis; each message says how to fix it.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -91,14 +115,6 @@ pub enum DimensionError {
         symbol: String,
         /// Its dimension.
         dimension: String,
-    },
-    /// A scale factor that is not a finite positive number.
-    #[error("scale factor {name} must be finite and positive, got {value}")]
-    InvalidFactor {
-        /// Factor symbol, e.g. `λ_M`.
-        name: &'static str,
-        /// The value given.
-        value: f64,
     },
     /// An output format name that is not known.
     #[error("unknown format '{name}'; expected one of text, json, csv")]

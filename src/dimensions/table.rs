@@ -11,74 +11,13 @@ use serde::ser::{SerializeMap, Serializer};
 
 use super::DimensionError;
 use super::analysis::Analysis;
+use super::basic_values;
 use super::dimension::Dimension;
 use super::equations::paper_equations;
+use crate::scaling::Factors;
 
 /// Relative tolerance for a constraint such as `λ_x1 = λ_x` to count as met.
 const CONSTRAINT_REL_TOL: f64 = 1e-12;
-
-/// Values of the four basic scale factors `λ_M`, `λ_x`, `λ_x1`, `λ_t` (section 3.3.1).
-///
-/// Each is model over prototype (eq. 38) and must be finite and positive; construction
-/// checks this so that every law evaluates to a finite positive number.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Factors {
-    values: [f64; 4],
-}
-
-impl Factors {
-    /// `λ_M`, `λ_x`, `λ_x1`, `λ_t`, in the order of [`DEFAULT_BASICS`](super::DEFAULT_BASICS).
-    pub fn new(
-        lambda_m: f64,
-        lambda_x: f64,
-        lambda_x1: f64,
-        lambda_t: f64,
-    ) -> Result<Self, DimensionError> {
-        let values = [lambda_m, lambda_x, lambda_x1, lambda_t];
-        let names = ["λ_M", "λ_x", "λ_x1", "λ_t"];
-        for (name, value) in names.into_iter().zip(values) {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(DimensionError::InvalidFactor { name, value });
-            }
-        }
-        Ok(Factors { values })
-    }
-
-    /// The paper's Group 1 (Tables 3–5): `λ_M = 0.2`, `λ_x = λ_x1 = 0.25`, `λ_t = 1`.
-    pub fn paper_group1() -> Self {
-        Factors::new(0.2, 0.25, 0.25, 1.0).expect("positive factors")
-    }
-
-    /// The paper's Group 2 (Tables 4, 5): Group 1 with `λ_t = 0.1`.
-    pub fn paper_group2() -> Self {
-        Factors::new(0.2, 0.25, 0.25, 0.1).expect("positive factors")
-    }
-
-    /// Mass factor `λ_M`.
-    pub fn lambda_m(&self) -> f64 {
-        self.values[0]
-    }
-
-    /// Body-frame length factor `λ_x`.
-    pub fn lambda_x(&self) -> f64 {
-        self.values[1]
-    }
-
-    /// Test-mass-frame length factor `λ_x1`.
-    pub fn lambda_x1(&self) -> f64 {
-        self.values[2]
-    }
-
-    /// Time factor `λ_t`.
-    pub fn lambda_t(&self) -> f64 {
-        self.values[3]
-    }
-
-    /// The four values, in the order every standard law's exponents use.
-    pub fn values(&self) -> [f64; 4] {
-        self.values
-    }
-}
 
 /// A basic factor and its value, as shown in the table's header.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -182,7 +121,7 @@ pub struct ScalingTable {
 impl ScalingTable {
     /// The table of the standard registry for the paper's four basic factors.
     pub fn new(factors: &Factors) -> Self {
-        ScalingTable::with_analysis(&Analysis::standard(), &factors.values())
+        ScalingTable::with_analysis(&Analysis::standard(), &basic_values(factors))
     }
 
     /// The table of any analysis; `values` holds one positive value per basic, in order.
