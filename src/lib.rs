@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod allocation;
+pub mod audit;
 pub mod campaign;
 pub mod controller;
 pub mod dataset;

@@ -363,6 +363,23 @@ impl Analysis {
         self.variables.iter().zip(&self.laws)
     }
 
+    /// A law's exponents written over the basic variables, e.g. `x'^-1·x'_1` for the
+    /// constraint law `λ_x^-1·λ_x1`: the dimensionless group whose equality between model
+    /// and prototype the law expresses.
+    pub fn monomial(&self, law: &ScaleLaw) -> String {
+        assert_eq!(
+            law.factors(),
+            &self.factor_symbols[..],
+            "law over other basics"
+        );
+        product_string(
+            self.basics
+                .iter()
+                .map(|b| b.symbol)
+                .zip(law.exponents().iter().copied()),
+        )
+    }
+
     /// The scaling law of any dimension the basics span: solves `B e = d`.
     ///
     /// `None` when the dimension lies outside their span.

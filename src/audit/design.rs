@@ -1,0 +1,1 @@
+//! Facility design constraints (placeholder).
