@@ -1,7 +1,8 @@
 //! The `dfsim` command line: parse, load, run, report, exit with a status.
 //!
 //! Exit status: 0 when every run is ok, 1 when some runs failed, 2 for unusable input or
-//! an I/O failure.
+//! an I/O failure. `audit` and `design` exit 1 when they find a distortion or a factor
+//! outside the facility's range.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -54,6 +55,43 @@ enum Command {
         /// The campaign file (TOML).
         campaign: PathBuf,
     },
+    /// Print every variable's scale factor, its law and its value (eqs. 39, 56).
+    Scaling {
+        /// λ_M, mass factor (model over prototype).
+        #[arg(long)]
+        lambda_m: f64,
+        /// λ_x, body-frame length factor.
+        #[arg(long)]
+        lambda_x: f64,
+        /// λ_x1, test-mass-frame length factor.
+        #[arg(long)]
+        lambda_x1: f64,
+        /// λ_t, time factor.
+        #[arg(long)]
+        lambda_t: f64,
+        /// Output format.
+        #[arg(long, default_value = "text", value_parser = ["text", "json", "csv"])]
+        format: String,
+    },
+    /// Check a campaign's model values against the scaling laws; exit 1 on any distortion.
+    Audit {
+        /// The campaign file (TOML).
+        campaign: PathBuf,
+        /// Output format.
+        #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+        format: String,
+    },
+    /// Print the basic factors a facility admits (eqs. 40-47); exit 1 if a campaign's fall outside.
+    Design {
+        /// The design file (TOML with [facility] and [prototype]).
+        facility: PathBuf,
+        /// A campaign whose factors to check.
+        #[arg(long)]
+        campaign: Option<PathBuf>,
+        /// Output format.
+        #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+        format: String,
+    },
 }
 
 /// An error that means the input or the environment is unusable (exit status 2).
@@ -95,6 +133,13 @@ fn run(
     fail_fast: bool,
 ) -> Result<ExitCode> {
     let mut campaign = load(campaign_path)?;
+    let audit = dfsim::audit::audit(&campaign);
+    if !quiet && !audit.is_consistent() {
+        eprintln!(
+            "dfsim: warning: distorted model; the runs go on\n{}",
+            audit.to_text()
+        );
+    }
     if trajectories && campaign.recording.is_none() {
         campaign.set_recording(Some(Recording { every: 1 }));
     }
@@ -216,6 +261,35 @@ fn plan(path: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn scaling(lambda: [f64; 4], format: &str) -> Result<ExitCode> {
+    let factors = dfsim::scaling::Factors::new(lambda[0], lambda[1], lambda[2], lambda[3])?;
+    let table = dfsim::dimensions::ScalingTable::new(&factors);
+    print!("{}", table.render(format.parse()?));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn audit(path: &Path, format: &str) -> Result<ExitCode> {
+    let report = dfsim::audit::audit(&load(path)?);
+    match format {
+        "json" => println!("{}", report.to_json()),
+        _ => print!("{}", report.to_text()),
+    }
+    Ok(ExitCode::from(u8::from(!report.is_consistent())))
+}
+
+fn design(path: &Path, campaign: Option<&Path>, format: &str) -> Result<ExitCode> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read design file {}", path.display()))?;
+    let spec = dfsim::audit::design::DesignSpec::from_toml(&text, &path.display().to_string())?;
+    let campaign = campaign.map(load).transpose()?;
+    let report = dfsim::audit::design::DesignReport::new(&spec, campaign.as_ref());
+    match format {
+        "json" => println!("{}", report.to_json()),
+        _ => print!("{}", report.to_text()),
+    }
+    Ok(ExitCode::from(u8::from(!report.is_ok())))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -228,6 +302,19 @@ fn main() -> ExitCode {
             fail_fast,
         } => run(&campaign, &out, threads, trajectories, quiet, fail_fast),
         Command::Plan { campaign } => plan(&campaign),
+        Command::Scaling {
+            lambda_m,
+            lambda_x,
+            lambda_x1,
+            lambda_t,
+            format,
+        } => scaling([lambda_m, lambda_x, lambda_x1, lambda_t], &format),
+        Command::Audit { campaign, format } => audit(&campaign, &format),
+        Command::Design {
+            facility,
+            campaign,
+            format,
+        } => design(&facility, campaign.as_deref(), &format),
     };
     match result {
         Ok(code) => code,
