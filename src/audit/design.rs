@@ -282,7 +282,10 @@ impl DesignSpec {
             let mut lambda = base;
             let mut rest = k;
             for a in axes.iter().rev() {
-                let v = a.values[rest % a.values.len()];
+                // scaling.* paths take numbers; the campaign refuses words there.
+                let crate::campaign::Value::Num(v) = a.values[rest % a.values.len()] else {
+                    unreachable!("scaling axes hold numbers")
+                };
                 rest /= a.values.len();
                 let i = ["scaling.lambda_m", "scaling.lambda_x", "scaling.lambda_x1"]
                     .iter()
