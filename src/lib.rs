@@ -13,3 +13,4 @@ pub mod real;
 pub mod scaling;
 pub mod scenario;
 pub mod sim;
+pub mod testbed;
