@@ -381,10 +381,8 @@ impl PhysicalTestbed {
     /// run ends with a non-finite status rather than a panic.
     pub fn derivative(&self, x: &[f64; NX], u: &Input<f64>, dx: &mut [f64; NX]) {
         let qdd = self.accelerations(x, u);
-        for k in 0..NQ {
-            dx[k] = x[NQ + k];
-            dx[NQ + k] = qdd[k];
-        }
+        dx[..NQ].copy_from_slice(&x[NQ..]);
+        dx[NQ..].copy_from_slice(&qdd);
     }
 
     /// One classical fourth-order Runge–Kutta step of length `h` with `u` held.
