@@ -346,6 +346,11 @@ fn physical_response_converges_to_the_ideal_plant_as_m_over_m_vanishes() {
         assert!(a < 1e-4, "{a:e}");
         assert!((a / b - 10.0).abs() < 0.5, "ratio {}", a / b);
     }
+    // The realistic pendulum (0.5 kg on 100 kg, m/M = 5e-3) is where the error stops being
+    // negligible: the open-loop pulse response departs from the ideal plant by a few percent.
+    let real = pulse_error(5e-3, 1.0);
+    eprintln!("m/M = 5e-3 (0.5 kg pendulums): error {real:.3e}");
+    assert!(real > 1e-2 && real < 5e-2, "{real:e}");
 }
 
 /// The design solver on the Table 3 testbed, Groups 1 and 2, for a 0.5 kg, e = 0.1 m uniform
