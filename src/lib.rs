@@ -9,6 +9,7 @@ pub mod dimensions;
 pub mod metrics;
 pub mod output;
 pub mod plant;
+pub mod plot;
 pub mod real;
 pub mod scaling;
 pub mod scenario;

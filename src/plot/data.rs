@@ -1,0 +1,491 @@
+//! Reading the metrics and trajectories datasets back into plain structs.
+//!
+//! The figures never see Arrow types: a run's trajectory becomes two [`SystemTrace`]s,
+//! and the metrics become a [`MetricsTable`] of named columns. Column names and meaning
+//! are those of [`crate::dataset`].
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use arrow_array::cast::AsArray;
+use arrow_array::types::Int32Type;
+use arrow_array::{Array, ArrayRef, BooleanArray, RecordBatch};
+use arrow_schema::DataType;
+use parquet::arrow::ProjectionMask;
+use parquet::arrow::arrow_reader::{ArrowPredicateFn, ParquetRecordBatchReaderBuilder, RowFilter};
+
+use super::error::PlotError;
+use crate::output::{OutputError, list_parts};
+
+/// The five plotted quantities, in panel order: (column, label, SI unit).
+pub const QUANTITIES: [(&str, &str, &str); 5] = [
+    ("x", "x", "m"),
+    ("y", "y", "m"),
+    ("phi", "φ", "rad"),
+    ("x1", "x1", "m"),
+    ("x2", "x2", "m"),
+];
+
+/// One system's samples of one run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SystemTrace {
+    /// Prototype-equivalent time t' = t/λ_t (s), column `t_s`.
+    pub t_s: Vec<f64>,
+    /// The system's own time (s), column `raw_t_s`.
+    pub raw_t_s: Vec<f64>,
+    /// x, y, φ, x1, x2 in prototype units (the model's scaled up), columns `x` … `x2`.
+    pub scaled: [Vec<f64>; 5],
+    /// x, y, φ, x1, x2 as the system ran, columns `raw_x` … `raw_x2`.
+    pub raw: [Vec<f64>; 5],
+}
+
+impl SystemTrace {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.t_s.len()
+    }
+
+    /// Whether no sample was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.t_s.is_empty()
+    }
+}
+
+/// Both sides of one paired run, sorted by time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunTrajectory {
+    /// The run id.
+    pub run_id: u64,
+    /// The space prototype.
+    pub prototype: SystemTrace,
+    /// The ground model.
+    pub model: SystemTrace,
+}
+
+fn open(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, PlotError> {
+    let file = File::open(path).map_err(|source| PlotError::Io {
+        action: "read",
+        path: path.to_path_buf(),
+        source,
+    })?;
+    ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| OutputError::parquet(path, e).into())
+}
+
+fn parts(dataset: &Path, hint: &'static str) -> Result<Vec<PathBuf>, PlotError> {
+    let parts = list_parts(dataset)?;
+    if parts.is_empty() {
+        return Err(PlotError::EmptyDataset {
+            dataset: dataset.to_path_buf(),
+            hint,
+        });
+    }
+    Ok(parts.into_iter().map(|p| p.path).collect())
+}
+
+fn column<'a>(
+    batch: &'a RecordBatch,
+    name: &str,
+    table: &'static str,
+) -> Result<&'a ArrayRef, PlotError> {
+    batch.column_by_name(name).ok_or_else(|| PlotError::Column {
+        column: name.to_string(),
+        table,
+        known: batch
+            .schema()
+            .fields()
+            .iter()
+            .map(|f| f.name().clone())
+            .collect(),
+    })
+}
+
+fn f64s(batch: &RecordBatch, name: &str) -> Result<Vec<f64>, PlotError> {
+    let c = column(batch, name, "trajectories")?;
+    let a = c
+        .as_primitive_opt::<arrow_array::types::Float64Type>()
+        .ok_or_else(|| PlotError::Column {
+            column: name.to_string(),
+            table: "trajectories",
+            known: vec![format!("{name} as Float64")],
+        })?;
+    Ok((0..a.len())
+        .map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) })
+        .collect())
+}
+
+/// The strings of a Utf8 or dictionary-encoded Utf8 column; nulls are `None`.
+fn strings(array: &ArrayRef) -> Option<Vec<Option<String>>> {
+    let get = |i: usize| -> Option<String> {
+        if array.is_null(i) {
+            return None;
+        }
+        if let Some(s) = array.as_string_opt::<i32>() {
+            return Some(s.value(i).to_string());
+        }
+        let d = array.as_dictionary_opt::<Int32Type>()?;
+        let values = d.values().as_string_opt::<i32>()?;
+        Some(values.value(d.keys().value(i) as usize).to_string())
+    };
+    match array.data_type() {
+        DataType::Utf8 => {}
+        DataType::Dictionary(k, v) if **k == DataType::Int32 && **v == DataType::Utf8 => {}
+        _ => return None,
+    }
+    Some((0..array.len()).map(get).collect())
+}
+
+/// Reads both sides of run `run_id` from the trajectories dataset folder `dataset`
+/// (`DIR/trajectories`), reading only the rows of that run.
+pub fn read_trajectory(dataset: &Path, run_id: u64) -> Result<RunTrajectory, PlotError> {
+    let mut run = RunTrajectory {
+        run_id,
+        prototype: SystemTrace::default(),
+        model: SystemTrace::default(),
+    };
+    for path in parts(dataset, " --trajectories")? {
+        let builder = open(&path)?;
+        let Some(pos) = builder
+            .schema()
+            .fields()
+            .iter()
+            .position(|f| f.name() == "run_id" && *f.data_type() == DataType::UInt64)
+        else {
+            return Err(PlotError::Column {
+                column: "run_id".into(),
+                table: "trajectories",
+                known: vec!["run_id as UInt64".into()],
+            });
+        };
+        // Push the run_id test down, so other runs' rows are never decoded.
+        let mask = ProjectionMask::roots(builder.parquet_schema(), [pos]);
+        let predicate = ArrowPredicateFn::new(mask, move |batch: RecordBatch| {
+            let ids = batch
+                .column(0)
+                .as_primitive::<arrow_array::types::UInt64Type>();
+            Ok(ids
+                .iter()
+                .map(|v| Some(v == Some(run_id)))
+                .collect::<BooleanArray>())
+        });
+        let reader = builder
+            .with_row_filter(RowFilter::new(vec![Box::new(predicate)]))
+            .build()
+            .map_err(|e| OutputError::parquet(&path, e))?;
+        for batch in reader {
+            let batch = batch.map_err(|e| OutputError::parquet(&path, e.into()))?;
+            let systems = strings(column(&batch, "system", "trajectories")?).ok_or_else(|| {
+                PlotError::Column {
+                    column: "system".into(),
+                    table: "trajectories",
+                    known: vec!["system as Utf8".into()],
+                }
+            })?;
+            let t = f64s(&batch, "t_s")?;
+            let raw_t = f64s(&batch, "raw_t_s")?;
+            let mut scaled = Vec::with_capacity(5);
+            let mut raw = Vec::with_capacity(5);
+            for (name, _, _) in QUANTITIES {
+                scaled.push(f64s(&batch, name)?);
+                raw.push(f64s(&batch, &format!("raw_{name}"))?);
+            }
+            for (i, system) in systems.iter().enumerate() {
+                let side = match system.as_deref() {
+                    Some("prototype") => &mut run.prototype,
+                    Some("model") => &mut run.model,
+                    _ => continue,
+                };
+                side.t_s.push(t[i]);
+                side.raw_t_s.push(raw_t[i]);
+                for q in 0..5 {
+                    side.scaled[q].push(scaled[q][i]);
+                    side.raw[q].push(raw[q][i]);
+                }
+            }
+        }
+    }
+    if run.prototype.is_empty() && run.model.is_empty() {
+        return Err(PlotError::NoSuchRun {
+            run_id,
+            dataset: dataset.to_path_buf(),
+            runs: 0,
+        });
+    }
+    sort_by_time(&mut run.prototype);
+    sort_by_time(&mut run.model);
+    Ok(run)
+}
+
+/// Row groups of parallel workers may interleave; a line needs its samples in order.
+fn sort_by_time(s: &mut SystemTrace) {
+    if s.t_s.windows(2).all(|w| w[0] <= w[1]) {
+        return;
+    }
+    let mut idx: Vec<usize> = (0..s.len()).collect();
+    idx.sort_by(|&a, &b| s.t_s[a].total_cmp(&s.t_s[b]));
+    let pick = |v: &[f64]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    s.t_s = pick(&s.t_s);
+    s.raw_t_s = pick(&s.raw_t_s);
+    for q in 0..5 {
+        s.scaled[q] = pick(&s.scaled[q]);
+        s.raw[q] = pick(&s.raw[q]);
+    }
+}
+
+/// One column of the metrics table.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Column {
+    /// Float64; nulls read as NaN.
+    F64(Vec<f64>),
+    /// UInt64 (run ids, counts).
+    U64(Vec<u64>),
+    /// Utf8 or dictionary-encoded Utf8.
+    Text(Vec<Option<String>>),
+    /// Boolean.
+    Bool(Vec<Option<bool>>),
+}
+
+impl Column {
+    fn len(&self) -> usize {
+        match self {
+            Column::F64(v) => v.len(),
+            Column::U64(v) => v.len(),
+            Column::Text(v) => v.len(),
+            Column::Bool(v) => v.len(),
+        }
+    }
+
+    fn append(&mut self, array: &ArrayRef) -> bool {
+        match self {
+            Column::F64(v) => match array.as_primitive_opt::<arrow_array::types::Float64Type>() {
+                Some(a) => {
+                    v.extend((0..a.len()).map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) }))
+                }
+                None => return false,
+            },
+            Column::U64(v) => match array.as_primitive_opt::<arrow_array::types::UInt64Type>() {
+                Some(a) if a.null_count() == 0 => v.extend_from_slice(a.values()),
+                _ => return false,
+            },
+            Column::Text(v) => match strings(array) {
+                Some(s) => v.extend(s),
+                None => return false,
+            },
+            Column::Bool(v) => match array.as_boolean_opt() {
+                Some(a) => v.extend(a.iter()),
+                None => return false,
+            },
+        }
+        true
+    }
+}
+
+/// The metrics dataset of a campaign, all parts concatenated, plus the key-value
+/// metadata of its first part (campaign name, hash, seed, dfsim version, start time).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct MetricsTable {
+    /// Columns in file order. Columns of types the report cannot use are skipped.
+    pub columns: Vec<(String, Column)>,
+    /// Key-value metadata from the Parquet footer.
+    pub key_value: Vec<(String, String)>,
+}
+
+/// Reads every part of the metrics dataset folder `dataset` (`DIR/metrics`).
+pub fn read_metrics(dataset: &Path) -> Result<MetricsTable, PlotError> {
+    let mut table = MetricsTable::default();
+    for (k, path) in parts(dataset, "")?.into_iter().enumerate() {
+        let builder = open(&path)?;
+        if k == 0 {
+            if let Some(kv) = builder.metadata().file_metadata().key_value_metadata() {
+                table.key_value = kv
+                    .iter()
+                    .filter_map(|e| Some((e.key.clone(), e.value.clone()?)))
+                    .collect();
+            }
+            for f in builder.schema().fields() {
+                let empty = match f.data_type() {
+                    DataType::Float64 => Column::F64(Vec::new()),
+                    DataType::UInt64 => Column::U64(Vec::new()),
+                    DataType::Boolean => Column::Bool(Vec::new()),
+                    DataType::Utf8 | DataType::Dictionary(..) => Column::Text(Vec::new()),
+                    _ => continue,
+                };
+                table.columns.push((f.name().clone(), empty));
+            }
+        }
+        let reader = builder
+            .build()
+            .map_err(|e| OutputError::parquet(&path, e))?;
+        for batch in reader {
+            let batch = batch.map_err(|e| OutputError::parquet(&path, e.into()))?;
+            for (name, col) in &mut table.columns {
+                let ok = batch
+                    .column_by_name(name)
+                    .is_some_and(|array| col.append(array));
+                if !ok {
+                    return Err(PlotError::Column {
+                        column: name.clone(),
+                        table: "metrics",
+                        known: vec![format!("{name} in every part, of one type")],
+                    });
+                }
+            }
+        }
+    }
+    Ok(table)
+}
+
+impl MetricsTable {
+    /// Number of runs (rows).
+    pub fn len(&self) -> usize {
+        self.columns.first().map_or(0, |(_, c)| c.len())
+    }
+
+    /// Whether the table has no row.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The column called `name`.
+    pub fn get(&self, name: &str) -> Option<&Column> {
+        self.columns.iter().find(|(n, _)| n == name).map(|(_, c)| c)
+    }
+
+    /// A numeric column as f64 (UInt64 converted), or an error listing the numeric ones.
+    pub fn numeric(&self, name: &str) -> Result<Vec<f64>, PlotError> {
+        match self.get(name) {
+            Some(Column::F64(v)) => Ok(v.clone()),
+            Some(Column::U64(v)) => Ok(v.iter().map(|&x| x as f64).collect()),
+            _ => Err(PlotError::Column {
+                column: name.to_string(),
+                table: "metrics",
+                known: self.numeric_columns(),
+            }),
+        }
+    }
+
+    /// Names of the Float64 and UInt64 columns, in file order.
+    pub fn numeric_columns(&self) -> Vec<String> {
+        self.columns
+            .iter()
+            .filter(|(_, c)| matches!(c, Column::F64(_) | Column::U64(_)))
+            .map(|(n, _)| n.clone())
+            .collect()
+    }
+
+    /// Names of the grid-axis columns (`axis_*`), in file order.
+    pub fn axis_columns(&self) -> Vec<String> {
+        self.columns
+            .iter()
+            .filter(|(n, _)| n.starts_with("axis_"))
+            .map(|(n, _)| n.clone())
+            .collect()
+    }
+
+    /// A text column (`status`, `message`, `campaign`); `None` when absent.
+    pub fn text(&self, name: &str) -> Option<&[Option<String>]> {
+        match self.get(name) {
+            Some(Column::Text(v)) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// The run ids, in row order.
+    pub fn run_ids(&self) -> Vec<u64> {
+        match self.get("run_id") {
+            Some(Column::U64(v)) => v.clone(),
+            _ => (0..self.len() as u64).collect(),
+        }
+    }
+
+    /// Whether row `row` has status `ok`.
+    pub fn is_ok(&self, row: usize) -> bool {
+        self.text("status")
+            .is_some_and(|s| s[row].as_deref() == Some("ok"))
+    }
+
+    /// The value of numeric column `name` at `row`, NaN when absent.
+    pub fn value(&self, name: &str, row: usize) -> f64 {
+        match self.get(name) {
+            Some(Column::F64(v)) => v[row],
+            Some(Column::U64(v)) => v[row] as f64,
+            _ => f64::NAN,
+        }
+    }
+
+    /// The metadata value stored under `key`.
+    pub fn meta(&self, key: &str) -> Option<&str> {
+        self.key_value
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    /// What a figure's title needs to know about run `run_id`; `None` if it is absent.
+    pub fn run_info(&self, run_id: u64) -> Option<RunInfo> {
+        let row = self.run_ids().iter().position(|&id| id == run_id)?;
+        let text = |name: &str| {
+            self.text(name)
+                .and_then(|v| v[row].clone())
+                .unwrap_or_default()
+        };
+        Some(RunInfo {
+            run_id,
+            campaign: text("campaign"),
+            status: text("status"),
+            lambda_t: self.value("lambda_t", row),
+            lambda_m: self.value("lambda_m", row),
+            lambda_x: self.value("lambda_x", row),
+            lambda_x1: self.value("lambda_x1", row),
+            axes: self
+                .axis_columns()
+                .into_iter()
+                .map(|c| {
+                    let v = self.value(&c, row);
+                    (c, v)
+                })
+                .collect(),
+        })
+    }
+}
+
+/// A run's identity and parameters, as a figure's title shows them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunInfo {
+    /// The run id.
+    pub run_id: u64,
+    /// The campaign name.
+    pub campaign: String,
+    /// The run's status (`ok`, `diverged`, ...).
+    pub status: String,
+    /// Time scale factor λ_t = t/t'.
+    pub lambda_t: f64,
+    /// Mass scale factor λ_M.
+    pub lambda_m: f64,
+    /// Satellite-frame length scale factor λ_x.
+    pub lambda_x: f64,
+    /// Test-mass length scale factor λ_x1.
+    pub lambda_x1: f64,
+    /// The `axis_*` columns and their values for this run.
+    pub axes: Vec<(String, f64)>,
+}
+
+impl RunInfo {
+    /// The run's parameters, for a figure's title, e.g.
+    /// `paper, run 1: λ_t = 0.1, λ_M = 0.2, λ_x = 0.25, λ_x1 = 0.25`.
+    pub fn title(&self) -> String {
+        let mut s = format!(
+            "{}, run {}: λ_t = {}, λ_M = {}, λ_x = {}, λ_x1 = {}",
+            self.campaign, self.run_id, self.lambda_t, self.lambda_m, self.lambda_x, self.lambda_x1
+        );
+        for (name, v) in &self.axes {
+            let stem = name.strip_prefix("axis_").unwrap_or(name);
+            if !stem.starts_with("scaling_lambda") {
+                s.push_str(&format!(", {stem} = {v}"));
+            }
+        }
+        if self.status != "ok" {
+            s.push_str(&format!(" [{}]", self.status));
+        }
+        s
+    }
+}
