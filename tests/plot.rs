@@ -1,0 +1,204 @@
+//! Figures and reports drawn from a real campaign: a shortened `campaigns/smoke.toml` run
+//! through the binary, read back from its Parquet datasets.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use assert_cmd::Command;
+use dfsim::plot::{
+    self, ComparisonMode, ComparisonOptions, PlotError, ReportOptions, read_metrics,
+    read_trajectory,
+};
+
+/// The smoke campaign cut to 5 s, written once for every test of this file.
+fn dataset() -> &'static Path {
+    static DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    let (_, dir) = DIR.get_or_init(|| {
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns/smoke.toml"),
+        )
+        .expect("smoke campaign");
+        assert!(
+            text.contains("duration_s = 30.0"),
+            "smoke.toml's [sim] changed"
+        );
+        let campaign = tmp.path().join("smoke.toml");
+        std::fs::write(
+            &campaign,
+            text.replace("duration_s = 30.0", "duration_s = 5.0"),
+        )
+        .expect("write campaign");
+        let out = tmp.path().join("out");
+        Command::cargo_bin("dfsim")
+            .expect("binary")
+            .arg("run")
+            .arg(&campaign)
+            .arg("--out")
+            .arg(&out)
+            .args(["--trajectories", "--quiet"])
+            .assert()
+            .success();
+        (tmp, out)
+    });
+    dir
+}
+
+/// The run with λ_t = 0.1 (Group 2's time scale): normalized time in the figure.
+fn group2_run() -> u64 {
+    let m = read_metrics(&dataset().join("metrics")).expect("metrics");
+    let lt = m.numeric("lambda_t").expect("lambda_t");
+    let ids = m.run_ids();
+    ids[lt.iter().position(|&v| v == 0.1).expect("a λ_t = 0.1 run")]
+}
+
+#[test]
+fn trajectory_reads_back_both_sides_of_one_run_only() {
+    let run = read_trajectory(&dataset().join("trajectories"), group2_run()).expect("read");
+    assert!(run.prototype.len() > 100);
+    assert_eq!(run.prototype.len(), run.model.len());
+    assert!(run.prototype.t_s.windows(2).all(|w| w[0] <= w[1]));
+    // The model ran λ_t = 0.1 times as long on its own clock.
+    let end = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    let ratio = end(&run.model.raw_t_s) / end(&run.prototype.t_s);
+    assert!((ratio - 0.1).abs() < 1e-9, "raw time ratio {ratio}");
+}
+
+const BLUE: [u8; 3] = [31, 86, 180];
+const RED: [u8; 3] = [214, 39, 40];
+
+fn near(p: &image::Rgb<u8>, c: [u8; 3]) -> bool {
+    p.0.iter()
+        .zip(c)
+        .all(|(a, b)| (i32::from(*a) - i32::from(b)).abs() < 40)
+}
+
+#[test]
+fn png_has_the_expected_size_and_both_curves_in_every_panel() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("g2.png");
+    let options = ComparisonOptions::default();
+    plot::plot_run(dataset(), group2_run(), &out, &options).expect("plot");
+    let img = image::open(&out).expect("decode PNG").to_rgb8();
+    let (w, h) = options.size();
+    assert_eq!(img.dimensions(), (w, h));
+    // Layout of comparison.rs: a 70 px title, then per column a 36 px header and five
+    // equal panels.
+    let (title, header) = (70, 36);
+    let columns = 2;
+    let panel_h = (h - title - header) / 5;
+    for col in 0..columns {
+        let x0 = col * w / columns;
+        for panel in 0..5 {
+            let y0 = title + header + panel * panel_h;
+            let (mut blue, mut red) = (0, 0);
+            for y in y0..y0 + panel_h {
+                for x in x0..x0 + w / columns {
+                    let p = img.get_pixel(x, y);
+                    blue += usize::from(near(p, BLUE));
+                    red += usize::from(near(p, RED));
+                }
+            }
+            assert!(
+                blue > 100 && red > 100,
+                "column {col} panel {panel}: {blue} blue and {red} red pixels"
+            );
+        }
+    }
+}
+
+#[test]
+fn svg_has_ten_panels_units_and_normalized_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("g2.svg");
+    plot::plot_run(dataset(), group2_run(), &out, &ComparisonOptions::default()).unwrap();
+    let svg = std::fs::read_to_string(&out).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    for text in [
+        "λ_t = 0.1",
+        "normalized time t/T",
+        "prototype",
+        "model scaled up",
+        "φ (",
+    ] {
+        assert!(svg.contains(text), "no '{text}' in the SVG");
+    }
+    assert!(
+        svg.contains("(nm)") || svg.contains("(µm)"),
+        "no SI prefix on x"
+    );
+    let paths = svg.matches("<polyline").count() + svg.matches("<path").count();
+    assert!(paths >= 10, "{paths} lines");
+}
+
+#[test]
+fn one_column_modes_are_narrower() {
+    let dir = tempfile::tempdir().unwrap();
+    for mode in [ComparisonMode::Raw, ComparisonMode::Scaled] {
+        let out = dir.path().join("one.png");
+        let options = ComparisonOptions { mode, size: None };
+        plot::plot_run(dataset(), 0, &out, &options).unwrap();
+        let img = image::open(&out).unwrap();
+        assert_eq!((img.width(), img.height()), options.size());
+        assert!(options.size().0 < ComparisonOptions::default().size().0);
+    }
+}
+
+#[test]
+fn malformed_requests_give_specific_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = ComparisonOptions::default();
+    let e = plot::plot_run(dataset(), 0, &dir.path().join("a.jpg"), &o).unwrap_err();
+    assert!(matches!(e, PlotError::UnknownFormat { .. }), "{e}");
+    let e = plot::plot_run(dataset(), 999, &dir.path().join("a.png"), &o).unwrap_err();
+    assert!(matches!(e, PlotError::NoSuchRun { run_id: 999, .. }), "{e}");
+    let e = plot::plot_run(dir.path(), 0, &dir.path().join("a.png"), &o).unwrap_err();
+    assert!(matches!(e, PlotError::EmptyDataset { .. }), "{e}");
+    let options = ReportOptions {
+        heat_x: "axis_nope".into(),
+        ..ReportOptions::default()
+    };
+    let e = plot::write_report(dataset(), Some(&dir.path().join("r.html")), &options).unwrap_err();
+    match e {
+        PlotError::Column { column, known, .. } => {
+            assert_eq!(column, "axis_nope");
+            assert!(known.iter().any(|k| k == "axis_controller_gain_scale"));
+        }
+        e => panic!("unexpected {e}"),
+    }
+}
+
+#[test]
+fn report_is_one_self_contained_html_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("report.html");
+    let options = ReportOptions {
+        heat_x: "axis_controller_gain_scale".into(),
+        heat_y: "axis_scaling_lambda_t".into(),
+        ..ReportOptions::default()
+    };
+    let written = plot::write_report(dataset(), Some(&out), &options).unwrap();
+    assert_eq!(written, out);
+    let html = std::fs::read_to_string(&out).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
+    // Heat map, two CDFs, nothing fetched.
+    assert_eq!(html.matches("<svg").count(), 3);
+    for forbidden in ["<script", "<link", "<img", "<iframe", "@import", "url("] {
+        assert!(!html.contains(forbidden), "the report contains {forbidden}");
+    }
+    let outside = html
+        .match_indices("http")
+        .filter(|(i, _)| !html[*i..].starts_with("http://www.w3.org/"))
+        .count();
+    assert_eq!(outside, 0, "the report refers to the network");
+    for text in [
+        "Campaign <em>smoke</em>",
+        "Runs per status",
+        "Best 10",
+        "Worst 10",
+    ] {
+        assert!(html.contains(text), "no '{text}'");
+    }
+    assert!(html.contains("<td class=\"l\">ok</td><td>18</td>"));
+    assert!(!html.contains("ARROW:schema"));
+}
