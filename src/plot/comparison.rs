@@ -43,6 +43,22 @@ impl ComparisonMode {
     }
 }
 
+impl std::str::FromStr for ComparisonMode {
+    type Err = String;
+
+    /// `raw`, `scaled` or `both`, as the command line spells them.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "raw" => Ok(ComparisonMode::Raw),
+            "scaled" => Ok(ComparisonMode::Scaled),
+            "both" => Ok(ComparisonMode::Both),
+            _ => Err(format!(
+                "unknown comparison mode '{s}'; expected one of raw, scaled, both"
+            )),
+        }
+    }
+}
+
 /// How to draw a comparison figure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ComparisonOptions {
