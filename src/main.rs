@@ -54,6 +54,34 @@ enum Command {
         /// The campaign file (TOML).
         campaign: PathBuf,
     },
+    /// Draw one run's prototype/model comparison (x, y, φ, x1, x2 against time) from DIR.
+    Plot {
+        /// The folder a `run --trajectories` wrote.
+        dir: PathBuf,
+        /// The run to draw (the run_id column of the metrics).
+        #[arg(long)]
+        run: u64,
+        /// Output image, .png or .svg.
+        #[arg(long, default_value = "comparison.png")]
+        out: PathBuf,
+        /// raw: the model as it ran; scaled: the model scaled up; both: two columns.
+        #[arg(long, default_value = "both")]
+        mode: dfsim::plot::ComparisonMode,
+    },
+    /// Write one self-contained HTML report of the campaign under DIR.
+    Report {
+        /// The folder a `run` wrote.
+        dir: PathBuf,
+        /// Output file (default: DIR/report.html).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Heat-map columns, horizontal then vertical (e.g. axis_controller_gain_scale).
+        #[arg(long, num_args = 2, value_names = ["X", "Y"], default_values = ["lambda_t", "lambda_m"])]
+        heat: Vec<String>,
+        /// The metric of the heat map and of the best/worst tables.
+        #[arg(long, default_value = "nrmse_x")]
+        metric: String,
+    },
 }
 
 /// An error that means the input or the environment is unusable (exit status 2).
@@ -228,6 +256,36 @@ fn main() -> ExitCode {
             fail_fast,
         } => run(&campaign, &out, threads, trajectories, quiet, fail_fast),
         Command::Plan { campaign } => plan(&campaign),
+        Command::Plot {
+            dir,
+            run,
+            out,
+            mode,
+        } => {
+            let options = dfsim::plot::ComparisonOptions { mode, size: None };
+            dfsim::plot::plot_run(&dir, run, &out, &options)
+                .map(|()| ExitCode::SUCCESS)
+                .map_err(Into::into)
+        }
+        Command::Report {
+            dir,
+            out,
+            heat,
+            metric,
+        } => {
+            let options = dfsim::plot::ReportOptions {
+                heat_x: heat[0].clone(),
+                heat_y: heat[1].clone(),
+                metric,
+                ..Default::default()
+            };
+            dfsim::plot::write_report(&dir, out.as_deref(), &options)
+                .map(|path| {
+                    eprintln!("dfsim: report in {}", path.display());
+                    ExitCode::SUCCESS
+                })
+                .map_err(Into::into)
+        }
     };
     match result {
         Ok(code) => code,

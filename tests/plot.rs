@@ -202,3 +202,43 @@ fn report_is_one_self_contained_html_file() {
     assert!(html.contains("<td class=\"l\">ok</td><td>18</td>"));
     assert!(!html.contains("ARROW:schema"));
 }
+
+#[test]
+fn cli_plot_and_report_write_their_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("run0.svg");
+    Command::cargo_bin("dfsim")
+        .unwrap()
+        .arg("plot")
+        .arg(dataset())
+        .args(["--run", "0", "--mode", "raw", "--out"])
+        .arg(&svg)
+        .assert()
+        .success();
+    assert!(
+        std::fs::read_to_string(&svg)
+            .unwrap()
+            .contains("model (as it ran)")
+    );
+    let html = dir.path().join("r.html");
+    Command::cargo_bin("dfsim")
+        .unwrap()
+        .arg("report")
+        .arg(dataset())
+        .args(["--heat", "axis_controller_gain_scale", "lambda_t", "--out"])
+        .arg(&html)
+        .assert()
+        .success();
+    assert!(
+        std::fs::read_to_string(&html)
+            .unwrap()
+            .contains("axis_controller_gain_scale")
+    );
+    Command::cargo_bin("dfsim")
+        .unwrap()
+        .arg("plot")
+        .arg(dataset())
+        .args(["--run", "0", "--out", "figure.jpg"])
+        .assert()
+        .code(2);
+}
