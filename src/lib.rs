@@ -11,6 +11,7 @@ pub mod metrics;
 pub mod noise;
 pub mod output;
 pub mod plant;
+pub mod plot;
 pub mod real;
 pub mod scaling;
 pub mod scenario;
