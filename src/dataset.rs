@@ -28,6 +28,7 @@ pub fn metrics_layout(campaign: &Campaign) -> TableLayout {
     metrics_layout_for(
         &axes,
         campaign.noise.as_ref().map(|n| n.bands_hz.as_slice()),
+        campaign.base().testbed.is_some(),
     )
 }
 
@@ -40,7 +41,12 @@ pub const AXIS_PLACEHOLDER: &str = "<param>";
 /// The metrics layout for grid axes `(parameter path, takes words)` in axis order, and the
 /// noise bands when the campaign declares noise. The committed `schemas/metrics.json` is
 /// this layout for one numeric axis named [`AXIS_PLACEHOLDER`] and one noise band.
-pub fn metrics_layout_for(axes: &[(&str, bool)], noise_bands: Option<&[[f64; 2]]>) -> TableLayout {
+/// With `testbed`, the design columns of the physical testbed come too.
+pub fn metrics_layout_for(
+    axes: &[(&str, bool)],
+    noise_bands: Option<&[[f64; 2]]>,
+    testbed: bool,
+) -> TableLayout {
     use ColumnKind::*;
     let mut c = vec![
         ColumnSpec::new(
@@ -163,6 +169,15 @@ pub fn metrics_layout_for(axes: &[(&str, bool)], noise_bands: Option<&[[f64; 2]]
             }
         }
     }
+    if testbed {
+        c.extend([
+            ColumnSpec::new("fidelity", Utf8Dict, "Ground model simulated: ideal (eqs. 14/16) or physical (Lagrangian testbed); present when [testbed] is declared."),
+            ColumnSpec::new("pendulum_mass_ratio", F64, "m_i/M, pendulum mass over platform mass.").unit("1"),
+            ColumnSpec::new("k_margin_ppm_1", F64, "(k_1 − m_1 g e_1)/(m_1 g e_1) of pendulum 1, after the stiffness error.").unit("ppm"),
+            ColumnSpec::new("k_margin_ppm_2", F64, "The same for pendulum 2.").unit("ppm"),
+            ColumnSpec::new("design_max_residual", F64, "Largest |residual| of eqs. (49) and |(50) − 1| over both pendulums.").unit("1"),
+        ]);
+    }
     c.extend([
         ColumnSpec::new("steps", U64, "RK4 steps taken per side."),
         ColumnSpec::new("control_updates", U64, "Controller updates per side."),
@@ -238,6 +253,8 @@ pub struct ParquetSink {
     campaign: String,
     /// 1 + number of noise bands when the campaign has noise, else 0.
     noise_bands: usize,
+    /// The campaign declares a physical testbed.
+    testbed: bool,
 }
 
 impl ParquetSink {
@@ -271,6 +288,7 @@ impl ParquetSink {
             trajectories,
             campaign: campaign.name.clone(),
             noise_bands,
+            testbed: campaign.base().testbed.is_some(),
         })
     }
 
@@ -320,6 +338,24 @@ impl ParquetSink {
                     Cell::F64(f64::NAN),
                     10 + 5 * (self.noise_bands - 1),
                 )),
+            }
+        }
+        if self.testbed {
+            match &r.testbed {
+                Some(t) => row.extend([
+                    Cell::Str(if t.physical { "physical" } else { "ideal" }),
+                    Cell::F64(t.mass_ratio),
+                    Cell::F64(t.reports[0].stiffness_margin_ppm),
+                    Cell::F64(t.reports[1].stiffness_margin_ppm),
+                    Cell::F64(t.reports[0].max_residual().max(t.reports[1].max_residual())),
+                ]),
+                None => row.extend([
+                    Cell::Str("ideal"),
+                    Cell::F64(f64::NAN),
+                    Cell::F64(f64::NAN),
+                    Cell::F64(f64::NAN),
+                    Cell::F64(f64::NAN),
+                ]),
             }
         }
         let s = &res.stats;

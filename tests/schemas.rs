@@ -17,7 +17,7 @@ fn check(path: &str, rendered: String) {
 
 #[test]
 fn column_documents_match_the_layouts() {
-    let metrics = metrics_layout_for(&[(AXIS_PLACEHOLDER, false)], Some(&[[0.01, 0.1]]));
+    let metrics = metrics_layout_for(&[(AXIS_PLACEHOLDER, false)], Some(&[[0.01, 0.1]]), true);
     check("schemas/metrics.json", layout_json(&metrics, "metrics"));
     check("schemas/metrics.md", layout_markdown(&metrics, "metrics"));
     let traj = trajectories_layout();

@@ -14,7 +14,10 @@ pub mod spec;
 
 pub use error::ConfigError;
 use error::Locator;
-pub use params::{ModelOverrides, PATHS, ParamError, Params, TmParams, Value, WORD_PATHS};
+pub use params::{
+    ModelOverrides, PATHS, ParamError, Params, TestbedParams, TestbedSetup, TmParams, Value,
+    WORD_PATHS,
+};
 
 use crate::allocation::{Allocator, EfficiencyMatrix, Thruster, ThrusterLayout};
 use crate::noise::NoiseDecl;
@@ -259,9 +262,51 @@ impl Campaign {
                 .noise
                 .as_ref()
                 .map_or(Default::default(), |n| n.pairing),
+            testbed: match &spec.testbed {
+                None => None,
+                Some(t) => Some(TestbedParams {
+                    physical: match t.fidelity.as_ref().map(|f| f.get_ref().as_str()) {
+                        None | Some("ideal") => false,
+                        Some("physical") => true,
+                        Some(other) => {
+                            return Err(loc.error(
+                                t.fidelity.as_ref().map(|f| f.span()),
+                                format!("testbed.fidelity is 'ideal' or 'physical', not '{other}'"),
+                            ));
+                        }
+                    },
+                    pendulum_mass_kg: put("testbed.pendulum_mass_kg", &t.pendulum_mass_kg),
+                    com_distance_m: put("testbed.com_distance_m", &t.com_distance_m),
+                    bar_length_m: put("testbed.bar_length_m", &t.bar_length_m),
+                    gravity_m_per_s2: opt(
+                        &mut put,
+                        "testbed.gravity_m_per_s2",
+                        &t.gravity_m_per_s2,
+                        crate::plant::STANDARD_GRAVITY_M_PER_S2,
+                    ),
+                    stiffness_error_ppm: opt(
+                        &mut put,
+                        "testbed.stiffness_error_ppm",
+                        &t.stiffness_error_ppm,
+                        0.0,
+                    ),
+                    damping_n_s_per_m: opt(
+                        &mut put,
+                        "testbed.damping_n_s_per_m",
+                        &t.damping_n_s_per_m,
+                        0.0,
+                    ),
+                    damping_rot_n_m_s_per_rad: opt(
+                        &mut put,
+                        "testbed.damping_rot_n_m_s_per_rad",
+                        &t.damping_rot_n_m_s_per_rad,
+                        0.0,
+                    ),
+                }),
+            },
         };
         let at = |e: ParamError| loc.error(spans.get(e.path).cloned(), e.to_string());
-        base.scenarios().map_err(at)?;
+        base.check().map_err(at)?;
 
         let noise = match &spec.noise {
             None => None,
@@ -396,7 +441,7 @@ impl Campaign {
                 let mut p = base.clone();
                 p.set_value(name, &value)
                     .map_err(|e| loc.error(span(v), format!("axis '{name}': {e}")))?;
-                if let Err(e) = p.scenarios() {
+                if let Err(e) = p.check() {
                     return Err(loc.error(span(v), format!("axis '{name}' value {value}: {e}")));
                 }
                 if converted.contains(&value) {
@@ -522,6 +567,7 @@ impl Campaign {
     /// Like [`Campaign::setup`], for parameters built or edited by the caller.
     pub fn setup_params(&self, p: &Params) -> Result<PairSetup, ParamError> {
         let (prototype, model, factors) = p.scenarios()?;
+        let testbed = p.testbed_setup(&prototype, &model, &factors)?;
         // The allocator of the other side is the declared one seen through the laws: the
         // torque row scales with λ_x (lever arms), the force rows not at all.
         let (ps, ms) = if self.thrusters_on_model {
@@ -544,6 +590,7 @@ impl Campaign {
             divergence_bound: p.divergence_bound,
             time_limit: self.run_time_limit,
             recording: self.recording,
+            testbed,
             noise: self.noise.as_ref().map(|config| NoiseSetup {
                 config: config.clone(),
                 campaign_seed: self.seed,

@@ -76,6 +76,29 @@ pub struct Params {
     pub noise_seed: u64,
     /// How model noise relates to prototype noise.
     pub noise_pairing: crate::noise::Pairing,
+    /// The physical testbed's parameters, when the campaign declares `[testbed]`.
+    pub testbed: Option<TestbedParams>,
+}
+
+/// The physical testbed's free parameters; k_i, L_i and d_i follow from eqs. (49)/(50).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TestbedParams {
+    /// Simulate the physical model (true) or the ideal one (false).
+    pub physical: bool,
+    /// m_i (kg).
+    pub pendulum_mass_kg: f64,
+    /// e_i (m).
+    pub com_distance_m: f64,
+    /// Uniform bar length (m).
+    pub bar_length_m: f64,
+    /// g (m/s²).
+    pub gravity_m_per_s2: f64,
+    /// k_i offset from the design value, ppm of m_i g e_i.
+    pub stiffness_error_ppm: f64,
+    /// b_x = b_y (N·s/m).
+    pub damping_n_s_per_m: f64,
+    /// b_φ (N·m·s/rad).
+    pub damping_rot_n_m_s_per_rad: f64,
 }
 
 /// The value of one axis point: numbers for most paths, words for a few.
@@ -97,7 +120,10 @@ impl std::fmt::Display for Value {
 }
 
 /// Paths whose values are words, with the words they take.
-pub const WORD_PATHS: &[(&str, &[&str])] = &[("noise.pairing", &["homologous", "independent"])];
+pub const WORD_PATHS: &[(&str, &[&str])] = &[
+    ("noise.pairing", &["homologous", "independent"]),
+    ("testbed.fidelity", &["ideal", "physical"]),
+];
 
 /// Every settable path, for error messages and documentation.
 pub const PATHS: &[&str] = &[
@@ -154,6 +180,14 @@ pub const PATHS: &[&str] = &[
     "model.kd_phi",
     "noise.seed",
     "noise.pairing",
+    "testbed.fidelity",
+    "testbed.pendulum_mass_kg",
+    "testbed.com_distance_m",
+    "testbed.bar_length_m",
+    "testbed.gravity_m_per_s2",
+    "testbed.stiffness_error_ppm",
+    "testbed.damping_n_s_per_m",
+    "testbed.damping_rot_n_m_s_per_rad",
 ];
 
 /// A parameter value that cannot make a scenario.
@@ -177,7 +211,23 @@ impl Params {
     /// Sets `path` to `value`, or says why it cannot be: an unknown path, a word for a
     /// numeric path or the reverse, or a seed that is not a whole number.
     pub fn set_value(&mut self, path: &str, value: &Value) -> Result<(), String> {
+        if path.starts_with("testbed.") && self.testbed.is_none() {
+            return Err(format!("{path} needs a [testbed] table in the campaign"));
+        }
         match (path, value) {
+            ("testbed.fidelity", Value::Word(w)) => {
+                let t = self.testbed.as_mut().expect("checked above");
+                t.physical = match w.as_str() {
+                    "ideal" => false,
+                    "physical" => true,
+                    _ => {
+                        return Err(format!(
+                            "testbed.fidelity is 'ideal' or 'physical', not '{w}'"
+                        ));
+                    }
+                };
+                Ok(())
+            }
             ("noise.pairing", Value::Word(w)) => {
                 self.noise_pairing = match w.as_str() {
                     "homologous" => crate::noise::Pairing::Homologous,
@@ -207,6 +257,9 @@ impl Params {
                     PATHS.join(", ")
                 )),
             },
+            ("testbed.fidelity", Value::Num(v)) => Err(format!(
+                "testbed.fidelity takes a word (ideal, physical), not {v}"
+            )),
             ("noise.pairing", Value::Num(v)) => Err(format!(
                 "noise.pairing takes a word (homologous, independent), not {v}"
             )),
@@ -278,6 +331,21 @@ impl Params {
                 Some((k, a)) => self.model.gains[k][a] = Some(v),
                 None => return false,
             },
+            ("testbed", f) => {
+                let Some(t) = self.testbed.as_mut() else {
+                    return false;
+                };
+                match f {
+                    "pendulum_mass_kg" => t.pendulum_mass_kg = v,
+                    "com_distance_m" => t.com_distance_m = v,
+                    "bar_length_m" => t.bar_length_m = v,
+                    "gravity_m_per_s2" => t.gravity_m_per_s2 = v,
+                    "stiffness_error_ppm" => t.stiffness_error_ppm = v,
+                    "damping_n_s_per_m" => t.damping_n_s_per_m = v,
+                    "damping_rot_n_m_s_per_rad" => t.damping_rot_n_m_s_per_rad = v,
+                    _ => return false,
+                }
+            }
             _ => return false,
         }
         true
@@ -468,5 +536,94 @@ impl Params {
             .timing()
             .map_err(|e| err("model.period_s", e.to_string()))?;
         Ok((prototype, model, f))
+    }
+}
+
+/// The designed physical testbed of one run, and how well it meets the design conditions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TestbedSetup {
+    /// Simulate it (true) or only report its design (false: the run uses the ideal model).
+    pub physical: bool,
+    /// Platform and pendulums, model units.
+    pub testbed: crate::testbed::PhysicalTestbed,
+    /// Eqs. (49)/(50) per pendulum, after the stiffness error.
+    pub reports: [crate::testbed::DesignReport; 2],
+    /// m_i / M.
+    pub mass_ratio: f64,
+}
+
+impl Params {
+    /// Checks that this parameter set makes a runnable pair: both scenarios and, when
+    /// declared, a buildable testbed.
+    pub fn check(&self) -> Result<(), ParamError> {
+        let (prototype, model, factors) = self.scenarios()?;
+        self.testbed_setup(&prototype, &model, &factors)?;
+        Ok(())
+    }
+
+    /// Designs the run's pendulums by eqs. (49)/(50) from its factors and the prototype's
+    /// test masses, offsets each k_i by the stiffness error, and mounts them where the
+    /// model's test masses are (λ_x times the prototype's positions, the same axis angles).
+    pub fn testbed_setup(
+        &self,
+        prototype: &Scenario,
+        model: &Scenario,
+        factors: &Factors,
+    ) -> Result<Option<TestbedSetup>, ParamError> {
+        use crate::testbed::{
+            BarShape, DesignReport, DesignTarget, PendulumDesign, PendulumGeometry,
+            PhysicalTestbed, Platform,
+        };
+        let Some(t) = self.testbed else {
+            return Ok(None);
+        };
+        let err = |path: &'static str, e: &dyn std::fmt::Display| ParamError {
+            path,
+            message: e.to_string(),
+        };
+        let geometry = PendulumGeometry {
+            mass_kg: t.pendulum_mass_kg,
+            com_distance_m: t.com_distance_m,
+            shape: BarShape::UniformBar {
+                length_m: t.bar_length_m,
+            },
+        };
+        let mut pendulums = Vec::with_capacity(2);
+        let mut targets = Vec::with_capacity(2);
+        for i in 0..2 {
+            let tm = &prototype.plant.test_masses[i];
+            let target = DesignTarget {
+                prototype_stiffness_per_s2: tm.stiffness_per_s2,
+                prototype_mass_kg: tm.mass_kg,
+            };
+            let design = PendulumDesign::solve(&geometry, &target, factors, t.gravity_m_per_s2)
+                .map_err(|e| err("testbed.pendulum_mass_kg", &e))?;
+            let mtm = &model.plant.test_masses[i];
+            let mut p = design.pendulum(prototype.axis_angle_rad[i], mtm.x_m, mtm.y_m);
+            p.shaft_stiffness_n_m_per_rad +=
+                t.stiffness_error_ppm * 1e-6 * design.gravity_stiffness_n_m_per_rad;
+            pendulums.push(p);
+            targets.push(target);
+        }
+        let platform = Platform {
+            mass_kg: model.plant.mass_kg,
+            inertia_kg_m2: model.plant.inertia_kg_m2,
+            damping: [
+                t.damping_n_s_per_m,
+                t.damping_n_s_per_m,
+                t.damping_rot_n_m_s_per_rad,
+            ],
+        };
+        let pendulums = [pendulums[0], pendulums[1]];
+        let testbed = PhysicalTestbed::new(platform, pendulums, t.gravity_m_per_s2)
+            .map_err(|e| err("testbed.pendulum_mass_kg", &e))?;
+        let reports = [0, 1]
+            .map(|i| DesignReport::of(&pendulums[i], &targets[i], factors, t.gravity_m_per_s2));
+        Ok(Some(TestbedSetup {
+            physical: t.physical,
+            testbed,
+            reports,
+            mass_ratio: t.pendulum_mass_kg / platform.mass_kg,
+        }))
     }
 }

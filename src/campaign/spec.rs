@@ -31,6 +31,9 @@ pub struct CampaignSpec {
     /// `[noise]`: thruster and sensor noise (section 5), declared on the prototype.
     #[serde(default)]
     pub noise: Option<NoiseTableSpec>,
+    /// `[testbed]`: the ground model as physically built (section 3.1).
+    #[serde(default)]
+    pub testbed: Option<TestbedSpec>,
     /// `[output]`: what to write beside the metrics.
     #[serde(default)]
     pub output: Option<OutputSpec>,
@@ -291,6 +294,35 @@ pub struct NoiseTableSpec {
     /// Welch segment length in control samples (default 256, even).
     #[serde(default)]
     pub welch_segment: Option<Spanned<u64>>,
+}
+
+/// `[testbed]`: the physical testbed, two real inverted pendulums on the air-bearing
+/// platform, designed per run by eqs. (49)/(50) from the run's factors.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TestbedSpec {
+    /// `ideal` (eqs. 14/16, default) or `physical` (the Lagrangian model); a word axis as
+    /// `testbed.fidelity`.
+    #[serde(default)]
+    pub fidelity: Option<Spanned<String>>,
+    /// m_i, each pendulum's mass (kg).
+    pub pendulum_mass_kg: Spanned<f64>,
+    /// e_i, shaft to centre of mass (m).
+    pub com_distance_m: Spanned<f64>,
+    /// Length of the uniform bar (m); a bar hinged at its end is 2 e_i long.
+    pub bar_length_m: Spanned<f64>,
+    /// g (m/s², default 9.80665).
+    #[serde(default)]
+    pub gravity_m_per_s2: Option<Spanned<f64>>,
+    /// Offset of each shaft stiffness k_i from its design value, in ppm of m_i g e_i.
+    #[serde(default)]
+    pub stiffness_error_ppm: Option<Spanned<f64>>,
+    /// Translational air-bearing damping b_x = b_y (N·s/m), default 0.
+    #[serde(default)]
+    pub damping_n_s_per_m: Option<Spanned<f64>>,
+    /// Rotational air-bearing damping b_φ (N·m·s/rad), default 0.
+    #[serde(default)]
+    pub damping_rot_n_m_s_per_rad: Option<Spanned<f64>>,
 }
 
 /// One value of a grid axis: a number, or a word for word-valued parameters.

@@ -22,6 +22,8 @@ pub struct RunRecord {
     pub noise_seed: u64,
     /// The run's noise pairing.
     pub noise_pairing: crate::noise::Pairing,
+    /// The run's designed testbed, when the campaign declares one.
+    pub testbed: Option<crate::campaign::TestbedSetup>,
     /// Its result.
     pub result: PairResult,
 }
@@ -81,15 +83,16 @@ pub struct SinkFailed(#[source] pub Box<dyn std::error::Error + Send + Sync>);
 /// Computes one run.
 pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
     let params = campaign.params(&run);
-    let result = match campaign.setup(&run) {
-        Ok(setup) => run_pair(&setup),
-        Err(e) => PairResult::invalid(e.to_string()),
+    let (result, testbed) = match campaign.setup(&run) {
+        Ok(setup) => (run_pair(&setup), setup.testbed),
+        Err(e) => (PairResult::invalid(e.to_string()), None),
     };
     RunRecord {
         run,
         lambda: params.lambda,
         noise_seed: params.noise_seed,
         noise_pairing: params.noise_pairing,
+        testbed,
         result,
     }
 }

@@ -109,6 +109,8 @@ pub struct PairSetup {
     pub recording: Option<Recording>,
     /// Thruster and sensor noise, if any.
     pub noise: Option<NoiseSetup>,
+    /// The designed physical testbed; the model runs on it when `physical` is set.
+    pub testbed: Option<crate::campaign::TestbedSetup>,
 }
 
 /// Effort and events of a paired run, reported beside its metrics.
@@ -176,9 +178,17 @@ impl PairResult {
     }
 }
 
+/// The equations a side integrates: the ideal plant (eqs. 5/7 or 14/16) or the physical
+/// testbed's Lagrangian model (eqs. 17-28, exact). An enum rather than a trait object keeps
+/// the loop monomorphic.
+enum Dynamics {
+    Ideal(crate::plant::Plant<f64>),
+    Physical(Box<crate::testbed::PhysicalTestbed>),
+}
+
 /// A side's loop state.
 struct Runner {
-    plant: crate::plant::Plant<f64>,
+    dynamics: Dynamics,
     ctrl: Controller<f64>,
     pid: PidState<f64>,
     alloc: AllocationKernel<f64>,
@@ -201,12 +211,18 @@ struct Runner {
 }
 
 impl Runner {
-    fn new(side: &SideSetup) -> Result<Self, String> {
+    fn new(
+        side: &SideSetup,
+        physical: Option<&crate::testbed::PhysicalTestbed>,
+    ) -> Result<Self, String> {
         let s = &side.scenario;
         let timing = s.timing().map_err(|e| e.to_string())?;
         let n_inv = sensor_inverse(&s.plant.test_masses).map_err(|e| e.to_string())?;
         Ok(Self {
-            plant: s.plant,
+            dynamics: match physical {
+                None => Dynamics::Ideal(s.plant),
+                Some(t) => Dynamics::Physical(Box::new(t.clone())),
+            },
             ctrl: Controller::new(&s.gains, s.control_period_s, &n_inv, s.setpoint),
             pid: PidState::new(),
             alloc: AllocationKernel::new(&side.allocator),
@@ -240,7 +256,11 @@ impl Runner {
             if self.record_samples {
                 self.samples.push(self.coords());
             }
-            let mut measured = [self.x[idx::X1], self.x[idx::X2], self.x[idx::PHI]];
+            let mut measured = match &self.dynamics {
+                Dynamics::Ideal(_) => [self.x[idx::X1], self.x[idx::X2], self.x[idx::PHI]],
+                // The monitoring points' displacements x_i = L_i θ_i and the platform's φ.
+                Dynamics::Physical(t) => t.measured(&self.x),
+            };
             for (m, src) in measured.iter_mut().zip(&mut self.sensor_noise) {
                 if let Some(src) = src {
                     *m += src.next_sample();
@@ -270,18 +290,37 @@ impl Runner {
         for a in 0..3 {
             u.wrench[a] = self.control_wrench[a] + if on { self.pulse[a] } else { 0.0 };
         }
-        self.plant.rk4_step(&mut self.x, &u, self.h);
+        match &self.dynamics {
+            Dynamics::Ideal(p) => p.rk4_step(&mut self.x, &u, self.h),
+            Dynamics::Physical(t) => t.rk4_step(&mut self.x, &u, self.h),
+        }
     }
 
+    /// (x, y, φ, x1, x2): for the physical testbed, x_i is the monitoring point's
+    /// displacement, so metrics compare the same quantities on both models.
     fn coords(&self) -> [f64; 5] {
-        [self.x[0], self.x[1], self.x[2], self.x[3], self.x[4]]
+        match &self.dynamics {
+            Dynamics::Ideal(_) => [self.x[0], self.x[1], self.x[2], self.x[3], self.x[4]],
+            Dynamics::Physical(t) => {
+                let m = t.measured(&self.x);
+                [self.x[0], self.x[1], self.x[2], m[0], m[1]]
+            }
+        }
     }
 }
 
 /// Runs the prototype and the model side by side and compares them.
 pub fn run_pair(setup: &PairSetup) -> PairResult {
     let started = Instant::now();
-    let (mut p, mut m) = match (Runner::new(&setup.prototype), Runner::new(&setup.model)) {
+    let physical = setup
+        .testbed
+        .as_ref()
+        .filter(|t| t.physical)
+        .map(|t| &t.testbed);
+    let (mut p, mut m) = match (
+        Runner::new(&setup.prototype, None),
+        Runner::new(&setup.model, physical),
+    ) {
         (Ok(p), Ok(m)) => (p, m),
         (Err(e), _) => return PairResult::invalid(format!("prototype: {e}")),
         (_, Err(e)) => return PairResult::invalid(format!("model: {e}")),
