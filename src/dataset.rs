@@ -75,6 +75,12 @@ pub fn metrics_layout_for(
             "Test-mass length scale factor λ_x1 = x1/x1'.",
         )
         .unit("1"),
+        ColumnSpec::new(
+            "pi_max_rel_error",
+            F64,
+            "Largest |actual/expected − 1| of a model quantity against the scaling laws, or of a factor constraint (λ_x1 = λ_x); 0 for a complete scale model.",
+        )
+        .unit("1"),
     ];
     for (param, word) in axes {
         c.push(ColumnSpec::new(
@@ -309,7 +315,13 @@ impl ParquetSink {
         row.push(Cell::Str(res.status.as_str()));
         row.push(res.message.as_deref().map_or(Cell::Null, Cell::Str));
         let [lm, lx, lx1, lt] = r.lambda;
-        row.extend([Cell::F64(lt), Cell::F64(lm), Cell::F64(lx), Cell::F64(lx1)]);
+        row.extend([
+            Cell::F64(lt),
+            Cell::F64(lm),
+            Cell::F64(lx),
+            Cell::F64(lx1),
+            Cell::F64(r.pi_max_rel_error),
+        ]);
         row.extend(r.run.values.iter().map(|v| match v {
             Value::Num(x) => Cell::F64(*x),
             Value::Word(w) => Cell::Str(w),

@@ -172,3 +172,28 @@ fn closed_loop_response_decays_after_the_pulse() {
         );
     }
 }
+
+/// Saturation scales too: with a per-thruster maximum declared on the testbed, the
+/// prototype's limit is the model's divided by λ_F, so both sides clip at homologous
+/// instants and stay similar to round-off.
+#[test]
+fn saturation_is_recorded_and_scales_with_the_laws() {
+    let c = paper();
+    for lambda_t in [1.0, 0.1] {
+        let mut p = group(&c, lambda_t);
+        // The unsaturated prototype peaks at 1.08e-4 N per thruster; clip at 4e-5 N, i.e.
+        // 2e-6 N on the Group 1 testbed (λ_F = 0.05) and 2e-4 N on Group 2's (λ_F = 5).
+        p.max_thrust_n = Some(4e-5 * 0.05 / (lambda_t * lambda_t));
+        let r = run_params(&c, &p);
+        assert_eq!(r.status, Status::Ok);
+        assert!(r.stats.saturation_hits_prototype > 0);
+        assert_eq!(
+            r.stats.saturation_hits_prototype,
+            r.stats.saturation_hits_model
+        );
+        let worst = r.metrics.iter().map(|m| m.nrmse).fold(0.0, f64::max);
+        assert!(worst <= 1e-9, "λ_t = {lambda_t}: {worst:e}");
+        // Thrusts never exceed the limit on either side.
+        assert!(r.metrics[5].peak_model <= p.max_thrust_n.unwrap() * (1.0 + 1e-12));
+    }
+}

@@ -6,7 +6,11 @@ use dfsim::sim::Status;
 use dfsim::sim::batch::run_one;
 
 fn testbed() -> Campaign {
-    Campaign::from_toml(include_str!("../campaigns/testbed.toml"), "campaigns/testbed.toml").unwrap()
+    Campaign::from_toml(
+        include_str!("../campaigns/testbed.toml"),
+        "campaigns/testbed.toml",
+    )
+    .unwrap()
 }
 
 fn worst(r: &dfsim::sim::PairResult) -> f64 {
@@ -15,7 +19,9 @@ fn worst(r: &dfsim::sim::PairResult) -> f64 {
 
 /// Finds the run with the given axis values (in axis order).
 fn run_with(c: &Campaign, values: &[Value]) -> dfsim::sim::batch::RunRecord {
-    let id = (0..c.len()).find(|&id| c.run(id).values == values).expect("grid point exists");
+    let id = (0..c.len())
+        .find(|&id| c.run(id).values == values)
+        .expect("grid point exists");
     run_one(c, c.run(id))
 }
 
@@ -36,7 +42,11 @@ fn physical_model_converges_to_the_ideal_one_linearly_in_the_mass_ratio() {
         assert_eq!(r.result.status, Status::Ok);
         let t = r.testbed.expect("testbed design reported");
         // Eqs. (49)/(50) hold to rounding: the design solver is exact.
-        assert!(t.reports.iter().all(|d| d.max_residual() < 1e-9), "{:?}", t.reports);
+        assert!(
+            t.reports.iter().all(|d| d.max_residual() < 1e-9),
+            "{:?}",
+            t.reports
+        );
         worst(&r.result)
     };
     // The ideal model is an exact scale model whatever pendulum the design would use.
@@ -63,7 +73,10 @@ fn shaft_stiffness_errors_matter_less_at_smaller_lambda_t() {
                 Value::Num(0.05),
             ],
         );
-        (worst(&r.result), r.testbed.unwrap().reports[0].stiffness_margin_ppm)
+        (
+            worst(&r.result),
+            r.testbed.unwrap().reports[0].stiffness_margin_ppm,
+        )
     };
     // The design margin k/(m g e) − 1 is J K'/(λ_t² m g e): −2.04 ppm for Group 1 and
     // 100 times that for Group 2, so a fixed ppm error in k is 100 times smaller a relative

@@ -24,6 +24,9 @@ pub struct RunRecord {
     pub noise_pairing: crate::noise::Pairing,
     /// The run's designed testbed, when the campaign declares one.
     pub testbed: Option<crate::campaign::TestbedSetup>,
+    /// Largest relative departure of the model from the laws (see
+    /// [`crate::audit::pi_max_rel_error`]); NaN when the run could not be set up.
+    pub pi_max_rel_error: f64,
     /// Its result.
     pub result: PairResult,
 }
@@ -83,9 +86,12 @@ pub struct SinkFailed(#[source] pub Box<dyn std::error::Error + Send + Sync>);
 /// Computes one run.
 pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
     let params = campaign.params(&run);
-    let (result, testbed) = match campaign.setup(&run) {
-        Ok(setup) => (run_pair(&setup), setup.testbed),
-        Err(e) => (PairResult::invalid(e.to_string()), None),
+    let (result, testbed, pi) = match campaign.setup(&run) {
+        Ok(setup) => {
+            let pi = crate::audit::pi_max_rel_error(&setup);
+            (run_pair(&setup), setup.testbed, pi)
+        }
+        Err(e) => (PairResult::invalid(e.to_string()), None, f64::NAN),
     };
     RunRecord {
         run,
@@ -93,6 +99,7 @@ pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
         noise_seed: params.noise_seed,
         noise_pairing: params.noise_pairing,
         testbed,
+        pi_max_rel_error: pi,
         result,
     }
 }
