@@ -10,6 +10,7 @@
 
 pub mod error;
 pub mod params;
+pub mod sample;
 pub mod spec;
 
 pub use error::ConfigError;
