@@ -1,0 +1,308 @@
+//! Comparing a results table with a golden one: rows matched by `run_id`, every column
+//! checked under its [rule](super::tolerance), and the outcome kept as data.
+//!
+//! Nothing here prints or reads files; [`super::text`] and [`super::junit`] render a
+//! [`Comparison`].
+
+use std::collections::HashMap;
+use std::fmt;
+
+use super::table::{Column, MetricsTable};
+use super::tolerance::{Tolerance, Tolerances};
+
+/// One cell's value, for reports.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Scalar {
+    /// An integer.
+    U64(u64),
+    /// A float.
+    F64(f64),
+    /// A string.
+    Str(String),
+    /// A flag.
+    Bool(bool),
+    /// A null.
+    Null,
+}
+
+impl fmt::Display for Scalar {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Scalar::U64(v) => write!(f, "{v}"),
+            // Shortest text that reads back to the same bits.
+            Scalar::F64(v) => write!(f, "{v:e}"),
+            Scalar::Str(v) => f.write_str(v),
+            Scalar::Bool(v) => write!(f, "{v}"),
+            Scalar::Null => f.write_str("null"),
+        }
+    }
+}
+
+fn scalar(c: &Column, row: usize) -> Scalar {
+    match c {
+        Column::U64(v) => v[row].map_or(Scalar::Null, Scalar::U64),
+        Column::F64(v) => v[row].map_or(Scalar::Null, Scalar::F64),
+        Column::Str { values, .. } => values[row].clone().map_or(Scalar::Null, Scalar::Str),
+        Column::Bool(v) => v[row].map_or(Scalar::Null, Scalar::Bool),
+    }
+}
+
+/// A value out of tolerance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Offender {
+    /// The run.
+    pub run_id: u64,
+    /// The run's parameters, `name=value` from the golden row's `axis_*` columns.
+    pub params: String,
+    /// The column.
+    pub column: String,
+    /// The golden value.
+    pub golden: Scalar,
+    /// The new value.
+    pub new: Scalar,
+    /// `|new − golden|` (NaN when not numeric or one side is NaN).
+    pub diff: f64,
+    /// The allowed `abs + rel·|golden|` (0 for exact).
+    pub allowed: f64,
+    /// `diff / allowed`: how many times the bound is exceeded (∞ for an exact rule or a
+    /// change of kind), so offenders of different columns rank on one scale.
+    pub excess: f64,
+}
+
+/// A run whose status differs; its other columns are not compared, since they describe
+/// another outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatusChange {
+    /// The run.
+    pub run_id: u64,
+    /// Its parameters, as in [`Offender::params`].
+    pub params: String,
+    /// Golden status.
+    pub golden: String,
+    /// New status.
+    pub new: String,
+    /// The new run's message, if any.
+    pub message: Option<String>,
+}
+
+/// What happened to one golden column.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColumnOutcome {
+    /// The column.
+    pub name: String,
+    /// The rule that applied, as text (`nrmse_*: rel 1e-9, abs 1e-12`).
+    pub rule: String,
+    /// Where that rule came from.
+    pub origin: String,
+    /// The tolerance.
+    pub tolerance: Tolerance,
+    /// Values compared.
+    pub compared: usize,
+    /// Values out of tolerance.
+    pub failures: usize,
+    /// Why the column could not be compared at all: missing from the results, or stored
+    /// as another type.
+    pub problem: Option<String>,
+}
+
+impl ColumnOutcome {
+    /// Whether this column fails the comparison.
+    pub fn failed(&self) -> bool {
+        self.failures > 0 || self.problem.is_some()
+    }
+}
+
+/// The full outcome of a comparison.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    /// Rows in the golden table.
+    pub golden_runs: usize,
+    /// Golden runs found in the results.
+    pub matched_runs: usize,
+    /// Golden run_ids absent from the results (a regression).
+    pub missing_runs: Vec<u64>,
+    /// Result run_ids absent from the golden table (reported only: a full run may be
+    /// compared with a sampled golden).
+    pub extra_runs: Vec<u64>,
+    /// Runs whose status changed (a regression).
+    pub status_changes: Vec<StatusChange>,
+    /// One entry per golden column, in golden order.
+    pub columns: Vec<ColumnOutcome>,
+    /// Result columns that the golden table lacks (reported only).
+    pub extra_columns: Vec<String>,
+    /// Every value out of tolerance, worst first.
+    pub offenders: Vec<Offender>,
+}
+
+impl Comparison {
+    /// True when the results are within tolerance: no missing run, no status change, no
+    /// failing column.
+    pub fn passed(&self) -> bool {
+        self.missing_runs.is_empty()
+            && self.status_changes.is_empty()
+            && self.columns.iter().all(|c| !c.failed())
+    }
+}
+
+fn params_of(golden: &MetricsTable, row: usize) -> String {
+    golden
+        .names
+        .iter()
+        .zip(&golden.columns)
+        .filter_map(|(n, c)| {
+            n.strip_prefix("axis_")
+                .map(|p| format!("{p}={}", scalar(c, row)))
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Judges one pair of values; `None` when it passes.
+fn judge(t: Tolerance, g: &Scalar, n: &Scalar) -> Option<(f64, f64, f64)> {
+    let numeric = |s: &Scalar| match *s {
+        Scalar::U64(v) => Some(v as f64),
+        Scalar::F64(v) => Some(v),
+        _ => None,
+    };
+    match (numeric(g), numeric(n)) {
+        (Some(gv), Some(nv)) => {
+            let ok = match (t, g, n) {
+                // Integers are compared as integers, so large counts stay exact.
+                (Tolerance::Exact, Scalar::U64(a), Scalar::U64(b)) => a == b,
+                _ => t.accepts(gv, nv),
+            };
+            if ok {
+                return None;
+            }
+            let diff = (nv - gv).abs();
+            let allowed = t.allowed(gv);
+            let excess = if allowed > 0.0 && diff.is_finite() {
+                diff / allowed
+            } else {
+                f64::INFINITY
+            };
+            Some((diff, allowed, excess))
+        }
+        _ => (g != n).then_some((f64::NAN, 0.0, f64::INFINITY)),
+    }
+}
+
+/// Compares `new` with `golden` under `tolerances`. `run_id` must be unique in both
+/// (see [`MetricsTable::run_ids`]); pass the ids read from each.
+pub fn compare(
+    golden: &MetricsTable,
+    golden_ids: &[u64],
+    new: &MetricsTable,
+    new_ids: &[u64],
+    tolerances: &Tolerances,
+) -> Comparison {
+    let new_row: HashMap<u64, usize> = new_ids.iter().enumerate().map(|(r, &id)| (id, r)).collect();
+    let golden_set: std::collections::HashSet<u64> = golden_ids.iter().copied().collect();
+    let mut missing_runs = Vec::new();
+    let mut pairs = Vec::with_capacity(golden_ids.len());
+    let mut status_changes = Vec::new();
+    let status = |t: &MetricsTable, r: usize| t.column("status").map(|c| scalar(c, r));
+    for (gr, &id) in golden_ids.iter().enumerate() {
+        let Some(&nr) = new_row.get(&id) else {
+            missing_runs.push(id);
+            continue;
+        };
+        let (gs, ns) = (status(golden, gr), status(new, nr));
+        if gs.is_some() && ns.is_some() && gs != ns {
+            status_changes.push(StatusChange {
+                run_id: id,
+                params: params_of(golden, gr),
+                golden: gs.map(|s| s.to_string()).unwrap_or_default(),
+                new: ns.map(|s| s.to_string()).unwrap_or_default(),
+                message: new.column("message").and_then(|c| match scalar(c, nr) {
+                    Scalar::Str(s) => Some(s),
+                    _ => None,
+                }),
+            });
+            continue;
+        }
+        pairs.push((id, gr, nr));
+    }
+    missing_runs.sort_unstable();
+    status_changes.sort_by_key(|s| s.run_id);
+    let mut extra_runs: Vec<u64> = new_ids
+        .iter()
+        .copied()
+        .filter(|id| !golden_set.contains(id))
+        .collect();
+    extra_runs.sort_unstable();
+
+    let mut columns = Vec::with_capacity(golden.names.len());
+    let mut offenders = Vec::new();
+    for (name, gc) in golden.names.iter().zip(&golden.columns) {
+        let rule = tolerances.rule_for(name);
+        let mut outcome = ColumnOutcome {
+            name: name.clone(),
+            rule: rule.to_string(),
+            origin: rule.origin.clone(),
+            tolerance: rule.tolerance,
+            compared: 0,
+            failures: 0,
+            problem: None,
+        };
+        if rule.tolerance != Tolerance::Ignore {
+            match new.column(name) {
+                None => outcome.problem = Some("missing from the results".into()),
+                Some(nc)
+                    if nc.kind() != gc.kind()
+                        && !(matches!(gc, Column::Str { .. })
+                            && matches!(nc, Column::Str { .. })) =>
+                {
+                    outcome.problem = Some(format!(
+                        "stored as {} in the results, {} in the golden data",
+                        nc.kind().name(),
+                        gc.kind().name()
+                    ));
+                }
+                Some(nc) => {
+                    for &(id, gr, nr) in &pairs {
+                        outcome.compared += 1;
+                        let (g, n) = (scalar(gc, gr), scalar(nc, nr));
+                        if let Some((diff, allowed, excess)) = judge(rule.tolerance, &g, &n) {
+                            outcome.failures += 1;
+                            offenders.push(Offender {
+                                run_id: id,
+                                params: params_of(golden, gr),
+                                column: name.clone(),
+                                golden: g,
+                                new: n,
+                                diff,
+                                allowed,
+                                excess,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        columns.push(outcome);
+    }
+    offenders.sort_by(|a, b| {
+        b.excess
+            .total_cmp(&a.excess)
+            .then(b.diff.total_cmp(&a.diff))
+            .then(a.run_id.cmp(&b.run_id))
+            .then(a.column.cmp(&b.column))
+    });
+    let extra_columns = new
+        .names
+        .iter()
+        .filter(|n| golden.position(n).is_none())
+        .cloned()
+        .collect();
+    Comparison {
+        golden_runs: golden_ids.len(),
+        matched_runs: golden_ids.len() - missing_runs.len(),
+        missing_runs,
+        extra_runs,
+        status_changes,
+        columns,
+        extra_columns,
+        offenders,
+    }
+}
