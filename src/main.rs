@@ -7,6 +7,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use dfsim::campaign::Campaign;
+use dfsim::campaign::sample::{SampleSize, sample as sample_runs};
 use dfsim::dataset::ParquetSink;
 use dfsim::sim::Recording;
 use dfsim::sim::batch::{BatchOptions, run_campaign};
@@ -49,6 +50,49 @@ enum Command {
         /// Stop at the first failed run.
         #[arg(long)]
         fail_fast: bool,
+        /// Run only a stratified sample: N runs or P% of them (same run_ids and rows as
+        /// the full campaign).
+        #[arg(long, value_name = "N|P%")]
+        sample: Option<SampleSize>,
+    },
+    /// Run a stratified sample of a campaign and record it as golden data under DIR.
+    Golden {
+        /// The campaign file (TOML).
+        campaign: PathBuf,
+        /// How many runs: N or P% (e.g. 6 or 1%).
+        #[arg(long, value_name = "N|P%")]
+        sample: SampleSize,
+        /// Output folder: DIR/metrics/part-00000.parquet and DIR/golden.json.
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (default: all cores; the data do not depend on it).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No log lines.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Compare results with golden data by run_id; exit 0 within tolerance, 1 on a regression.
+    Compare {
+        /// A folder written by `run` (or its metrics folder).
+        results: PathBuf,
+        /// A folder written by `golden` (or by `run`).
+        golden: PathBuf,
+        /// A rule 'PATTERN: exact | ignore | rel X[, abs Y]', tried before the others (repeatable).
+        #[arg(long = "tolerance", value_name = "RULE")]
+        tolerance: Vec<String>,
+        /// A TOML file (e.g. the campaign) whose [compare] tolerances come next.
+        #[arg(long, value_name = "FILE")]
+        tolerances: Option<PathBuf>,
+        /// Report format.
+        #[arg(long, default_value = "text", value_parser = ["text", "junit"])]
+        format: String,
+        /// Write the report here instead of stdout (the verdict still goes to stderr).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Offenders listed.
+        #[arg(long, default_value_t = 20)]
+        top: usize,
     },
     /// Print the number of runs and the axes of a campaign, without running it.
     Plan {
@@ -159,6 +203,7 @@ fn run(
     trajectories: bool,
     quiet: bool,
     fail_fast: bool,
+    sample: Option<SampleSize>,
 ) -> Result<ExitCode> {
     let mut campaign = load(campaign_path)?;
     let audit = dfsim::audit::audit(&campaign);
@@ -195,8 +240,11 @@ fn run(
     }
     let mut sink = ParquetSink::create(out, 0, &campaign, kv, campaign.recording.is_some())
         .with_context(|| format!("cannot write results under {}", out.display()))?;
-    let n = campaign.len();
-    let ids: Vec<u64> = (0..n).collect();
+    let ids: Vec<u64> = match sample {
+        Some(s) => sample_runs(&campaign, s.count(campaign.len())),
+        None => (0..campaign.len()).collect(),
+    };
+    let n = ids.len() as u64;
     let show_bar = !quiet && std::io::stderr().is_terminal();
     let bar = if show_bar {
         let b = ProgressBar::new(n);
@@ -256,6 +304,7 @@ fn run(
         "seed": campaign.seed,
         "start_time": started_at,
         "runs": summary.runs,
+        "sample": sample.map(|s| s.to_string()),
         "per_status": summary.per_status.iter().map(|(s, c)| (s.as_str(), c)).collect::<std::collections::BTreeMap<_, _>>(),
         "parts": parts.iter().map(|p| p.path.strip_prefix(out).unwrap_or(&p.path).display().to_string()).collect::<Vec<_>>(),
     });
@@ -278,6 +327,165 @@ fn run(
     } else {
         ExitCode::from(1)
     })
+}
+
+/// Records golden data: the sampled runs' metrics plus `golden.json` beside them.
+fn golden(
+    campaign_path: &Path,
+    sample: SampleSize,
+    out: &Path,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<ExitCode> {
+    use dfsim::golden::{GoldenManifest, manifest::FORMAT, tolerance};
+    let file = campaign_path.display().to_string();
+    let text = std::fs::read_to_string(campaign_path)
+        .with_context(|| format!("cannot read campaign file {file}"))?;
+    let campaign = Campaign::from_toml(&text, &file)?;
+    let rules = tolerance::rules_from_toml(&text, &file)?;
+    if out.join(dfsim::golden::manifest::MANIFEST).exists()
+        || dfsim::output::list_parts(&out.join("metrics")).is_ok_and(|p| !p.is_empty())
+    {
+        anyhow::bail!(
+            "{} already holds golden data; remove it to record again",
+            out.display()
+        );
+    }
+    let ids = sample_runs(&campaign, sample.count(campaign.len()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .context("cannot start worker threads")?;
+    // No start time in the footer: the same code records the same bytes.
+    let kv = vec![
+        ("dfsim_version".into(), env!("CARGO_PKG_VERSION").into()),
+        ("campaign_name".into(), campaign.name.clone()),
+        ("campaign_hash".into(), campaign.source_hash.clone()),
+        ("campaign_seed".into(), campaign.seed.to_string()),
+        ("sample".into(), sample.to_string()),
+    ];
+    let mut sink = ParquetSink::create(out, 0, &campaign, kv, false)
+        .with_context(|| format!("cannot write golden data under {}", out.display()))?;
+    let summary = pool.install(|| {
+        run_campaign(
+            &campaign,
+            &ids,
+            &BatchOptions::default(),
+            &mut sink,
+            &mut |_| {},
+            &AtomicBool::new(false),
+        )
+    })?;
+    sink.finish().context("cannot finish the Parquet part")?;
+    // The staging folders are empty now; remove_dir leaves them if they are not.
+    if let Ok(staging) = dfsim::output::staging_dir(&out.join("metrics")) {
+        let _ = std::fs::remove_dir(&staging);
+        staging.parent().map(std::fs::remove_dir);
+    }
+    let manifest = GoldenManifest {
+        format: FORMAT,
+        campaign: campaign.name.clone(),
+        campaign_file: file,
+        campaign_hash: campaign.source_hash.clone(),
+        campaign_seed: campaign.seed,
+        campaign_runs: campaign.len(),
+        dfsim_version: env!("CARGO_PKG_VERSION").into(),
+        sample: sample.to_string(),
+        run_ids: ids,
+        tolerances: rules.iter().map(ToString::to_string).collect(),
+        default_tolerances: tolerance::default_rules()
+            .iter()
+            .map(ToString::to_string)
+            .collect(),
+    };
+    manifest.write(out)?;
+    if !quiet {
+        let counts: Vec<String> = summary
+            .per_status
+            .iter()
+            .map(|(s, c)| format!("{} {c}", s.as_str()))
+            .collect();
+        eprintln!(
+            "dfsim: golden '{}': {} of {} runs ({}), run_ids {:?}; in {}",
+            campaign.name,
+            summary.runs,
+            campaign.len(),
+            counts.join(", "),
+            manifest.run_ids,
+            out.display()
+        );
+    }
+    Ok(if summary.all_ok() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// Compares results with golden data; 0 within tolerance, 1 on a regression.
+fn compare(
+    results: &Path,
+    golden: &Path,
+    rules: &[String],
+    file: Option<&Path>,
+    format: &str,
+    out: Option<&Path>,
+    top: usize,
+) -> Result<ExitCode> {
+    use dfsim::golden::{self, GoldenManifest, MetricsTable, Rule, Tolerances, tolerance};
+    let mut user = tolerance::rules_from_args(rules)?;
+    if let Some(f) = file {
+        let text = std::fs::read_to_string(f)
+            .with_context(|| format!("cannot read tolerances file {}", f.display()))?;
+        user.extend(tolerance::rules_from_toml(&text, &f.display().to_string())?);
+    }
+    let manifest = GoldenManifest::read(golden)?;
+    if let Some(m) = &manifest {
+        for t in &m.tolerances {
+            let origin = golden
+                .join(golden::manifest::MANIFEST)
+                .display()
+                .to_string();
+            user.push(
+                Rule::parse(t, origin.clone())
+                    .map_err(|e| anyhow::anyhow!("{origin}: tolerance '{t}': {}", e.message))?,
+            );
+        }
+    }
+    let (gdir, rdir) = (golden::metrics_dir(golden), golden::metrics_dir(results));
+    let g = MetricsTable::read(&gdir)?;
+    let r = MetricsTable::read(&rdir)?;
+    let (gids, rids) = (g.run_ids(&gdir)?, r.run_ids(&rdir)?);
+    let hash = |t: &MetricsTable| t.key_value("campaign_hash").map(str::to_string);
+    let golden_hash = manifest
+        .as_ref()
+        .map(|m| m.campaign_hash.clone())
+        .or_else(|| hash(&g));
+    if let (Some(a), Some(b)) = (&golden_hash, hash(&r))
+        && *a != b
+    {
+        eprintln!(
+            "dfsim: note: the campaign changed since the golden data were recorded (hash {} → {})",
+            &a[..a.len().min(12)],
+            &b[..b.len().min(12)]
+        );
+    }
+    let c = golden::compare(&g, &gids, &r, &rids, &Tolerances::new(user));
+    let report = match format {
+        "junit" => golden::junit::render(&c, &format!("dfsim compare {}", golden.display()), top),
+        _ => golden::text::render(&c, top),
+    };
+    match out {
+        Some(path) => {
+            std::fs::write(path, &report)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            let verdict = golden::text::render(&c, 0);
+            eprint!("dfsim: {}", verdict.lines().last().unwrap_or_default());
+            eprintln!(" (report in {})", path.display());
+        }
+        None => print!("{report}"),
+    }
+    Ok(ExitCode::from(u8::from(!c.passed())))
 }
 
 fn plan(path: &Path) -> Result<ExitCode> {
@@ -334,7 +542,40 @@ fn main() -> ExitCode {
             trajectories,
             quiet,
             fail_fast,
-        } => run(&campaign, &out, threads, trajectories, quiet, fail_fast),
+            sample,
+        } => run(
+            &campaign,
+            &out,
+            threads,
+            trajectories,
+            quiet,
+            fail_fast,
+            sample,
+        ),
+        Command::Golden {
+            campaign,
+            sample,
+            out,
+            threads,
+            quiet,
+        } => golden(&campaign, sample, &out, threads, quiet),
+        Command::Compare {
+            results,
+            golden,
+            tolerance,
+            tolerances,
+            format,
+            out,
+            top,
+        } => compare(
+            &results,
+            &golden,
+            &tolerance,
+            tolerances.as_deref(),
+            &format,
+            out.as_deref(),
+            top,
+        ),
         Command::Plan { campaign } => plan(&campaign),
         Command::Scaling {
             lambda_m,

@@ -5,7 +5,7 @@
 //! - [`manifest`] is the `golden.json` beside a golden dataset: campaign hash, dfsim
 //!   version, sample, tolerances;
 //! - [`tolerance`] parses rules (`nrmse_*: rel 1e-6, abs 1e-12`) and holds the defaults;
-//! - [`compare`] matches rows by `run_id` and judges every value, returning data;
+//! - [`mod@compare`] matches rows by `run_id` and judges every value, returning data;
 //! - [`text`] and [`junit`] render that data for people and for CI.
 //!
 //! Choosing which runs to record is [`crate::campaign::sample`]'s job; running them is

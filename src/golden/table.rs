@@ -94,6 +94,22 @@ impl Column {
         }
     }
 
+    /// The rows `rows` of this column, in that order.
+    pub fn select(&self, rows: &[usize]) -> Self {
+        fn pick<T: Clone>(v: &[T], rows: &[usize]) -> Vec<T> {
+            rows.iter().map(|&r| v[r].clone()).collect()
+        }
+        match self {
+            Column::U64(v) => Column::U64(pick(v, rows)),
+            Column::F64(v) => Column::F64(pick(v, rows)),
+            Column::Str { values, dict } => Column::Str {
+                values: pick(values, rows),
+                dict: *dict,
+            },
+            Column::Bool(v) => Column::Bool(pick(v, rows)),
+        }
+    }
+
     fn append(&mut self, array: &ArrayRef) {
         let n = array.len();
         let valid = |i: usize| !array.is_null(i);
@@ -227,6 +243,14 @@ impl MetricsTable {
     /// The column `name`.
     pub fn column(&self, name: &str) -> Option<&Column> {
         self.position(name).map(|i| &self.columns[i])
+    }
+
+    /// The rows `rows` of the table, in that order (a subset, a reordering).
+    pub fn select(&self, rows: &[usize]) -> Self {
+        Self {
+            columns: self.columns.iter().map(|c| c.select(rows)).collect(),
+            ..self.clone()
+        }
     }
 
     /// The footer value of `key`.
