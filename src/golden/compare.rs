@@ -150,8 +150,11 @@ fn params_of(golden: &MetricsTable, row: usize) -> String {
         .iter()
         .zip(&golden.columns)
         .filter_map(|(n, c)| {
-            n.strip_prefix("axis_")
-                .map(|p| format!("{p}={}", scalar(c, row)))
+            // Parameters read as written in the campaign (0.5), not in exponent form.
+            n.strip_prefix("axis_").map(|p| match scalar(c, row) {
+                Scalar::F64(v) => format!("{p}={v}"),
+                other => format!("{p}={other}"),
+            })
         })
         .collect::<Vec<_>>()
         .join(" ")
