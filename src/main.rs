@@ -50,10 +50,19 @@ enum Command {
         #[arg(long)]
         fail_fast: bool,
     },
-    /// Print the number of runs and the axes of a campaign, without running it.
+    /// Print the number of runs and the axes of a campaign, or write its run table, without running it.
     Plan {
         /// The campaign file (TOML).
         campaign: PathBuf,
+        /// Override a scalar of the file: `--set scaling.lambda_t=0.5` (repeatable).
+        #[arg(long = "set", value_name = "PATH=VALUE", value_parser = dfsim::campaign::parse_override)]
+        set: Vec<(String, String)>,
+        /// text: a summary; csv: the run table (to --out, or stdout); parquet: the run table as DIR/part-00000.parquet.
+        #[arg(long, default_value = "text", value_parser = ["text", "csv", "parquet"])]
+        format: String,
+        /// Output file (csv) or dataset folder (parquet).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Print every variable's scale factor, its law and its value (eqs. 39, 56).
     Scaling {
@@ -280,17 +289,46 @@ fn run(
     })
 }
 
-fn plan(path: &Path) -> Result<ExitCode> {
-    let c = load(path)?;
-    println!("campaign {}: {} runs", c.name, c.len());
-    for a in c.axes() {
-        let vals: Vec<String> = a.values.iter().map(|v| v.to_string()).collect();
-        println!(
-            "  {} ({} values): {}",
-            a.param,
-            a.values.len(),
-            vals.join(", ")
-        );
+fn plan(
+    path: &Path,
+    set: &[(String, String)],
+    format: &str,
+    out: Option<&Path>,
+) -> Result<ExitCode> {
+    use dfsim::campaign::plan;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read campaign file {}", path.display()))?;
+    let c = Campaign::from_toml_with_overrides(&text, &path.display().to_string(), set)?;
+    match (format, out) {
+        ("csv", None) => {
+            let mut w = std::io::BufWriter::new(std::io::stdout().lock());
+            match plan::write_csv(&c, &mut w).and_then(|()| std::io::Write::flush(&mut w)) {
+                // A reader such as `head` closing the pipe early is not a failure.
+                Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => return Err(e.into()),
+                _ => {}
+            }
+        }
+        ("csv", Some(file)) => {
+            let f = std::fs::File::create(file)
+                .with_context(|| format!("cannot create {}", file.display()))?;
+            let mut w = std::io::BufWriter::new(f);
+            plan::write_csv(&c, &mut w)
+                .and_then(|()| std::io::Write::flush(&mut w))
+                .with_context(|| format!("cannot write {}", file.display()))?;
+        }
+        ("parquet", None) => anyhow::bail!("--format parquet needs --out DIR"),
+        ("parquet", Some(dir)) => {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            let part = plan::write_parquet(&c, dir)
+                .with_context(|| format!("cannot write the plan under {}", dir.display()))?;
+            eprintln!(
+                "dfsim: {} runs planned in {}",
+                part.rows,
+                part.path.display()
+            );
+        }
+        _ => print!("{}", plan::summary(&c)),
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -335,7 +373,12 @@ fn main() -> ExitCode {
             quiet,
             fail_fast,
         } => run(&campaign, &out, threads, trajectories, quiet, fail_fast),
-        Command::Plan { campaign } => plan(&campaign),
+        Command::Plan {
+            campaign,
+            set,
+            format,
+            out,
+        } => plan(&campaign, &set, &format, out.as_deref()),
         Command::Scaling {
             lambda_m,
             lambda_x,

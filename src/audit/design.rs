@@ -273,7 +273,8 @@ impl DesignSpec {
         let axes: Vec<_> = campaign
             .axes()
             .iter()
-            .filter(|a| a.param.starts_with("scaling."))
+            // Drawn axes have no list; scale factors are never drawn.
+            .filter(|a| a.param.starts_with("scaling.") && !a.values.is_empty())
             .collect();
         let base = campaign.base().lambda;
         let total: usize = axes.iter().map(|a| a.values.len()).product();

@@ -201,19 +201,21 @@ fn probes(c: &Campaign) -> Vec<RunRef> {
             "every axis at its first value".into()
         },
     }];
-    // Mixed radix, first axis slowest: axis a's stride is the product of the later lengths.
-    let mut stride = 1u64;
-    let mut strides = vec![0u64; axes.len()];
-    for (a, axis) in axes.iter().enumerate().rev() {
-        strides[a] = stride;
-        stride = stride.saturating_mul(axis.values.len() as u64);
-    }
-    for (a, axis) in axes.iter().enumerate() {
-        for (i, v) in axis.values.iter().enumerate().skip(1) {
+    // One axis at a time within each grid (the campaign knows the run-id rule).
+    for (g, grid) in c.grids().iter().enumerate() {
+        if g > 0 {
             out.push(RunRef {
-                run_id: i as u64 * strides[a],
-                at: format!("{} = {v} (other axes at their first values)", axis.param),
+                run_id: grid.first_run,
+                at: format!("grid {g}, every axis at its first value"),
             });
+        }
+        for (j, (&a, values)) in grid.axes.iter().zip(&grid.values).enumerate() {
+            for (i, v) in values.iter().enumerate().skip(1) {
+                out.push(RunRef {
+                    run_id: c.star_run(g, j, i),
+                    at: format!("{} = {v} (other axes at their first values)", axes[a].param),
+                });
+            }
         }
     }
     out

@@ -4,13 +4,16 @@ use std::fmt;
 use std::ops::Range;
 
 /// A campaign file that cannot be used, with where and why.
+///
+/// An error without a file position (a `--set path=value` override) has `line` and
+/// `col` 0, `file` naming the override, and displays as `--set path=value: message`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ConfigError {
-    /// The file as the user named it.
+    /// The file as the user named it (or the override, when `line` is 0).
     pub file: String,
-    /// 1-based line.
+    /// 1-based line; 0 when the error has no file position.
     pub line: usize,
-    /// 1-based column, in characters.
+    /// 1-based column, in characters; 0 when the error has no file position.
     pub col: usize,
     /// What is wrong and how to fix it.
     pub message: String,
@@ -18,6 +21,9 @@ pub struct ConfigError {
 
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.line == 0 {
+            return write!(f, "{}: {}", self.file, self.message);
+        }
         write!(
             f,
             "{}:{}:{}: {}",

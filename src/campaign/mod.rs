@@ -1,15 +1,25 @@
-//! Campaigns: a base scenario and grid axes, read from TOML in two stages.
+//! Campaigns: a base scenario, grids of axes, derived parameters and Monte Carlo
+//! dispersions, read from TOML in two stages.
 //!
 //! Stage one ([`spec`]) mirrors the file. Stage two, [`Campaign::from_toml`], resolves
-//! defaults, checks every value and every axis point against the base scenario, solves the
-//! thrust allocation once, and counts the runs before anything is expanded. A [`Campaign`]
-//! then hands out runs lazily by `run_id`: a 10⁶-run campaign is never materialised.
+//! defaults, applies `--set` overrides, checks every value and every axis point against
+//! the base scenario, solves the thrust allocation once, and counts the runs before
+//! anything is expanded. A [`Campaign`] then hands out runs lazily by `run_id`: a
+//! 10⁶-run campaign is never materialised.
 //!
-//! `run_id` is the mixed-radix index of the axis values, the first axis varying slowest,
-//! so a run's id depends only on the file, never on threads or scheduling.
+//! Run ids: the grids are concatenated in file order, grid 0 first, so grid g's runs
+//! follow those of grids 0..g. Within a grid, `local = point × samples + sample`: the
+//! Monte Carlo sample is the innermost (fastest) dimension (`samples` is 1 without
+//! `[montecarlo]`). A product grid's point is the mixed-radix index of its axis values,
+//! first axis slowest; a zip grid's point is the common value index. A run's id, and
+//! therefore its values and draws, depend only on the file, never on threads or order.
 
+pub mod derived;
 pub mod error;
+pub mod grid;
+pub mod montecarlo;
 pub mod params;
+pub mod plan;
 pub mod spec;
 
 pub use error::ConfigError;
@@ -19,9 +29,12 @@ pub use params::{ModelOverrides, PATHS, ParamError, Params, TmParams, Value, WOR
 use crate::allocation::{Allocator, EfficiencyMatrix, Thruster, ThrusterLayout};
 use crate::noise::NoiseDecl;
 use crate::sim::{NoiseSetup, PairSetup, Recording, SideSetup};
+pub use derived::{Derived, DerivedSource};
+pub use grid::{Grid, GridMode};
+pub use montecarlo::{Dispersion, Distribution, MonteCarlo};
 use sha2::{Digest, Sha256};
 use spec::{CampaignSpec, SideSpec};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::ops::Range;
 use std::sync::Arc;
 use std::time::Duration;
@@ -30,16 +43,25 @@ use toml::Spanned;
 /// Default cap on the number of runs.
 pub const DEFAULT_MAX_RUNS: u64 = 1_000_000;
 
-/// One grid axis over a parameter path.
+/// One column of the run table: a grid axis (over one or several grids) or a dispersed
+/// parameter. The metrics table gets one column per axis, in [`Campaign::axes`] order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
     /// The parameter path (one of [`PATHS`]).
     pub param: String,
-    /// Its values, in file order.
+    /// Every value the column takes, in first-appearance order over the grids; it
+    /// includes the base value when some grid lacks the axis. Empty for a drawn axis.
     pub values: Vec<Value>,
+    /// The distribution, for a Monte Carlo axis (its values are drawn per run).
+    pub drawn: Option<Distribution>,
 }
 
 impl Axis {
+    /// True for a Monte Carlo axis, whose values are drawn per run rather than listed.
+    pub fn is_drawn(&self) -> bool {
+        self.drawn.is_some()
+    }
+
     /// True when the axis takes words (e.g. `noise.pairing`), false for numbers.
     pub fn is_word(&self) -> bool {
         WORD_PATHS.iter().any(|(p, _)| *p == self.param)
@@ -59,9 +81,10 @@ impl Axis {
 /// One expanded run: its id and its value on each axis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSpec {
-    /// Stable id: the mixed-radix index over the axes.
+    /// Stable id (see the [module docs](self) for the rule).
     pub run_id: u64,
-    /// The value on each axis, in axis order.
+    /// The value on each of [`Campaign::axes`], in that order. An axis the run's grid
+    /// does not have shows the base value (NaN when the base leaves it unset).
     pub values: Vec<Value>,
 }
 
@@ -84,6 +107,11 @@ pub struct Campaign {
     pub noise: Option<Arc<NoiseConfig>>,
     base: Params,
     axes: Vec<Axis>,
+    grids: Vec<Grid>,
+    fill: Vec<Value>,
+    montecarlo: Option<MonteCarlo>,
+    derived: Vec<Derived>,
+    samples: u64,
     runs: u64,
     declared: Arc<Allocator>,
     thrusters_on_model: bool,
@@ -107,9 +135,42 @@ fn span<T>(s: &Spanned<T>) -> Option<Range<usize>> {
     Some(s.span())
 }
 
+/// Splits a `--set path=value` argument at its first `=`.
+pub fn parse_override(arg: &str) -> Result<(String, String), String> {
+    match arg.split_once('=') {
+        Some((p, v)) if !p.trim().is_empty() => Ok((p.trim().to_string(), v.trim().to_string())),
+        _ => Err(format!("'{arg}' is not of the form path=value")),
+    }
+}
+
+/// Paths `--set` accepts besides [`PATHS`].
+pub const OVERRIDE_EXTRA_PATHS: &[&str] =
+    &["campaign.seed", "campaign.max_runs", "montecarlo.samples"];
+
+fn override_error(path: &str, value: &str, message: impl Into<String>) -> ConfigError {
+    ConfigError {
+        file: format!("--set {path}={value}"),
+        line: 0,
+        col: 0,
+        message: message.into(),
+    }
+}
+
 impl Campaign {
     /// Parses and validates a campaign file. `file` is only used in error messages.
     pub fn from_toml(text: &str, file: &str) -> Result<Self, ConfigError> {
+        Self::from_toml_with_overrides(text, file, &[])
+    }
+
+    /// Like [`Campaign::from_toml`], with `--set path=value` overrides applied to the
+    /// base before validation. A path is one of [`PATHS`] or [`OVERRIDE_EXTRA_PATHS`];
+    /// an override that fails is reported as `--set path=value: message`. The overrides
+    /// are part of [`Campaign::source_hash`].
+    pub fn from_toml_with_overrides(
+        text: &str,
+        file: &str,
+        overrides: &[(String, String)],
+    ) -> Result<Self, ConfigError> {
         let loc = Locator { file, text };
         let spec: CampaignSpec = toml::from_str(text).map_err(|e| {
             let msg = e.message().trim_end().to_string();
@@ -260,8 +321,163 @@ impl Campaign {
                 .as_ref()
                 .map_or(Default::default(), |n| n.pairing),
         };
-        let at = |e: ParamError| loc.error(spans.get(e.path).cloned(), e.to_string());
-        base.scenarios().map_err(at)?;
+        let mut base = base;
+        let mut seed = spec.campaign.seed;
+        let mut max_runs = spec
+            .campaign
+            .max_runs
+            .as_ref()
+            .map_or(DEFAULT_MAX_RUNS, |m| *m.get_ref());
+        let mut samples_override: Option<(u64, usize)> = None;
+
+        // [derived]: known numeric paths, one source each, sources not derived.
+        let mut derived: Vec<Derived> = Vec::with_capacity(spec.derived.len());
+        let mut derived_spans: Vec<Range<usize>> = Vec::new();
+        let numeric = |p: &str| PATHS.contains(&p) && !WORD_PATHS.iter().any(|(w, _)| *w == p);
+        let unknown = |p: &str| {
+            format!(
+                "unknown parameter path '{p}'; expected one of: {}",
+                PATHS.join(", ")
+            )
+        };
+        for (key, rule) in &spec.derived {
+            let target = key.get_ref();
+            let at_key = |m: String| loc.error(span(key), m);
+            if !PATHS.contains(&target.as_str()) {
+                return Err(at_key(unknown(target)));
+            }
+            if !numeric(target) || target == "noise.seed" {
+                return Err(at_key(format!(
+                    "{target} cannot be derived: derived values are real multiples, and {target} takes {}",
+                    if target == "noise.seed" {
+                        "a whole number"
+                    } else {
+                        "a word"
+                    }
+                )));
+            }
+            let r = rule.get_ref();
+            let times = match &r.times {
+                Some(t) if !t.get_ref().is_finite() => {
+                    return Err(loc.error(
+                        span(t),
+                        format!("times must be finite, got {}", t.get_ref()),
+                    ));
+                }
+                Some(t) => *t.get_ref(),
+                None => 1.0,
+            };
+            let source = match (&r.of, r.law) {
+                (Some(of), false) => {
+                    let o = of.get_ref();
+                    if !PATHS.contains(&o.as_str()) {
+                        return Err(loc.error(span(of), unknown(o)));
+                    }
+                    if !numeric(o) {
+                        return Err(loc.error(
+                            span(of),
+                            format!("{o} takes a word; a derived value needs a number"),
+                        ));
+                    }
+                    if o == target {
+                        return Err(
+                            loc.error(span(of), format!("{target} cannot be derived from itself"))
+                        );
+                    }
+                    if spec.derived.keys().any(|k| k.get_ref() == o) {
+                        return Err(loc.error(
+                            span(of),
+                            format!("{target} is derived from {o}, which is derived itself; derive both from the same source"),
+                        ));
+                    }
+                    DerivedSource::Param(o.clone())
+                }
+                (None, true) => {
+                    if base.law_value(target).is_none() && !target.starts_with("model.") {
+                        return Err(at_key(format!(
+                            "law = true applies to model.* values only (gains and period_s), not {target}"
+                        )));
+                    }
+                    if !target.starts_with("model.") {
+                        return Err(at_key(format!(
+                            "law = true applies to model.* values only (gains and period_s), not {target}"
+                        )));
+                    }
+                    DerivedSource::Law
+                }
+                _ => {
+                    return Err(loc.error(
+                        span(rule),
+                        format!("[derived] {target} needs exactly one of `of = \"path\"` or `law = true`"),
+                    ));
+                }
+            };
+            derived.push(Derived {
+                param: target.clone(),
+                source,
+                times,
+            });
+            derived_spans.push(rule.span());
+        }
+
+        // --set: the base changes before anything is checked against it.
+        let mut overridden: Vec<(&'static str, &str, &str)> = Vec::new();
+        for (path, value) in overrides {
+            let fail = |m: String| override_error(path, value, m);
+            let whole = || {
+                value
+                    .parse::<u64>()
+                    .map_err(|_| fail(format!("{path} takes a whole number ≥ 0, not '{value}'")))
+            };
+            match path.as_str() {
+                "campaign.seed" => seed = whole()?,
+                "campaign.max_runs" => max_runs = whole()?,
+                "montecarlo.samples" => {
+                    if spec.montecarlo.is_none() {
+                        return Err(fail(
+                            "the campaign has no [montecarlo] block to set samples of".into(),
+                        ));
+                    }
+                    samples_override = Some((whole()?, 0));
+                }
+                p => {
+                    let Some(stat) = PATHS.iter().find(|q| **q == p) else {
+                        return Err(fail(format!(
+                            "unknown path '{p}'; expected {} or one of: {}",
+                            OVERRIDE_EXTRA_PATHS.join(", "),
+                            PATHS.join(", ")
+                        )));
+                    };
+                    let v = if numeric(p) {
+                        Value::Num(
+                            value
+                                .parse::<f64>()
+                                .map_err(|_| fail(format!("{p} takes a number, not '{value}'")))?,
+                        )
+                    } else {
+                        Value::Word(value.clone())
+                    };
+                    base.set_value(p, &v).map_err(fail)?;
+                    overridden.push((stat, path, value));
+                }
+            }
+        }
+        let _ = samples_override.map(|(_, i)| i);
+        let at = |e: ParamError| -> ConfigError {
+            if let Some((_, p, v)) = overridden.iter().rev().find(|(s, ..)| *s == e.path) {
+                return override_error(p, v, e.to_string());
+            }
+            if let Some(i) = derived.iter().position(|d| d.param == e.path) {
+                return loc.error(Some(derived_spans[i].clone()), format!("[derived] {e}"));
+            }
+            loc.error(spans.get(e.path).cloned(), e.to_string())
+        };
+        let checked = |p: &Params| -> Result<(), ParamError> {
+            let mut p = p.clone();
+            derived::apply(&derived, &mut p);
+            p.scenarios().map(|_| ())
+        };
+        checked(&base).map_err(at)?;
 
         let noise = match &spec.noise {
             None => None,
@@ -355,72 +571,270 @@ impl Campaign {
             loc.error(s, format!("thrust allocation (eq. 59): {e}"))
         })?;
 
-        // Axes: known paths, non-empty, unique, and every value valid against the base.
-        let mut axes: Vec<Axis> = Vec::with_capacity(spec.axis.len());
-        let mut runs: u64 = 1;
-        let max_runs = spec
-            .campaign
-            .max_runs
-            .as_ref()
-            .map_or(DEFAULT_MAX_RUNS, |m| *m.get_ref());
-        for a in &spec.axis {
-            let name = a.param.get_ref();
-            if !PATHS.contains(&name.as_str()) {
-                return Err(loc.error(
-                    span(&a.param),
-                    format!(
-                        "unknown parameter path '{name}'; expected one of: {}",
-                        PATHS.join(", ")
-                    ),
-                ));
-            }
-            if axes.iter().any(|b| &b.param == name) {
-                return Err(loc.error(
-                    span(&a.param),
-                    format!("duplicate axis '{name}'; merge its values into one [[axis]]"),
-                ));
-            }
-            let values = a.values.get_ref();
-            if values.is_empty() {
-                return Err(loc.error(
-                    span(&a.values),
-                    format!("axis '{name}' has no values; give at least one"),
-                ));
-            }
-            let mut converted = Vec::with_capacity(values.len());
-            for v in values {
-                let value = match v.get_ref() {
-                    spec::AxisValueSpec::Num(x) => Value::Num(*x),
-                    spec::AxisValueSpec::Word(w) => Value::Word(w.clone()),
-                };
-                let mut p = base.clone();
-                p.set_value(name, &value)
-                    .map_err(|e| loc.error(span(v), format!("axis '{name}': {e}")))?;
-                if let Err(e) = p.scenarios() {
-                    return Err(loc.error(span(v), format!("axis '{name}' value {value}: {e}")));
+        // [montecarlo]: parsed first, since its sample count multiplies every grid.
+        let montecarlo = match &spec.montecarlo {
+            None => None,
+            Some(m) => {
+                let samples = samples_override.map_or(*m.samples.get_ref(), |(s, _)| s);
+                if samples == 0 {
+                    return Err(loc.error(span(&m.samples), "samples must be ≥ 1"));
                 }
-                if converted.contains(&value) {
+                let mut params = Vec::with_capacity(m.param.len());
+                for (key, d) in &m.param {
+                    let name = key.get_ref();
+                    if !PATHS.contains(&name.as_str()) {
+                        return Err(loc.error(span(key), unknown(name)));
+                    }
+                    if !numeric(name) || name == "noise.seed" || name.starts_with("scaling.") {
+                        return Err(loc.error(
+                            span(key),
+                            format!(
+                                "{name} cannot be dispersed: draw testbed and controller parameters; \
+                                 give scale factors, seeds and words as grid axes"
+                            ),
+                        ));
+                    }
+                    if let Some(i) = derived.iter().position(|r| &r.param == name) {
+                        return Err(loc.error(
+                            span(key),
+                            format!("{name} is derived (at line {}); a parameter is drawn or derived, not both", loc.error(Some(derived_spans[i].clone()), "").line),
+                        ));
+                    }
+                    let dist = Distribution::new(*d.get_ref()).map_err(|e| {
+                        loc.error(span(d), format!("[montecarlo.param.\"{name}\"]: {e}"))
+                    })?;
+                    let mut p = base.clone();
+                    p.set(name, dist.typical());
+                    checked(&p).map_err(|e| {
+                        loc.error(
+                            span(d),
+                            format!("[montecarlo.param.\"{name}\"] at {}: {e}", dist.typical()),
+                        )
+                    })?;
+                    params.push(Dispersion {
+                        param: name.clone(),
+                        dist,
+                    });
+                }
+                Some(MonteCarlo {
+                    samples,
+                    latin_hypercube: m.latin_hypercube,
+                    params,
+                })
+            }
+        };
+        let samples = montecarlo.as_ref().map_or(1, |m| m.samples);
+
+        // Grids: top-level [[axis]] is one implicit product grid; [[grid]] tables concatenate.
+        if !spec.axis.is_empty() && !spec.grid.is_empty() {
+            return Err(loc.error(
+                span(&spec.axis[0].param),
+                "top-level [[axis]] tables cannot be mixed with [[grid]]; move them into a [[grid]] \
+                 (a product grid by default) as [[grid.axis]]",
+            ));
+        }
+        let grid_specs: Vec<(GridMode, &[spec::AxisSpec])> = if spec.grid.is_empty() {
+            vec![(GridMode::Product, spec.axis.as_slice())]
+        } else {
+            spec.grid
+                .iter()
+                .map(|g| (g.mode.into(), g.axis.as_slice()))
+                .collect()
+        };
+        let above_cap = |runs: Option<u64>, at: &str| {
+            format!(
+                "the campaign reaches {} runs at {at}, above the cap of {max_runs}; \
+                 shrink the axes or raise [campaign] max_runs",
+                runs.map_or("more than 2^64".to_string(), |r| r.to_string())
+            )
+        };
+        // Count first: every axis length is known without generating a value.
+        let mut total: u64 = 0;
+        let mut sources = Vec::with_capacity(grid_specs.len());
+        for (mode, axes_spec) in &grid_specs {
+            let mut points: u64 = 1;
+            let mut grid_sources = Vec::with_capacity(axes_spec.len());
+            for (j, a) in axes_spec.iter().enumerate() {
+                let name = a.param.get_ref();
+                if !PATHS.contains(&name.as_str()) {
+                    return Err(loc.error(span(&a.param), unknown(name)));
+                }
+                if axes_spec[..j].iter().any(|b| b.param.get_ref() == name) {
                     return Err(loc.error(
-                        span(v),
-                        format!("axis '{name}' lists {value} twice; give each value once"),
+                        span(&a.param),
+                        format!("duplicate axis '{name}'; merge its values into one [[axis]]"),
                     ));
                 }
-                converted.push(value);
+                if montecarlo
+                    .as_ref()
+                    .is_some_and(|m| m.params.iter().any(|d| &d.param == name))
+                {
+                    return Err(loc.error(
+                        span(&a.param),
+                        format!("'{name}' is both an axis and a [montecarlo] parameter; keep one"),
+                    ));
+                }
+                if derived.iter().any(|d| &d.param == name) {
+                    return Err(loc.error(
+                        span(&a.param),
+                        format!("'{name}' is both an axis and [derived]; keep one"),
+                    ));
+                }
+                let (src, vspan) = grid::source(a).map_err(|m| loc.error(span(&a.param), m))?;
+                let n = grid::count(&src)
+                    .map_err(|m| loc.error(Some(vspan.clone()), format!("axis '{name}': {m}")))?;
+                if n == 0 {
+                    return Err(loc.error(
+                        Some(vspan),
+                        format!("axis '{name}' has no values; give at least one"),
+                    ));
+                }
+                match mode {
+                    GridMode::Zip if j > 0 && n != points => {
+                        return Err(loc.error(
+                            Some(vspan),
+                            format!(
+                                "zip grid: axis '{name}' has {n} values but '{}' has {points}; \
+                                 a zip pairs values by position, so give every axis the same length",
+                                axes_spec[0].param.get_ref()
+                            ),
+                        ));
+                    }
+                    GridMode::Zip => points = n,
+                    GridMode::Product => points = points.saturating_mul(n),
+                }
+                let runs = points
+                    .checked_mul(samples)
+                    .and_then(|r| r.checked_add(total));
+                if runs.is_none_or(|r| r > max_runs) {
+                    return Err(loc.error(Some(vspan), above_cap(runs, &format!("axis '{name}'"))));
+                }
+                grid_sources.push((src, vspan, n));
             }
-            runs = runs.saturating_mul(values.len() as u64);
-            if runs > max_runs {
+            let runs = points
+                .checked_mul(samples)
+                .and_then(|r| r.checked_add(total));
+            match runs {
+                Some(r) if r <= max_runs => total = r,
+                _ => {
+                    let at = spec.montecarlo.as_ref().map(|m| m.samples.span()).or(spec
+                        .campaign
+                        .max_runs
+                        .as_ref()
+                        .map(|m| m.span()));
+                    return Err(loc.error(at, above_cap(runs, "the Monte Carlo samples")));
+                }
+            }
+            sources.push((points, grid_sources));
+        }
+
+        // Then expand each axis (its length is within the cap) and check every value.
+        let mut axes: Vec<Axis> = Vec::new();
+        let mut seen: Vec<HashSet<String>> = Vec::new();
+        let mut grids: Vec<Grid> = Vec::with_capacity(grid_specs.len());
+        let mut first_run = 0u64;
+        for ((mode, axes_spec), (points, grid_sources)) in grid_specs.iter().zip(sources) {
+            let mut grid = Grid {
+                mode: *mode,
+                axes: Vec::with_capacity(axes_spec.len()),
+                values: Vec::with_capacity(axes_spec.len()),
+                points,
+                first_run,
+            };
+            for (a, (src, vspan, n)) in axes_spec.iter().zip(grid_sources) {
+                let name = a.param.get_ref();
+                let mut local = HashSet::new();
+                let mut converted = Vec::with_capacity(n as usize);
+                for (value, vs) in grid::values(&src, n) {
+                    let here = || vs.clone().or(Some(vspan.clone()));
+                    let mut p = base.clone();
+                    p.set_value(name, &value)
+                        .map_err(|e| loc.error(here(), format!("axis '{name}': {e}")))?;
+                    if let Err(e) = checked(&p) {
+                        return Err(loc.error(here(), format!("axis '{name}' value {value}: {e}")));
+                    }
+                    if !local.insert(value.to_string()) {
+                        return Err(loc.error(
+                            here(),
+                            format!("axis '{name}' lists {value} twice; give each value once"),
+                        ));
+                    }
+                    converted.push(value);
+                }
+                let pos = match axes.iter().position(|x| &x.param == name) {
+                    Some(pos) => pos,
+                    None => {
+                        axes.push(Axis {
+                            param: name.clone(),
+                            values: Vec::new(),
+                            drawn: None,
+                        });
+                        seen.push(HashSet::new());
+                        axes.len() - 1
+                    }
+                };
+                for v in &converted {
+                    if seen[pos].insert(v.to_string()) {
+                        axes[pos].values.push(v.clone());
+                    }
+                }
+                grid.axes.push(pos);
+                grid.values.push(converted);
+            }
+            first_run += points * samples;
+            grids.push(grid);
+        }
+        let runs = first_run;
+        // An axis some grid lacks shows the base value on that grid's runs.
+        let mut fill = Vec::with_capacity(axes.len());
+        for (pos, axis) in axes.iter_mut().enumerate() {
+            let v = base.get(&axis.param).unwrap_or(Value::Num(f64::NAN));
+            let lacking = grids.iter().any(|g| !g.axes.contains(&pos));
+            if lacking && base.get(&axis.param).is_some() && seen[pos].insert(v.to_string()) {
+                axis.values.push(v.clone());
+            }
+            fill.push(v);
+        }
+        if let Some(m) = &montecarlo {
+            for d in &m.params {
+                axes.push(Axis {
+                    param: d.param.clone(),
+                    values: Vec::new(),
+                    drawn: Some(d.dist),
+                });
+                fill.push(Value::Num(f64::NAN));
+            }
+        }
+        // A derived source needs a value on every run.
+        for (r, s) in derived.iter().zip(&derived_spans) {
+            if let DerivedSource::Param(o) = &r.source
+                && base.get(o).is_none()
+                && !axes.iter().any(|a| &a.param == o)
+            {
                 return Err(loc.error(
-                    span(&a.values),
+                    Some(s.clone()),
+                    format!("{} is derived from {o}, which has no value; set {o} in the file or on an axis", r.param),
+                ));
+            }
+        }
+        // An override the axes or draws replace on every run would change nothing.
+        for (_, p, v) in &overridden {
+            let everywhere = grids
+                .iter()
+                .all(|g| g.axes.iter().any(|&i| &axes[i].param == p))
+                || montecarlo
+                    .as_ref()
+                    .is_some_and(|m| m.params.iter().any(|d| &d.param == p))
+                || derived.iter().any(|d| &d.param == p);
+            if everywhere {
+                return Err(override_error(
+                    p,
+                    v,
                     format!(
-                        "the grid reaches {runs} runs at axis '{name}', above the cap of {max_runs}; \
-                         shrink the axes or raise [campaign] max_runs"
+                        "every run takes {p} from an axis, a draw or [derived], so this override would change nothing"
                     ),
                 ));
             }
-            axes.push(Axis {
-                param: name.clone(),
-                values: converted,
-            });
         }
 
         let run_time_limit = match &spec.campaign.run_time_limit_s {
@@ -438,25 +852,39 @@ impl Campaign {
             Some(e) => *e.get_ref(),
             None => 1,
         };
-        let digest = Sha256::digest(text.as_bytes());
-        let source_hash = digest.iter().map(|b| format!("{b:02x}")).collect();
+        // The overrides are part of the source: a run set differs with them.
+        let mut hasher = Sha256::new();
+        hasher.update(text.as_bytes());
+        for (p, v) in overrides {
+            hasher.update(format!("\0--set {p}={v}").as_bytes());
+        }
+        let source_hash = hasher
+            .finalize()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
         Ok(Self {
             name: spec.campaign.name.into_inner(),
             description: spec.campaign.description,
-            seed: spec.campaign.seed,
+            seed,
             source_hash,
             run_time_limit,
             recording: output.trajectories.then_some(Recording { every }),
             noise,
             base,
             axes,
+            grids,
+            fill,
+            montecarlo,
+            derived,
+            samples,
             runs,
             declared: Arc::new(declared),
             thrusters_on_model,
         })
     }
 
-    /// Number of runs: the product of the axis lengths (1 without axes).
+    /// Number of runs: over the grids, the sum of (points × Monte Carlo samples).
     pub fn len(&self) -> u64 {
         self.runs
     }
@@ -466,9 +894,30 @@ impl Campaign {
         self.runs == 0
     }
 
-    /// The grid axes, in file order.
+    /// The columns of the run table: the grid axes (union over the grids, in
+    /// first-appearance order), then the dispersed parameters (in path order).
     pub fn axes(&self) -> &[Axis] {
         &self.axes
+    }
+
+    /// The grids, in file order, with the run-id range of each.
+    pub fn grids(&self) -> &[Grid] {
+        &self.grids
+    }
+
+    /// Monte Carlo draws per grid point (1 without `[montecarlo]`).
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// The `[montecarlo]` block, if any.
+    pub fn montecarlo(&self) -> Option<&MonteCarlo> {
+        self.montecarlo.as_ref()
+    }
+
+    /// The `[derived]` rules, in path order.
+    pub fn derived(&self) -> &[Derived] {
+        &self.derived
     }
 
     /// The base parameters (before axis values).
@@ -481,36 +930,61 @@ impl Campaign {
         self.recording = recording;
     }
 
-    /// The run with id `run_id` (< [`Campaign::len`]): mixed radix, first axis slowest.
-    pub fn run(&self, run_id: u64) -> RunSpec {
+    /// The run of grid `grid` with its axis `j` at value `i` and the others at their
+    /// first values (a zip moves every axis with it), at Monte Carlo sample 0: the
+    /// one-at-a-time probes an audit needs.
+    pub fn star_run(&self, grid: usize, j: usize, i: usize) -> u64 {
+        let g = &self.grids[grid];
+        g.first_run + g.point_with(j, i) * self.samples
+    }
+
+    /// The grid holding `run_id`, and the run's (point, sample) in it.
+    fn locate(&self, run_id: u64) -> (&Grid, u64, u64) {
         assert!(
             run_id < self.runs,
             "run_id {run_id} out of range 0..{}",
             self.runs
         );
-        let mut rest = run_id;
-        let mut index = vec![0usize; self.axes.len()];
-        for (a, axis) in self.axes.iter().enumerate().rev() {
-            let n = axis.values.len() as u64;
-            index[a] = (rest % n) as usize;
-            rest /= n;
+        let g = self.grids.partition_point(|g| g.first_run <= run_id) - 1;
+        let grid = &self.grids[g];
+        let local = run_id - grid.first_run;
+        (grid, local / self.samples, local % self.samples)
+    }
+
+    /// The run with id `run_id` (< [`Campaign::len`]); see the [module docs](self) for
+    /// the rule. O(axes): nothing is expanded beforehand.
+    pub fn run(&self, run_id: u64) -> RunSpec {
+        let (grid, point, sample) = self.locate(run_id);
+        let mut values = self.fill.clone();
+        for ((&pos, vals), i) in grid.axes.iter().zip(&grid.values).zip(grid.indices(point)) {
+            values[pos] = vals[i].clone();
         }
-        let values = self
-            .axes
-            .iter()
-            .zip(index)
-            .map(|(axis, i)| axis.values[i].clone())
-            .collect();
+        if let Some(m) = &self.montecarlo {
+            let first = self.axes.len() - m.params.len();
+            for k in 0..m.params.len() {
+                values[first + k] = Value::Num(m.draw(self.seed, run_id, sample, k));
+            }
+        }
         RunSpec { run_id, values }
     }
 
-    /// The parameters of a run: the base with the run's axis values applied.
+    /// The parameters of a run: the base, then the run's grid axes and draws, then the
+    /// `[derived]` rules.
     pub fn params(&self, run: &RunSpec) -> Params {
+        let (grid, _, _) = self.locate(run.run_id);
         let mut p = self.base.clone();
-        for (axis, v) in self.axes.iter().zip(&run.values) {
-            p.set_value(&axis.param, v)
+        let drawn = self.montecarlo.as_ref().map_or(0, |m| m.params.len());
+        let first_drawn = self.axes.len() - drawn;
+        for pos in grid
+            .axes
+            .iter()
+            .copied()
+            .chain(first_drawn..self.axes.len())
+        {
+            p.set_value(&self.axes[pos].param, &run.values[pos])
                 .expect("axis values were checked when the campaign was built");
         }
+        derived::apply(&self.derived, &mut p);
         p
     }
 

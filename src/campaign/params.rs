@@ -223,6 +223,87 @@ impl Params {
         }
     }
 
+    /// The value at `path`: `None` for an unknown path, or for one the base leaves unset
+    /// (a `model.*` value that follows the laws, no `thrusters.max_thrust_n`).
+    pub fn get(&self, path: &str) -> Option<Value> {
+        let tm = |t: &TmParams, field: &str| match field {
+            "mass_kg" => Some(t.mass_kg),
+            "stiffness_per_s2" => Some(t.stiffness_per_s2),
+            "x_m" => Some(t.x_m),
+            "y_m" => Some(t.y_m),
+            "axis_angle_deg" => Some(t.axis_angle_deg),
+            _ => None,
+        };
+        let (head, rest) = path.split_once('.').unwrap_or((path, ""));
+        let v = match (head, rest) {
+            ("noise", "pairing") => {
+                return Some(Value::Word(
+                    match self.noise_pairing {
+                        crate::noise::Pairing::Homologous => "homologous",
+                        crate::noise::Pairing::Independent => "independent",
+                    }
+                    .into(),
+                ));
+            }
+            ("noise", "seed") => Some(self.noise_seed as f64),
+            ("scaling", "lambda_m") => Some(self.lambda[0]),
+            ("scaling", "lambda_x") => Some(self.lambda[1]),
+            ("scaling", "lambda_x1") => Some(self.lambda[2]),
+            ("scaling", "lambda_t") => Some(self.lambda[3]),
+            ("prototype", "mass_kg") => Some(self.mass_kg),
+            ("prototype", "inertia_kg_m2") => Some(self.inertia_kg_m2),
+            ("prototype", r) if r.starts_with("test_mass.") => {
+                let r = &r["test_mass.".len()..];
+                match r.split_once('.') {
+                    Some(("1", f)) => tm(&self.tm[0], f),
+                    Some(("2", f)) => tm(&self.tm[1], f),
+                    // Both masses: the first one's value stands for the pair.
+                    None if r == "mass_kg" || r == "stiffness_per_s2" => tm(&self.tm[0], r),
+                    _ => None,
+                }
+            }
+            ("controller", "period_s") => Some(self.period_s),
+            ("controller", "gain_scale") => Some(self.gain_scale),
+            ("controller", "setpoint_x1_m") => Some(self.setpoint[0]),
+            ("controller", "setpoint_x2_m") => Some(self.setpoint[1]),
+            ("controller", "setpoint_phi_rad") => Some(self.setpoint[2]),
+            ("controller", g) => gain_index(g).map(|(k, a)| self.gains[k][a]),
+            ("thrusters", "max_thrust_n") => self.max_thrust_n,
+            ("disturbance", "force_x_n") => Some(self.disturbance[0]),
+            ("disturbance", "force_y_n") => Some(self.disturbance[1]),
+            ("disturbance", "torque_z_n_m") => Some(self.disturbance[2]),
+            ("disturbance", "start_s") => Some(self.disturbance_start_s),
+            ("disturbance", "duration_s") => Some(self.disturbance_duration_s),
+            ("sim", "duration_s") => Some(self.duration_s),
+            ("sim", "step_s") => Some(self.step_s),
+            ("sim", "divergence_bound") => Some(self.divergence_bound),
+            ("model", "period_s") => self.model.period_s,
+            ("model", g) => gain_index(g).and_then(|(k, a)| self.model.gains[k][a]),
+            _ => None,
+        };
+        v.map(Value::Num)
+    }
+
+    /// The value the scaling laws give the `model.*` parameter at `path` (a gain or the
+    /// control period), ignoring any explicit value for it; `None` for another path or
+    /// when these parameters make no scenario.
+    pub fn law_value(&self, path: &str) -> Option<f64> {
+        let field = path.strip_prefix("model.")?;
+        let mut q = self.clone();
+        q.model.unscaled_gains = false;
+        let gain = gain_index(field);
+        match gain {
+            Some((k, a)) => q.model.gains[k][a] = None,
+            None if field == "period_s" => q.model.period_s = None,
+            None => return None,
+        }
+        let (_, model, _) = q.scenarios().ok()?;
+        Some(match gain {
+            Some((k, a)) => [model.gains.kp, model.gains.ki, model.gains.kd][k][a],
+            None => model.control_period_s,
+        })
+    }
+
     /// Sets the scalar at `path`; false if no such path exists.
     pub fn set(&mut self, path: &str, v: f64) -> bool {
         let tm_field = |tm: &mut TmParams, field: &str, v: f64| -> bool {

@@ -3,11 +3,13 @@
 //! No logic lives here: unknown keys are refused by serde, and values that later checks
 //! compare keep their source span (`Spanned`) so that errors can point at `file:line:col`.
 
+use schemars::JsonSchema;
 use serde::Deserialize;
+use std::collections::BTreeMap;
 use toml::Spanned;
 
 /// A whole campaign file.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CampaignSpec {
     /// `[campaign]`: name, seed and limits.
@@ -34,16 +36,27 @@ pub struct CampaignSpec {
     /// `[output]`: what to write beside the metrics.
     #[serde(default)]
     pub output: Option<OutputSpec>,
-    /// `[[axis]]`: grid axes, expanded as a Cartesian product in file order.
+    /// `[[axis]]`: top-level axes, one implicit product grid (the simple form).
     #[serde(default)]
     pub axis: Vec<AxisSpec>,
+    /// `[[grid]]`: several grids, concatenated in file order (instead of `[[axis]]`).
+    #[serde(default)]
+    pub grid: Vec<GridSpec>,
+    /// `[derived]`: parameters computed from others on every run.
+    #[serde(default)]
+    #[schemars(with = "BTreeMap<String, DerivedSpec>")]
+    pub derived: BTreeMap<Spanned<String>, Spanned<DerivedSpec>>,
+    /// `[montecarlo]`: random dispersions, one more (innermost) grid dimension.
+    #[serde(default)]
+    pub montecarlo: Option<MonteCarloSpec>,
 }
 
 /// `[campaign]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MetaSpec {
     /// Campaign name, stored in every row.
+    #[schemars(with = "String")]
     pub name: Spanned<String>,
     /// Free text.
     #[serde(default)]
@@ -53,94 +66,122 @@ pub struct MetaSpec {
     pub seed: u64,
     /// Refuse campaigns with more runs than this (default 1 000 000).
     #[serde(default)]
+    #[schemars(with = "Option<u64>")]
     pub max_runs: Option<Spanned<u64>>,
     /// Wall-time limit of one paired run (s); none by default.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub run_time_limit_s: Option<Spanned<f64>>,
 }
 
 /// `[scaling]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ScalingSpec {
     /// λ_M.
+    #[schemars(with = "f64")]
     pub lambda_m: Spanned<f64>,
     /// λ_x.
+    #[schemars(with = "f64")]
     pub lambda_x: Spanned<f64>,
     /// λ_x1.
+    #[schemars(with = "f64")]
     pub lambda_x1: Spanned<f64>,
     /// λ_t.
+    #[schemars(with = "f64")]
     pub lambda_t: Spanned<f64>,
 }
 
 /// `[prototype]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PrototypeSpec {
     /// M' (kg).
+    #[schemars(with = "f64")]
     pub mass_kg: Spanned<f64>,
     /// I'_z (kg·m²).
+    #[schemars(with = "f64")]
     pub inertia_kg_m2: Spanned<f64>,
     /// Exactly two `[[prototype.test_mass]]` tables.
+    #[schemars(with = "Vec<TestMassSpec>")]
     pub test_mass: Spanned<Vec<TestMassSpec>>,
 }
 
 /// `[[prototype.test_mass]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TestMassSpec {
     /// m'_i (kg).
+    #[schemars(with = "f64")]
     pub mass_kg: Spanned<f64>,
     /// K'_i (s⁻²), negative for a destabilising stiffness.
+    #[schemars(with = "f64")]
     pub stiffness_per_s2: Spanned<f64>,
     /// x'_pi (m).
+    #[schemars(with = "f64")]
     pub x_m: Spanned<f64>,
     /// y'_pi (m).
+    #[schemars(with = "f64")]
     pub y_m: Spanned<f64>,
     /// φ'_i, sensitive-axis angle from the x axis (degrees).
+    #[schemars(with = "f64")]
     pub axis_angle_deg: Spanned<f64>,
 }
 
 /// `[controller]`, prototype side.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSpec {
     /// Ts' (s).
+    #[schemars(with = "f64")]
     pub period_s: Spanned<f64>,
     /// K'_px (N/m).
+    #[schemars(with = "f64")]
     pub kp_x: Spanned<f64>,
     /// K'_ix (N/(m·s)).
+    #[schemars(with = "f64")]
     pub ki_x: Spanned<f64>,
     /// K'_dx (N·s/m).
+    #[schemars(with = "f64")]
     pub kd_x: Spanned<f64>,
     /// K'_py (N/m).
+    #[schemars(with = "f64")]
     pub kp_y: Spanned<f64>,
     /// K'_iy (N/(m·s)).
+    #[schemars(with = "f64")]
     pub ki_y: Spanned<f64>,
     /// K'_dy (N·s/m).
+    #[schemars(with = "f64")]
     pub kd_y: Spanned<f64>,
     /// K'_pφ (N·m/rad).
+    #[schemars(with = "f64")]
     pub kp_phi: Spanned<f64>,
     /// K'_iφ (N·m/(rad·s)).
+    #[schemars(with = "f64")]
     pub ki_phi: Spanned<f64>,
     /// K'_dφ (N·m·s/rad).
+    #[schemars(with = "f64")]
     pub kd_phi: Spanned<f64>,
     /// Multiplies every prototype gain (default 1); a convenient grid axis.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub gain_scale: Option<Spanned<f64>>,
     /// x'_1d (m), default 0.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub setpoint_x1_m: Option<Spanned<f64>>,
     /// x'_2d (m), default 0.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub setpoint_x2_m: Option<Spanned<f64>>,
     /// φ'_d (rad), default 0.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub setpoint_phi_rad: Option<Spanned<f64>>,
 }
 
 /// Which side a thruster declaration describes.
-#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Deserialize, JsonSchema, Clone, Copy, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum SideSpec {
     /// The space prototype.
@@ -150,24 +191,27 @@ pub enum SideSpec {
 }
 
 /// `[thrusters]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ThrustersSpec {
     /// Which side `efficiency` or `unit` describes; the other side follows by the laws.
     pub side: SideSpec,
     /// The 3 × N efficiency matrix A, rows (F_x, F_y, T_z) per unit thrust.
     #[serde(default)]
+    #[schemars(with = "Option<Vec<Vec<f64>>>")]
     pub efficiency: Option<Spanned<Vec<Vec<f64>>>>,
     /// Or a layout, one `[[thrusters.unit]]` per thruster.
     #[serde(default)]
+    #[schemars(with = "Option<Vec<ThrusterUnitSpec>>")]
     pub unit: Option<Spanned<Vec<ThrusterUnitSpec>>>,
     /// Per-thruster maximum thrust on the declared side (N); none by default.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub max_thrust_n: Option<Spanned<f64>>,
 }
 
 /// `[[thrusters.unit]]`.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ThrusterUnitSpec {
     /// Position x (m).
@@ -179,72 +223,90 @@ pub struct ThrusterUnitSpec {
 }
 
 /// `[disturbance]`, prototype side.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct DisturbanceSpec {
     /// F'_x (N).
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub force_x_n: Option<Spanned<f64>>,
     /// F'_y (N).
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub force_y_n: Option<Spanned<f64>>,
     /// T'_z (N·m).
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub torque_z_n_m: Option<Spanned<f64>>,
     /// Start (s), default 0.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub start_s: Option<Spanned<f64>>,
     /// Duration (s).
+    #[schemars(with = "f64")]
     pub duration_s: Spanned<f64>,
 }
 
 /// `[sim]`, prototype side.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SimSpec {
     /// Simulated prototype time (s).
+    #[schemars(with = "f64")]
     pub duration_s: Spanned<f64>,
     /// RK4 step h' (s); must divide the control period.
+    #[schemars(with = "f64")]
     pub step_s: Spanned<f64>,
     /// |x|, |y|, |x_i| (m) or |φ| (rad) past which a run is `diverged` (default 1000).
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub divergence_bound: Option<Spanned<f64>>,
 }
 
 /// `[model]`: explicit model-side values. Each one breaks the similarity the laws would
 /// give; they exist to study distorted models.
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Deserialize, JsonSchema, Default)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
     /// Model control period Ts (s) instead of λ_t·Ts'.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub period_s: Option<Spanned<f64>>,
     /// K_px (N/m) instead of λ_M λ_t⁻² K'_px.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub kp_x: Option<Spanned<f64>>,
     /// K_ix.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub ki_x: Option<Spanned<f64>>,
     /// K_dx.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub kd_x: Option<Spanned<f64>>,
     /// K_py.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub kp_y: Option<Spanned<f64>>,
     /// K_iy.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub ki_y: Option<Spanned<f64>>,
     /// K_dy.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub kd_y: Option<Spanned<f64>>,
     /// K_pφ.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub kp_phi: Option<Spanned<f64>>,
     /// K_iφ.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub ki_phi: Option<Spanned<f64>>,
     /// K_dφ.
     #[serde(default)]
+    #[schemars(with = "Option<f64>")]
     pub kd_phi: Option<Spanned<f64>>,
     /// Use the prototype's gains unchanged on the model (a classic scaling mistake).
     #[serde(default)]
@@ -252,7 +314,7 @@ pub struct ModelSpec {
 }
 
 /// `[output]`.
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Deserialize, JsonSchema, Default)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
     /// Write `trajectories/` too (same as `--trajectories`).
@@ -260,11 +322,12 @@ pub struct OutputSpec {
     pub trajectories: bool,
     /// Record every n-th integration step (default 1).
     #[serde(default)]
+    #[schemars(with = "Option<u64>")]
     pub trajectory_every: Option<Spanned<u64>>,
 }
 
 /// `[noise]`: the prototype's noise sources, sampled at the control instants.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct NoiseTableSpec {
     /// `homologous` (default) or `independent`.
@@ -287,14 +350,16 @@ pub struct NoiseTableSpec {
     pub phi: Option<crate::noise::NoiseSpec>,
     /// Prototype frequency bands `[lo, hi]` (Hz) over which the ASD ratio is averaged.
     #[serde(default)]
+    #[schemars(with = "Option<Vec<[f64; 2]>>")]
     pub bands_hz: Option<Spanned<Vec<[f64; 2]>>>,
     /// Welch segment length in control samples (default 256, even).
     #[serde(default)]
+    #[schemars(with = "Option<u64>")]
     pub welch_segment: Option<Spanned<u64>>,
 }
 
 /// One value of a grid axis: a number, or a word for word-valued parameters.
-#[derive(Debug, Deserialize, Clone, PartialEq)]
+#[derive(Debug, Deserialize, JsonSchema, Clone, PartialEq)]
 #[serde(untagged)]
 pub enum AxisValueSpec {
     /// A number (integers are read as numbers too).
@@ -303,12 +368,162 @@ pub enum AxisValueSpec {
     Word(String),
 }
 
-/// `[[axis]]`: one grid axis over a scalar parameter.
-#[derive(Debug, Deserialize)]
+/// `[[axis]]` or `[[grid.axis]]`: one axis over a scalar parameter, given by exactly one
+/// of `values`, `range`, `linspace` or `logspace`.
+#[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AxisSpec {
     /// Parameter path, e.g. `scaling.lambda_t` or `controller.kp_x`.
+    #[schemars(with = "String")]
     pub param: Spanned<String>,
-    /// The values, in order.
-    pub values: Spanned<Vec<Spanned<AxisValueSpec>>>,
+    /// The values, in order (numbers, or words for `noise.pairing`).
+    #[serde(default)]
+    #[schemars(with = "Option<Vec<AxisValueSpec>>")]
+    pub values: Option<Spanned<Vec<Spanned<AxisValueSpec>>>>,
+    /// `start, start + step, …` up to `stop` inclusive (within half a step); `step > 0`.
+    #[serde(default)]
+    #[schemars(with = "Option<RangeSpec>")]
+    pub range: Option<Spanned<RangeSpec>>,
+    /// `num` evenly spaced values from `start` to `stop`, both included.
+    #[serde(default)]
+    #[schemars(with = "Option<SpaceSpec>")]
+    pub linspace: Option<Spanned<SpaceSpec>>,
+    /// `num` geometrically spaced values from `start` to `stop`, both included. `start`
+    /// and `stop` are the values themselves (both > 0), not exponents.
+    #[serde(default)]
+    #[schemars(with = "Option<SpaceSpec>")]
+    pub logspace: Option<Spanned<SpaceSpec>>,
+}
+
+/// `range = { start, stop, step }`.
+#[derive(Debug, Deserialize, JsonSchema, Clone, Copy)]
+#[serde(deny_unknown_fields)]
+pub struct RangeSpec {
+    /// First value.
+    pub start: f64,
+    /// Last value, included when the steps land within half a step of it.
+    pub stop: f64,
+    /// Increment, > 0.
+    pub step: f64,
+}
+
+/// `linspace = { start, stop, num }` or `logspace = { start, stop, num }`.
+#[derive(Debug, Deserialize, JsonSchema, Clone, Copy)]
+#[serde(deny_unknown_fields)]
+pub struct SpaceSpec {
+    /// First value.
+    pub start: f64,
+    /// Last value.
+    pub stop: f64,
+    /// Number of values, ≥ 1.
+    pub num: u64,
+}
+
+/// How the axes of one grid combine.
+#[derive(Debug, Deserialize, JsonSchema, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum GridModeSpec {
+    /// Every combination (Cartesian product), first axis slowest.
+    #[default]
+    Product,
+    /// The i-th value of every axis together; all axes have the same length.
+    Zip,
+}
+
+/// `[[grid]]`: one grid of axes.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GridSpec {
+    /// `product` (default) or `zip`.
+    #[serde(default)]
+    pub mode: GridModeSpec,
+    /// `[[grid.axis]]`: the grid's axes, at least one.
+    #[serde(default)]
+    pub axis: Vec<AxisSpec>,
+}
+
+/// One `[derived]` entry: the parameter is `times ×` a source, set on every run after the
+/// axes and draws. The source is another parameter (`of`) or, for `model.*` values, the
+/// value the scaling laws give (`law = true`).
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DerivedSpec {
+    /// The source parameter path.
+    #[serde(default)]
+    #[schemars(with = "Option<String>")]
+    pub of: Option<Spanned<String>>,
+    /// Take the scaling-law value of this `model.*` parameter as the source.
+    #[serde(default)]
+    pub law: bool,
+    /// The factor (default 1).
+    #[serde(default)]
+    #[schemars(with = "Option<f64>")]
+    pub times: Option<Spanned<f64>>,
+}
+
+/// `[montecarlo]`: `samples` random draws per grid point.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MonteCarloSpec {
+    /// Draws per grid point, ≥ 1.
+    #[schemars(with = "u64")]
+    pub samples: Spanned<u64>,
+    /// Stratify each parameter's draws over the samples of a grid point (default false).
+    #[serde(default)]
+    pub latin_hypercube: bool,
+    /// `[montecarlo.param."PATH"]`: the distribution of each dispersed parameter.
+    #[serde(default)]
+    #[schemars(with = "BTreeMap<String, DistSpec>")]
+    pub param: BTreeMap<Spanned<String>, Spanned<DistSpec>>,
+}
+
+/// A distribution, tagged by `dist`.
+#[derive(Debug, Deserialize, JsonSchema, Clone, Copy, PartialEq)]
+#[serde(tag = "dist", rename_all = "snake_case", deny_unknown_fields)]
+pub enum DistSpec {
+    /// Uniform on `[low, high)`.
+    Uniform {
+        /// Lower bound.
+        low: f64,
+        /// Upper bound, > low.
+        high: f64,
+    },
+    /// Normal with mean `mean` and standard deviation `std` (> 0).
+    Normal {
+        /// Mean.
+        mean: f64,
+        /// Standard deviation, > 0.
+        std: f64,
+    },
+    /// Normal(`mean`, `std`) restricted to `[low, high]`.
+    TruncatedNormal {
+        /// Mean of the untruncated normal.
+        mean: f64,
+        /// Standard deviation of the untruncated normal, > 0.
+        std: f64,
+        /// Lower bound.
+        low: f64,
+        /// Upper bound, > low.
+        high: f64,
+    },
+    /// `exp(N(ln median, sigma²))`: positive, with median `median` (> 0).
+    Lognormal {
+        /// Median, > 0.
+        median: f64,
+        /// Standard deviation of `ln x`, > 0.
+        sigma: f64,
+    },
+    /// `exp(U(ln low, ln high))`: every decade equally likely; `0 < low < high`.
+    Loguniform {
+        /// Lower bound, > 0.
+        low: f64,
+        /// Upper bound, > low.
+        high: f64,
+    },
+}
+
+/// The JSON Schema of campaign files, as committed in `schemas/campaign.schema.json`.
+pub fn json_schema() -> String {
+    let schema = schemars::schema_for!(CampaignSpec);
+    serde_json::to_string_pretty(&schema).expect("a schema serialises") + "\n"
 }

@@ -41,7 +41,9 @@ pub enum Side {
 }
 
 /// How the model's noise relates to the prototype's.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Pairing {
     /// The model's noise is the prototype's realisation in nondimensional time (default):

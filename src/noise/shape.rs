@@ -32,7 +32,7 @@ pub const LISA_DEFAULT_REG_FRACTION: f64 = 0.01;
 /// f2_hz = 8.0e-3
 /// ```
 /// The level's meaning depends on the shape; see [`NoiseShape`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct NoiseSpec {
     /// The level, a one-sided ASD in units/√Hz (key `asd`). Zero switches the source off.
     #[serde(rename = "asd")]
@@ -46,7 +46,7 @@ pub struct NoiseSpec {
 ///
 /// Each variant documents its ASD as a function of frequency `f` in Hz, with `A` the level
 /// of the enclosing [`NoiseSpec`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "shape", rename_all = "lowercase", deny_unknown_fields)]
 pub enum NoiseShape {
     /// `ASD(f) = A` up to the Nyquist frequency.
@@ -98,7 +98,7 @@ pub enum NoiseShape {
 }
 
 /// One first-order section of a [`NoiseShape::Sections`] product.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Section {
     /// Low-pass `1/√(1 + (f/fc)²)` or high-pass `(f/fc)/√(1 + (f/fc)²)`.
@@ -108,7 +108,7 @@ pub struct Section {
 }
 
 /// The kind of a first-order [`Section`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum SectionKind {
     /// Flat below the corner, falling as 1/f above.
