@@ -55,7 +55,7 @@ enum Command {
         /// The campaign file (TOML).
         campaign: PathBuf,
         /// Override a scalar of the file: `--set scaling.lambda_t=0.5` (repeatable).
-        #[arg(long = "set", value_name = "PATH=VALUE", value_parser = dfsim::campaign::parse_override)]
+        #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
         set: Vec<(String, String)>,
         /// text: a summary; csv: the run table (to --out, or stdout); parquet: the run table as DIR/part-00000.parquet.
         #[arg(long, default_value = "text", value_parser = ["text", "csv", "parquet"])]

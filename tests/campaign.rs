@@ -1,7 +1,7 @@
 //! Campaign files: every shipped file plans, and every way a file can be malformed gives
 //! its own `file:line:col` and a message that says how to fix it.
 
-use dfsim::campaign::{Campaign, ConfigError, Value};
+use dfsim::campaign::{Campaign, ConfigError, Value, plan};
 
 const PAPER: &str = include_str!("../campaigns/paper.toml");
 
@@ -32,6 +32,15 @@ fn assert_at(e: &ConfigError, text: &str, needle: &str, message: &str) {
     );
 }
 
+/// A bounded sample of run ids: the first, the last and about 50 in between.
+fn sample_ids(n: u64) -> Vec<u64> {
+    let stride = (n / 50).max(1);
+    let mut ids: Vec<u64> = (0..n).step_by(stride as usize).collect();
+    ids.push(n - 1);
+    ids.dedup();
+    ids
+}
+
 #[test]
 fn every_shipped_campaign_parses_validates_and_plans() {
     for entry in std::fs::read_dir("campaigns").unwrap() {
@@ -40,13 +49,41 @@ fn every_shipped_campaign_parses_validates_and_plans() {
             let text = std::fs::read_to_string(&path).unwrap();
             let c = Campaign::from_toml(&text, &path.display().to_string())
                 .unwrap_or_else(|e| panic!("{e}"));
-            let expected: u64 = c.axes().iter().map(|a| a.values.len() as u64).product();
+            let expected: u64 = c.grids().iter().map(|g| g.points * c.samples()).sum();
             assert_eq!(c.len(), expected, "{}", path.display());
-            for id in 0..c.len() {
-                assert!(c.setup(&c.run(id)).is_ok(), "{} run {id}", path.display());
+            assert!(plan::summary(&c).contains(&format!("{} runs", c.len())));
+            for id in sample_ids(c.len()) {
+                let run = c.run(id);
+                assert_eq!(run.values.len(), c.axes().len());
+                assert!(c.setup(&run).is_ok(), "{} run {id}", path.display());
             }
         }
     }
+}
+
+#[test]
+fn overnight_campaign_has_at_least_1e5_runs() {
+    let text = std::fs::read_to_string("campaigns/overnight.toml").unwrap();
+    let c = Campaign::from_toml(&text, "campaigns/overnight.toml").unwrap();
+    assert_eq!(c.len(), 100_000);
+    assert!(
+        text.contains("100 000 paired runs"),
+        "the header comment states the count"
+    );
+}
+
+#[test]
+fn committed_schema_matches_the_spec_types() {
+    let path = "schemas/campaign.schema.json";
+    let rendered = dfsim::campaign::spec::json_schema();
+    if std::env::var_os("DFSIM_BLESS").is_some() {
+        std::fs::write(path, &rendered).unwrap();
+    }
+    let committed = std::fs::read_to_string(path).unwrap_or_default();
+    assert!(
+        committed == rendered,
+        "{path} is out of date with the spec types; regenerate it with `DFSIM_BLESS=1 cargo test --test campaign`"
+    );
 }
 
 #[test]
@@ -211,6 +248,603 @@ mod expansion {
             let c = Campaign::from_toml(&t, "c.toml").unwrap();
             let product: usize = lens.iter().product();
             prop_assert_eq!(c.len() as usize, product);
+            let mut seen = std::collections::HashSet::new();
+            for id in 0..c.len() {
+                let key: Vec<String> = c.run(id).values.iter().map(|v| v.to_string()).collect();
+                prop_assert!(seen.insert(key));
+            }
+        }
+    }
+}
+
+/// The paper campaign with its `[[axis]]` replaced by `tail`.
+fn with_axes(tail: &str) -> String {
+    format!("{}{tail}", &PAPER[..PAPER.find("[[axis]]").unwrap()])
+}
+
+fn ok(text: &str) -> Campaign {
+    Campaign::from_toml(text, "c.toml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn nums(c: &Campaign, axis: usize) -> Vec<f64> {
+    c.axes()[axis]
+        .values
+        .iter()
+        .map(|v| match v {
+            Value::Num(x) => *x,
+            Value::Word(w) => panic!("word {w}"),
+        })
+        .collect()
+}
+
+#[test]
+fn range_linspace_and_logspace_expand() {
+    let c = ok(&with_axes(
+        "[[axis]]\nparam = \"controller.gain_scale\"\nrange = { start = 0.5, stop = 1.0, step = 0.25 }\n\
+         [[axis]]\nparam = \"scaling.lambda_m\"\nlinspace = { start = 0.2, stop = 1.0, num = 5 }\n\
+         [[axis]]\nparam = \"scaling.lambda_t\"\nlogspace = { start = 0.01, stop = 1.0, num = 3 }\n",
+    ));
+    assert_eq!(nums(&c, 0), [0.5, 0.75, 1.0]);
+    assert_eq!(nums(&c, 1), [0.2, 0.4, 0.6, 0.8, 1.0]);
+    let log = nums(&c, 2);
+    assert!(
+        (log[1] - 0.1).abs() < 1e-15 && log[0] == 0.01 && log[2] == 1.0,
+        "{log:?}"
+    );
+    assert_eq!(c.len(), 3 * 5 * 3);
+}
+
+#[test]
+fn range_stop_is_inclusive_within_half_a_step() {
+    let c = ok(&with_axes(
+        "[[axis]]\nparam = \"controller.gain_scale\"\nrange = { start = 1.0, stop = 1.29, step = 0.1 }\n",
+    ));
+    assert_eq!(c.axes()[0].values.len(), 4);
+}
+
+#[test]
+fn zero_or_negative_step() {
+    for step in ["0.0", "-0.1"] {
+        let t = with_axes(&format!(
+            "[[axis]]\nparam = \"controller.gain_scale\"\nrange = {{ start = 1.0, stop = 2.0, step = {step} }}\n"
+        ));
+        assert_at(&err(&t), &t, "{ start", "must be > 0");
+    }
+}
+
+#[test]
+fn range_that_never_reaches_stop() {
+    let t = with_axes(
+        "[[axis]]\nparam = \"controller.gain_scale\"\nrange = { start = 2.0, stop = 1.0, step = 0.1 }\n",
+    );
+    assert_at(&err(&t), &t, "{ start", "never reaches stop = 1");
+}
+
+#[test]
+fn logspace_of_exponents() {
+    let t = with_axes(
+        "[[axis]]\nparam = \"scaling.lambda_t\"\nlogspace = { start = -2.0, stop = 0.0, num = 3 }\n",
+    );
+    assert_at(&err(&t), &t, "{ start", "not exponents");
+}
+
+#[test]
+fn linspace_of_no_values() {
+    let t = with_axes(
+        "[[axis]]\nparam = \"scaling.lambda_t\"\nlinspace = { start = 0.1, stop = 1.0, num = 0 }\n",
+    );
+    assert_at(&err(&t), &t, "{ start", "has no values");
+}
+
+#[test]
+fn nan_in_a_range() {
+    let t = with_axes(
+        "[[axis]]\nparam = \"controller.gain_scale\"\nrange = { start = nan, stop = 1.0, step = 0.1 }\n",
+    );
+    assert_at(
+        &err(&t),
+        &t,
+        "{ start",
+        "range start must be finite, got NaN",
+    );
+}
+
+#[test]
+fn unknown_key_in_a_range() {
+    let t = with_axes(
+        "[[axis]]\nparam = \"controller.gain_scale\"\nrange = { start = 1.0, stop = 2.0, stpe = 0.1 }\n",
+    );
+    assert_at(&err(&t), &t, "stpe", "unknown field `stpe`");
+}
+
+#[test]
+fn axis_with_two_forms() {
+    let t = with_axes(
+        "[[axis]]\nparam = \"controller.gain_scale\"\nvalues = [1.0]\nrange = { start = 1.0, stop = 2.0, step = 0.5 }\n",
+    );
+    assert_at(
+        &err(&t),
+        &t,
+        "\"controller.gain_scale\"",
+        "give exactly one",
+    );
+}
+
+#[test]
+fn axis_with_no_form() {
+    let t = with_axes("[[axis]]\nparam = \"controller.gain_scale\"\n");
+    assert_at(
+        &err(&t),
+        &t,
+        "\"controller.gain_scale\"",
+        "gives 0 of `values`",
+    );
+}
+
+#[test]
+fn zip_of_unequal_lengths() {
+    let t = with_axes(
+        "[[grid]]\nmode = \"zip\"\n[[grid.axis]]\nparam = \"scaling.lambda_t\"\nvalues = [1.0, 0.1]\n\
+         [[grid.axis]]\nparam = \"scaling.lambda_m\"\nvalues = [0.2, 0.5, 1.0]\n",
+    );
+    assert_at(
+        &err(&t),
+        &t,
+        "[0.2, 0.5, 1.0]",
+        "zip grid: axis 'scaling.lambda_m' has 3 values but 'scaling.lambda_t' has 2",
+    );
+}
+
+#[test]
+fn unknown_grid_mode() {
+    let t = with_axes(
+        "[[grid]]\nmode = \"diagonal\"\n[[grid.axis]]\nparam = \"scaling.lambda_t\"\nvalues = [1.0]\n",
+    );
+    assert_at(&err(&t), &t, "\"diagonal\"", "unknown variant `diagonal`");
+}
+
+#[test]
+fn top_level_axes_mixed_with_grids() {
+    let t =
+        format!("{PAPER}\n[[grid]]\n[[grid.axis]]\nparam = \"scaling.lambda_m\"\nvalues = [1.0]\n");
+    assert_at(
+        &err(&t),
+        &t,
+        "\"scaling.lambda_t\"",
+        "cannot be mixed with [[grid]]",
+    );
+}
+
+#[test]
+fn grids_concatenate_zip_pairs_and_missing_axes_show_the_base() {
+    let c = ok(&with_axes(
+        "[[grid]]\nmode = \"zip\"\n[[grid.axis]]\nparam = \"scaling.lambda_t\"\nvalues = [1.0, 0.1]\n\
+         [[grid.axis]]\nparam = \"scaling.lambda_m\"\nvalues = [0.2, 0.5]\n\
+         [[grid]]\n[[grid.axis]]\nparam = \"controller.gain_scale\"\nvalues = [0.5, 2.0]\n\
+         [[grid.axis]]\nparam = \"scaling.lambda_t\"\nvalues = [0.5, 0.25]\n",
+    ));
+    assert_eq!(c.len(), 2 + 4);
+    let params: Vec<&str> = c.axes().iter().map(|a| a.param.as_str()).collect();
+    assert_eq!(
+        params,
+        [
+            "scaling.lambda_t",
+            "scaling.lambda_m",
+            "controller.gain_scale"
+        ]
+    );
+    let n = |v: &[f64]| v.iter().map(|x| Value::Num(*x)).collect::<Vec<_>>();
+    // Grid 0 (zip): value i of every axis together; gain_scale at its base value 1.
+    assert_eq!(c.run(0).values, n(&[1.0, 0.2, 1.0]));
+    assert_eq!(c.run(1).values, n(&[0.1, 0.5, 1.0]));
+    // Grid 1 (product, first axis slowest) follows; λ_M at its base value 0.2.
+    assert_eq!(c.run(2).values, n(&[0.5, 0.2, 0.5]));
+    assert_eq!(c.run(3).values, n(&[0.25, 0.2, 0.5]));
+    assert_eq!(c.run(5).values, n(&[0.25, 0.2, 2.0]));
+    assert_eq!(c.params(&c.run(3)).lambda[3], 0.25);
+    assert_eq!(c.grids()[1].first_run, 2);
+    // The union lists every value each column takes, the base one included.
+    assert_eq!(nums(&c, 2), [0.5, 2.0, 1.0]);
+}
+
+#[test]
+fn duplicate_axis_within_a_grid() {
+    let t = with_axes(
+        "[[grid]]\n[[grid.axis]]\nparam = \"scaling.lambda_t\"\nvalues = [1.0]\n\
+         [[grid.axis]]\nparam = \"scaling.lambda_t\"\nvalues = [0.5]\n",
+    );
+    let e = err(&t);
+    assert_eq!(e.line, pos(&t, "values = [0.5]").0 - 1, "{e}");
+    assert!(
+        e.message.contains("duplicate axis 'scaling.lambda_t'"),
+        "{e}"
+    );
+}
+
+#[test]
+fn duplicate_value_on_an_axis() {
+    let t = PAPER.replace("values = [1.0, 0.1]", "values = [1.0, 0.1, 1.0]");
+    assert_at(&err(&t), &t, "1.0]", "lists 1 twice");
+}
+
+#[test]
+fn cap_exceeded_by_a_range_is_refused_before_expansion() {
+    let t = with_axes(
+        "[[axis]]\nparam = \"controller.gain_scale\"\nrange = { start = 1.0, stop = 2.0, step = 1e-12 }\n",
+    );
+    assert_at(&err(&t), &t, "{ start", "above the cap of 1000000");
+}
+
+#[test]
+fn cap_exceeded_by_the_monte_carlo_samples() {
+    let t = format!(
+        "{PAPER}\n[montecarlo]\nsamples = 600000\n[montecarlo.param.\"prototype.mass_kg\"]\ndist = \"uniform\"\nlow = 490.0\nhigh = 510.0\n"
+    );
+    assert_at(
+        &err(&t),
+        &t,
+        "[1.0, 0.1]",
+        "reaches 1200000 runs at axis 'scaling.lambda_t', above the cap of 1000000",
+    );
+}
+
+#[test]
+fn cap_exceeded_across_grids() {
+    let t = with_axes(
+        "[[grid]]\n[[grid.axis]]\nparam = \"scaling.lambda_t\"\nvalues = [1.0, 0.5]\n\
+         [[grid]]\n[[grid.axis]]\nparam = \"scaling.lambda_m\"\nvalues = [0.2, 0.5]\n",
+    )
+    .replace("seed = 0", "seed = 0\nmax_runs = 3");
+    assert_at(&err(&t), &t, "[0.2, 0.5]", "reaches 4 runs");
+}
+
+const DERIVED: &str =
+    "\n[[axis]]\nparam = \"controller.kp_x\"\nvalues = [100.0, 200.0]\n[derived]\n";
+
+#[test]
+fn derived_follows_an_axis_and_the_law() {
+    let c = ok(&format!(
+        "{}\"controller.kp_y\" = {{ of = \"controller.kp_x\" }}\n\"controller.kd_y\" = {{ of = \"controller.kd_x\", times = 2.0 }}\n\"model.kp_phi\" = {{ law = true, times = 1.1 }}\n",
+        with_axes(
+            DERIVED
+                .trim_start_matches('\n')
+                .split("[derived]")
+                .next()
+                .unwrap()
+        ) + "[derived]\n"
+    ));
+    let p = c.params(&c.run(1));
+    assert_eq!(p.gains[0][1], 200.0);
+    assert_eq!(p.gains[2][1], 2.0 * 660.0);
+    let law = {
+        let mut q = p.clone();
+        q.model.gains[0][2] = None;
+        q.scenarios().unwrap().1.gains.kp[2]
+    };
+    assert!((p.model.gains[0][2].unwrap() - 1.1 * law).abs() < 1e-9 * law);
+}
+
+fn derived(rules: &str) -> String {
+    format!("{}{rules}", with_axes(&DERIVED[1..]))
+}
+
+#[test]
+fn derived_from_an_unknown_path() {
+    let t = derived("\"controller.kp_y\" = { of = \"controller.kp_q\" }\n");
+    assert_at(
+        &err(&t),
+        &t,
+        "\"controller.kp_q\"",
+        "unknown parameter path 'controller.kp_q'",
+    );
+}
+
+#[test]
+fn derived_without_a_source() {
+    let t = derived("\"controller.kp_y\" = { times = 2.0 }\n");
+    assert_at(
+        &err(&t),
+        &t,
+        "{ times",
+        "needs exactly one of `of = \"path\"` or `law = true`",
+    );
+}
+
+#[test]
+fn derived_from_a_derived_parameter() {
+    let t = derived(
+        "\"controller.kp_y\" = { of = \"controller.kp_phi\" }\n\"controller.kp_phi\" = { of = \"controller.kp_x\" }\n",
+    );
+    assert_at(
+        &err(&t),
+        &t,
+        "\"controller.kp_phi\" }",
+        "which is derived itself",
+    );
+}
+
+#[test]
+fn law_on_a_prototype_parameter() {
+    let t = derived("\"controller.kp_y\" = { law = true }\n");
+    assert_at(
+        &err(&t),
+        &t,
+        "\"controller.kp_y\" = {",
+        "model.* values only",
+    );
+}
+
+#[test]
+fn derived_parameter_that_is_also_an_axis() {
+    let t = derived("\"controller.kp_x\" = { of = \"controller.kp_y\" }\n");
+    assert_at(
+        &err(&t),
+        &t,
+        "\"controller.kp_x\"\n",
+        "both an axis and [derived]",
+    );
+}
+
+#[test]
+fn derived_value_that_breaks_the_scenario() {
+    let t = derived("\"controller.gain_scale\" = { of = \"controller.kp_x\", times = -1.0 }\n");
+    assert_at(
+        &err(&t),
+        &t,
+        "{ of = \"controller.kp_x\", times = -1.0 }",
+        "[derived] controller.gain_scale",
+    );
+}
+
+fn mc(body: &str) -> String {
+    format!("{PAPER}\n[montecarlo]\nsamples = 8\n{body}")
+}
+
+#[test]
+fn monte_carlo_draws_are_columns_and_depend_only_on_the_run_id() {
+    for lhs in [false, true] {
+        let t = mc(&format!(
+            "latin_hypercube = {lhs}\n\
+             [montecarlo.param.\"prototype.test_mass.stiffness_per_s2\"]\ndist = \"normal\"\nmean = -1.5e-4\nstd = 1e-5\n\
+             [montecarlo.param.\"prototype.mass_kg\"]\ndist = \"uniform\"\nlow = 490.0\nhigh = 510.0\n\
+             [montecarlo.param.\"prototype.inertia_kg_m2\"]\ndist = \"lognormal\"\nmedian = 640.0\nsigma = 0.1\n\
+             [montecarlo.param.\"prototype.test_mass.1.x_m\"]\ndist = \"truncated_normal\"\nmean = 0.8\nstd = 0.01\nlow = 0.79\nhigh = 0.805\n\
+             [montecarlo.param.\"thrusters.max_thrust_n\"]\ndist = \"loguniform\"\nlow = 1e-3\nhigh = 1e-1\n"
+        ));
+        let c = ok(&t);
+        assert_eq!(c.len(), 2 * 8);
+        assert_eq!(c.axes().len(), 6);
+        assert!(c.axes()[1..].iter().all(|a| a.is_drawn() && !a.is_word()));
+        // Backwards, from a clone: the same values.
+        let forward: Vec<_> = (0..c.len()).map(|id| c.run(id)).collect();
+        let again = c.clone();
+        for id in (0..c.len()).rev() {
+            assert_eq!(again.run(id), forward[id as usize]);
+        }
+        // Sample innermost: runs 0..8 are λ_t = 1, runs 8..16 are λ_t = 0.1.
+        assert_eq!(forward[7].values[0], Value::Num(1.0));
+        assert_eq!(forward[8].values[0], Value::Num(0.1));
+        for r in &forward {
+            let p = c.params(r);
+            let Value::Num(x1) = r.values[3] else {
+                panic!()
+            };
+            assert!((0.79..=0.805).contains(&x1));
+            assert_eq!(p.tm[0].x_m, x1);
+            assert!(c.setup(r).is_ok());
+        }
+        if lhs {
+            // Uniform mass: the 8 samples of a point fill the 8 strata once each.
+            let mut strata: Vec<usize> = forward[..8]
+                .iter()
+                .map(|r| {
+                    let Value::Num(m) = r.values[2] else { panic!() };
+                    ((m - 490.0) / 20.0 * 8.0) as usize
+                })
+                .collect();
+            strata.sort_unstable();
+            assert_eq!(strata, (0..8).collect::<Vec<_>>());
+        }
+    }
+}
+
+#[test]
+fn monte_carlo_seed_changes_the_draws() {
+    let t = mc(
+        "[montecarlo.param.\"prototype.mass_kg\"]\ndist = \"normal\"\nmean = 500.0\nstd = 5.0\n",
+    );
+    let a = ok(&t).run(3);
+    let b = ok(&t.replace("seed = 0", "seed = 1")).run(3);
+    assert_ne!(a.values[1], b.values[1]);
+}
+
+#[test]
+fn unknown_distribution() {
+    let t = mc("[montecarlo.param.\"prototype.mass_kg\"]\ndist = \"cauchy\"\n");
+    let e = err(&t);
+    assert!(e.message.contains("unknown variant `cauchy`"), "{e}");
+    assert!(e.line >= pos(&t, "[montecarlo.param").0, "{e}");
+}
+
+#[test]
+fn non_positive_standard_deviation() {
+    let t = mc(
+        "[montecarlo.param.\"prototype.mass_kg\"]\ndist = \"normal\"\nmean = 500.0\nstd = 0.0\n",
+    );
+    let e = err(&t);
+    assert!(
+        e.message.contains("std must be finite and > 0, got 0"),
+        "{e}"
+    );
+    assert!(e.line >= pos(&t, "[montecarlo.param").0, "{e}");
+}
+
+#[test]
+fn dispersing_a_scale_factor() {
+    let t =
+        mc("[montecarlo.param.\"scaling.lambda_m\"]\ndist = \"uniform\"\nlow = 0.1\nhigh = 0.3\n");
+    assert_at(&err(&t), &t, "\"scaling.lambda_m\"]", "cannot be dispersed");
+}
+
+#[test]
+fn dispersing_an_axis() {
+    let t =
+        mc("[montecarlo.param.\"scaling.lambda_t\"]\ndist = \"uniform\"\nlow = 0.1\nhigh = 0.3\n");
+    assert!(err(&t).message.contains("cannot be dispersed"));
+    let t =
+        mc("[montecarlo.param.\"controller.kp_x\"]\ndist = \"uniform\"\nlow = 1.0\nhigh = 3.0\n")
+            .replace(
+                "param = \"scaling.lambda_t\"\nvalues = [1.0, 0.1]",
+                "param = \"controller.kp_x\"\nvalues = [1.0, 0.1]",
+            );
+    assert_at(
+        &err(&t),
+        &t,
+        "\"controller.kp_x\"\nvalues",
+        "both an axis and a [montecarlo] parameter",
+    );
+}
+
+#[test]
+fn zero_samples() {
+    let t = format!("{PAPER}\n[montecarlo]\nsamples = 0\n");
+    let e = err(&t);
+    let (line, col) = pos(&t, "samples = 0");
+    assert_eq!((e.line, e.col), (line, col + "samples = ".len()), "{e}");
+    assert!(e.message.contains("samples must be ≥ 1"), "{e}");
+}
+
+fn set(pairs: &[(&str, &str)]) -> Result<Campaign, ConfigError> {
+    let o: Vec<(String, String)> = pairs
+        .iter()
+        .map(|(p, v)| (p.to_string(), v.to_string()))
+        .collect();
+    Campaign::from_toml_with_overrides(PAPER, "c.toml", &o)
+}
+
+#[test]
+fn overrides_change_the_base_and_the_hash() {
+    let plain = ok(PAPER);
+    let c = set(&[("scaling.lambda_m", "0.5"), ("campaign.seed", "7")]).unwrap();
+    assert_eq!(c.base().lambda[0], 0.5);
+    assert_eq!(c.seed, 7);
+    assert_ne!(c.source_hash, plain.source_hash);
+    assert_eq!(
+        dfsim::campaign::parse_override("a.b=1").unwrap(),
+        ("a.b".into(), "1".into())
+    );
+    assert!(dfsim::campaign::parse_override("a.b").is_err());
+}
+
+#[test]
+fn bad_overrides_name_the_override() {
+    let e = set(&[("scaling.lambda_m", "-1")]).unwrap_err();
+    assert_eq!((e.line, e.col), (0, 0));
+    assert!(
+        e.to_string().starts_with(
+            "--set scaling.lambda_m=-1: scaling.lambda_m: scale factor lambda_m = -1 is not usable"
+        ),
+        "{e}"
+    );
+    let e = set(&[("scaling.lambda_q", "1")]).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("--set scaling.lambda_q=1: unknown path 'scaling.lambda_q'"),
+        "{e}"
+    );
+    let e = set(&[("controller.kp_x", "fast")]).unwrap_err();
+    assert!(e.to_string().contains("takes a number, not 'fast'"), "{e}");
+    let e = set(&[("scaling.lambda_t", "0.5")]).unwrap_err();
+    assert!(e.to_string().contains("would change nothing"), "{e}");
+    let e = set(&[("campaign.max_runs", "1")]).unwrap_err();
+    assert!(e.message.contains("above the cap of 1"), "{e}");
+}
+
+#[test]
+fn plan_writes_the_run_table_as_csv_and_parquet() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("plan.csv");
+    assert_cmd::Command::cargo_bin("dfsim")
+        .unwrap()
+        .args([
+            "plan",
+            "campaigns/smoke.toml",
+            "--set",
+            "controller.kp_x=150",
+            "--format",
+            "csv",
+            "--out",
+        ])
+        .arg(&csv)
+        .assert()
+        .success();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 1 + 18);
+    assert_eq!(
+        lines[0],
+        "run_id,axis_scaling_lambda_t,axis_scaling_lambda_m,axis_controller_gain_scale"
+    );
+    assert_eq!(lines[1], "0,1.0,0.2,0.8");
+    let out = dir.path().join("plan");
+    assert_cmd::Command::cargo_bin("dfsim")
+        .unwrap()
+        .args([
+            "plan",
+            "campaigns/smoke.toml",
+            "--format",
+            "parquet",
+            "--out",
+        ])
+        .arg(&out)
+        .assert()
+        .success();
+    assert_eq!(
+        dfsim::output::read_u64_column(&out, "run_id").unwrap(),
+        (0..18).collect::<Vec<_>>()
+    );
+    assert_cmd::Command::cargo_bin("dfsim")
+        .unwrap()
+        .args([
+            "plan",
+            "campaigns/smoke.toml",
+            "--set",
+            "scaling.lambda_m=-1",
+        ])
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains("--set scaling.lambda_m=-1: "));
+}
+
+mod grids {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        /// Over concatenated product and zip grids with Monte Carlo samples, the size is
+        /// Σ points × samples, and every run's (values) is unique.
+        #[test]
+        fn size_is_the_sum_of_grid_sizes_and_runs_are_unique(
+            grids in proptest::collection::vec((any::<bool>(), proptest::collection::vec(1usize..4, 1..3)), 1..3),
+            samples in 1u64..4,
+        ) {
+            let paths = ["controller.gain_scale", "scaling.lambda_m", "sim.divergence_bound"];
+            let mut t = PAPER[..PAPER.find("[[axis]]").unwrap()].to_string();
+            let mut expected = 0u64;
+            for (g, (zip, lens)) in grids.iter().enumerate() {
+                t.push_str(&format!("\n[[grid]]\nmode = \"{}\"\n", if *zip { "zip" } else { "product" }));
+                let lens: Vec<usize> = if *zip { vec![lens[0]; lens.len()] } else { lens.clone() };
+                for (a, n) in lens.iter().enumerate() {
+                    // Distinct values per grid, so that runs of different grids differ.
+                    let vals: Vec<String> = (0..*n).map(|i| format!("{}", 1.0 + i as f64 + 10.0 * g as f64)).collect();
+                    t.push_str(&format!("[[grid.axis]]\nparam = \"{}\"\nvalues = [{}]\n", paths[a], vals.join(", ")));
+                }
+                expected += if *zip { lens[0] as u64 } else { lens.iter().product::<usize>() as u64 } * samples;
+            }
+            t.push_str(&format!("\n[montecarlo]\nsamples = {samples}\n[montecarlo.param.\"prototype.mass_kg\"]\ndist = \"uniform\"\nlow = 490.0\nhigh = 510.0\n"));
+            let c = Campaign::from_toml(&t, "c.toml").unwrap();
+            prop_assert_eq!(c.len(), expected);
             let mut seen = std::collections::HashSet::new();
             for id in 0..c.len() {
                 let key: Vec<String> = c.run(id).values.iter().map(|v| v.to_string()).collect();

@@ -328,7 +328,7 @@ impl Campaign {
             .max_runs
             .as_ref()
             .map_or(DEFAULT_MAX_RUNS, |m| *m.get_ref());
-        let mut samples_override: Option<(u64, usize)> = None;
+        let mut samples_override: Option<u64> = None;
 
         // [derived]: known numeric paths, one source each, sources not derived.
         let mut derived: Vec<Derived> = Vec::with_capacity(spec.derived.len());
@@ -393,11 +393,6 @@ impl Campaign {
                     DerivedSource::Param(o.clone())
                 }
                 (None, true) => {
-                    if base.law_value(target).is_none() && !target.starts_with("model.") {
-                        return Err(at_key(format!(
-                            "law = true applies to model.* values only (gains and period_s), not {target}"
-                        )));
-                    }
                     if !target.starts_with("model.") {
                         return Err(at_key(format!(
                             "law = true applies to model.* values only (gains and period_s), not {target}"
@@ -438,7 +433,7 @@ impl Campaign {
                             "the campaign has no [montecarlo] block to set samples of".into(),
                         ));
                     }
-                    samples_override = Some((whole()?, 0));
+                    samples_override = Some(whole()?);
                 }
                 p => {
                     let Some(stat) = PATHS.iter().find(|q| **q == p) else {
@@ -462,7 +457,6 @@ impl Campaign {
                 }
             }
         }
-        let _ = samples_override.map(|(_, i)| i);
         let at = |e: ParamError| -> ConfigError {
             if let Some((_, p, v)) = overridden.iter().rev().find(|(s, ..)| *s == e.path) {
                 return override_error(p, v, e.to_string());
@@ -575,7 +569,7 @@ impl Campaign {
         let montecarlo = match &spec.montecarlo {
             None => None,
             Some(m) => {
-                let samples = samples_override.map_or(*m.samples.get_ref(), |(s, _)| s);
+                let samples = samples_override.unwrap_or(*m.samples.get_ref());
                 if samples == 0 {
                     return Err(loc.error(span(&m.samples), "samples must be ≥ 1"));
                 }

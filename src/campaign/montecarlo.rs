@@ -110,7 +110,7 @@ impl Distribution {
                 finite("high", high)?;
                 ordered(low, high)?;
                 let mass = norm_cdf((high - mean) / std) - norm_cdf((low - mean) / std);
-                if !(mass > 1e-9) {
+                if mass.is_nan() || mass <= 1e-9 {
                     return Err(format!(
                         "[{low}, {high}] holds almost none of Normal({mean}, {std}²); \
                          move the bounds towards the mean"
