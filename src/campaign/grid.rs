@@ -177,8 +177,9 @@ pub(crate) fn values(s: &Source<'_>, n: u64) -> Vec<(Value, Option<Range<usize>>
                 if i + 1 == n && n > 1 {
                     num(l.stop)
                 } else {
-                    let t = i as f64 / last;
-                    num(l.start * (1.0 - t) + l.stop * t)
+                    // One division last: exact at the ends and for decimal grids.
+                    let i = i as f64;
+                    num((l.start * (last - i) + l.stop * i) / last)
                 }
             })
             .collect(),
