@@ -853,3 +853,12 @@ mod grids {
         }
     }
 }
+
+#[test]
+fn a_bad_compare_rule_is_located() {
+    let t = format!("{PAPER}\n[compare]\ntolerances = [\"nrmse_*: rel 1e-6 abs 1e-12\"]\n");
+    let e = err(&t);
+    let line = t.lines().position(|l| l.starts_with("tolerances")).unwrap() + 1;
+    assert_eq!(e.line, line, "{e}");
+    assert!(e.message.contains("abs"), "{e}");
+}

@@ -180,6 +180,10 @@ impl Campaign {
             let msg = e.message().trim_end().to_string();
             loc.error(e.span(), msg)
         })?;
+        if spec.compare.is_some() {
+            // The rules are checked here so that a bad one fails at load, with its place.
+            crate::golden::tolerance::rules_from_toml(text, file)?;
+        }
         let mut spans: HashMap<&'static str, Range<usize>> = HashMap::new();
         let mut put = |path: &'static str, s: &Spanned<f64>| {
             spans.insert(path, s.span());

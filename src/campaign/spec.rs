@@ -36,6 +36,10 @@ pub struct CampaignSpec {
     /// `[testbed]`: the ground model as physically built (section 3.1).
     #[serde(default)]
     pub testbed: Option<TestbedSpec>,
+    /// `[compare]`: tolerances `dfsim compare` applies to this campaign's metrics
+    /// (`dfsim compare RESULTS GOLDEN --tolerances CAMPAIGN`).
+    #[serde(default)]
+    pub compare: Option<crate::golden::tolerance::CompareSpec>,
     /// `[output]`: what to write beside the metrics.
     #[serde(default)]
     pub output: Option<OutputSpec>,

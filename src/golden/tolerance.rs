@@ -334,10 +334,11 @@ struct CompareFile {
 }
 
 /// `[compare]`: how `dfsim compare` judges this campaign's metrics.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CompareSpec {
     /// Rules in order, first match wins: `["nrmse_*: rel 1e-6, abs 1e-12", ...]`.
+    #[schemars(with = "Vec<String>")]
     pub tolerances: Vec<Spanned<String>>,
 }
 
