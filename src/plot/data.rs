@@ -444,8 +444,47 @@ impl MetricsTable {
                     (c, v)
                 })
                 .collect(),
+            noise: self.run_noise(row),
         })
     }
+
+    /// The noise columns of row `row`; `None` when the campaign declares no noise (no
+    /// `noise_seed` column).
+    fn run_noise(&self, row: usize) -> Option<RunNoise> {
+        let seed = match self.get("noise_seed")? {
+            Column::U64(v) => v[row],
+            _ => return None,
+        };
+        let pairing = self
+            .text("noise_pairing")
+            .and_then(|v| v[row].clone())
+            .unwrap_or_default();
+        let mut asd_ratio = Vec::new();
+        for band in 0.. {
+            let names = QUANTITIES.map(|(q, _, _)| format!("asd_ratio_{q}_band{band}"));
+            if names.iter().any(|n| self.get(n).is_none()) {
+                break;
+            }
+            asd_ratio.push(names.map(|n| self.value(&n, row)));
+        }
+        Some(RunNoise {
+            seed,
+            pairing,
+            asd_ratio,
+        })
+    }
+}
+
+/// A noise run's seed, pairing and band ASD ratios, from its metrics row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunNoise {
+    /// The noise seed, column `noise_seed`.
+    pub seed: u64,
+    /// `homologous` or `independent`, column `noise_pairing`.
+    pub pairing: String,
+    /// Per declared band, in band order, the ASD ratio scaled model / prototype of x, y,
+    /// φ, x1 and x2 (columns `asd_ratio_{x,y,phi,x1,x2}_band{b}`; NaN where not computed).
+    pub asd_ratio: Vec<[f64; 5]>,
 }
 
 /// A run's identity and parameters, as a figure's title shows them.
@@ -467,11 +506,15 @@ pub struct RunInfo {
     pub lambda_x1: f64,
     /// The `axis_*` columns and their values for this run.
     pub axes: Vec<(String, f64)>,
+    /// The noise seed, pairing and band ASD ratios; `None` when the campaign declares no
+    /// `[noise]`.
+    pub noise: Option<RunNoise>,
 }
 
 impl RunInfo {
     /// The run's parameters, for a figure's title, e.g.
-    /// `paper, run 1: λ_t = 0.1, λ_M = 0.2, λ_x = 0.25, λ_x1 = 0.25`.
+    /// `paper, run 1: λ_t = 0.1, λ_M = 0.2, λ_x = 0.25, λ_x1 = 0.25`; a noise run ends
+    /// with its pairing and seed, `…, noise homologous, seed 3`.
     pub fn title(&self) -> String {
         let mut s = format!(
             "{}, run {}: λ_t = {}, λ_M = {}, λ_x = {}, λ_x1 = {}",
@@ -479,9 +522,17 @@ impl RunInfo {
         );
         for (name, v) in &self.axes {
             let stem = name.strip_prefix("axis_").unwrap_or(name);
-            if !stem.starts_with("scaling_lambda") {
+            // The λ's are shown above and the noise below; a NaN is a word axis, whose
+            // value this struct does not carry.
+            let skip = stem.starts_with("scaling_lambda")
+                || (self.noise.is_some() && stem.starts_with("noise_"))
+                || v.is_nan();
+            if !skip {
                 s.push_str(&format!(", {stem} = {v}"));
             }
+        }
+        if let Some(n) = &self.noise {
+            s.push_str(&format!(", noise {}, seed {}", n.pairing, n.seed));
         }
         if self.status != "ok" {
             s.push_str(&format!(" [{}]", self.status));
