@@ -93,13 +93,17 @@ enum Command {
         format: String,
     },
     /// Draw one run's prototype/model comparison (x, y, φ, x1, x2 against time) from DIR.
+    ///
+    /// A run of a campaign that declares [noise] also gets its ASD comparison (Welch ASD
+    /// of the prototype and the scaled-up model, log-log) beside OUT as STEM-asd.EXT:
+    /// `--out run0.png` writes run0.png and run0-asd.png.
     Plot {
         /// The folder a `run --trajectories` wrote.
         dir: PathBuf,
         /// The run to draw (the run_id column of the metrics).
         #[arg(long)]
         run: u64,
-        /// Output image, .png or .svg.
+        /// Output image, .png or .svg; a noise run's ASD figure goes to STEM-asd.EXT.
         #[arg(long, default_value = "comparison.png")]
         out: PathBuf,
         /// raw: the model as it ran; scaled: the model scaled up; both: two columns.
@@ -357,7 +361,12 @@ fn main() -> ExitCode {
         } => {
             let options = dfsim::plot::ComparisonOptions { mode, size: None };
             dfsim::plot::plot_run(&dir, run, &out, &options)
-                .map(|()| ExitCode::SUCCESS)
+                .map(|written| {
+                    let names: Vec<String> =
+                        written.iter().map(|p| p.display().to_string()).collect();
+                    eprintln!("dfsim: wrote {}", names.join(", "));
+                    ExitCode::SUCCESS
+                })
                 .map_err(Into::into)
         }
         Command::Report {

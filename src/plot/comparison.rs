@@ -84,8 +84,8 @@ enum Side {
     Scaled,
 }
 
-const PROTOTYPE: RGBColor = RGBColor(31, 86, 180);
-const MODEL: RGBColor = RGBColor(214, 39, 40);
+pub(super) const PROTOTYPE: RGBColor = RGBColor(31, 86, 180);
+pub(super) const MODEL: RGBColor = RGBColor(214, 39, 40);
 const TITLE_H: u32 = 70;
 const HEADER_H: u32 = 36;
 

@@ -54,6 +54,38 @@ pub enum PlotError {
         /// The output path.
         path: PathBuf,
     },
+    /// An ASD figure was asked of a run whose campaign declares no noise.
+    #[error(
+        "run {run_id} of campaign '{campaign}' has no noise (its metrics have no noise_seed column); the ASD figure needs a campaign that declares [noise]"
+    )]
+    NotANoiseRun {
+        /// The requested run.
+        run_id: u64,
+        /// Its campaign.
+        campaign: String,
+    },
+    /// A run's trajectories are too short for the ASD figure's Welch estimate.
+    #[error(
+        "run {run_id} has {samples} trajectory samples per system; the ASD figure needs at least {needed} (8 Welch averages of the shortest segment); run a longer [sim] duration_s"
+    )]
+    TooFewSamples {
+        /// The run.
+        run_id: u64,
+        /// Samples per system found.
+        samples: usize,
+        /// Samples needed.
+        needed: usize,
+    },
+    /// A run's trajectories are not one uniform time grid shared by both systems.
+    #[error(
+        "the trajectories of run {run_id} are not sampled on one uniform grid shared by prototype and model ({detail}); the ASD figure needs the per-step rows of `dfsim run --trajectories`"
+    )]
+    UnevenSampling {
+        /// The run.
+        run_id: u64,
+        /// What differs.
+        detail: String,
+    },
     /// plotters failed while drawing.
     #[error("drawing failed: {message}")]
     Draw {

@@ -1,9 +1,10 @@
 //! Figures and reports drawn from a finished campaign's datasets.
 //!
 //! This module reads `DIR/metrics` and `DIR/trajectories` back into plain structs
-//! ([`data`]), draws the paper-style comparison of one run ([`comparison`], Figs. 8-11),
-//! draws campaign-wide plots ([`campaign`]: heat maps and CDFs of the metrics), and
-//! assembles them into one self-contained HTML file ([`report`]).
+//! ([`data`]), draws the paper-style comparison of one run ([`comparison`], Figs. 8-11)
+//! and, for a noise run, its ASD comparison ([`spectrum`], Figs. 12-13 as spectra), draws
+//! campaign-wide plots ([`campaign`]: heat maps and CDFs of the metrics), and assembles
+//! them into one self-contained HTML file ([`report`]).
 //!
 //! Everything is drawn with plotters and a bundled font (DejaVu Sans, registered once
 //! through [`register_font`]), so a fresh machine needs no system font library. Like
@@ -11,22 +12,23 @@
 //! nothing upstream depends on it. It must not simulate, and it must not recompute
 //! metrics that the dataset already holds.
 //!
-//! Adding a figure kind (the ASD comparison of noise runs, once a noise module writes
-//! spectra) means one [`FigureKind`] variant, one arm in [`figure_kind`] and one file.
+//! Adding a figure kind means one [`FigureKind`] variant (with its file name in
+//! [`FigureKind::path`]), one arm in [`figure_kinds`] and one file.
 
 pub mod campaign;
 pub mod comparison;
 pub mod data;
 mod error;
 pub mod report;
+pub mod spectrum;
 mod units;
 
 pub use comparison::{ComparisonMode, ComparisonOptions};
-pub use data::{MetricsTable, RunInfo, RunTrajectory, read_metrics, read_trajectory};
+pub use data::{MetricsTable, RunInfo, RunNoise, RunTrajectory, read_metrics, read_trajectory};
 pub use error::PlotError;
 pub use report::{ReportOptions, write_report};
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use plotters::style::FontStyle;
@@ -74,44 +76,111 @@ impl ImageFormat {
     }
 }
 
-/// Which figure a run gets, decided from its metrics row.
-///
-/// Only the time-domain comparison exists today. Noise runs will get an ASD comparison
-/// (the paper's Figs. 12-13 in the frequency domain) as a second variant once a noise
-/// module writes spectra; [`figure_kind`] is where that choice goes.
+/// A figure a run can get; [`figure_kinds`] says which ones a run gets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum FigureKind {
     /// Five stacked panels (x, y, φ, x1, x2) against time: [`comparison`].
     TimeDomain,
+    /// Five stacked log-log panels of the ASD, prototype against the model scaled up:
+    /// [`spectrum`]. Noise runs only.
+    Asd,
 }
 
-/// The figure kind for the run described by `info`.
-pub fn figure_kind(_info: &RunInfo) -> FigureKind {
-    FigureKind::TimeDomain
+impl FigureKind {
+    /// The file this kind is written to when `out` is asked for: `out` itself for the
+    /// time domain, `STEM-asd.EXT` beside it for the ASD (`run7.png` → `run7-asd.png`).
+    pub fn path(self, out: &Path) -> PathBuf {
+        match self {
+            FigureKind::TimeDomain => out.to_path_buf(),
+            FigureKind::Asd => {
+                let stem = out.file_stem().unwrap_or_default().to_string_lossy();
+                let mut name = format!("{stem}-asd");
+                if let Some(ext) = out.extension() {
+                    name.push('.');
+                    name.push_str(&ext.to_string_lossy());
+                }
+                out.with_file_name(name)
+            }
+        }
+    }
 }
 
-/// Draws the figure of run `run_id` of the campaign written under `dir` into `out`
-/// (`.png` or `.svg`); the library side of `dfsim plot`.
+/// The figures the run described by `info` gets, in drawing order: the time-domain
+/// comparison always, and the ASD comparison when its campaign declares noise.
+pub fn figure_kinds(info: &RunInfo) -> Vec<FigureKind> {
+    let mut kinds = vec![FigureKind::TimeDomain];
+    if info.noise.is_some() {
+        kinds.push(FigureKind::Asd);
+    }
+    kinds
+}
+
+/// Draws every figure of run `run_id` of the campaign written under `dir` (the
+/// [`figure_kinds`] of its metrics row), each to its [`FigureKind::path`] of `out`
+/// (`.png` or `.svg`); the library side of `dfsim plot`. Returns the files written.
 pub fn plot_run(
     dir: &Path,
     run_id: u64,
     out: &Path,
     options: &ComparisonOptions,
+) -> Result<Vec<PathBuf>, PlotError> {
+    ImageFormat::from_path(out)?;
+    let info = load_info(dir, run_id)?;
+    let run = read_trajectory(&dir.join("trajectories"), run_id)?;
+    let mut written = Vec::new();
+    for kind in figure_kinds(&info) {
+        let path = kind.path(out);
+        draw_figure(kind, &path, &run, &info, options)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// Draws one figure of kind `kind` of run `run_id` to exactly `out`.
+///
+/// Asking a run that is not a noise run for [`FigureKind::Asd`] is
+/// [`PlotError::NotANoiseRun`].
+pub fn plot_figure(
+    dir: &Path,
+    run_id: u64,
+    kind: FigureKind,
+    out: &Path,
+    options: &ComparisonOptions,
 ) -> Result<(), PlotError> {
-    let format = ImageFormat::from_path(out)?;
+    ImageFormat::from_path(out)?;
+    let info = load_info(dir, run_id)?;
+    if kind == FigureKind::Asd && info.noise.is_none() {
+        return Err(PlotError::NotANoiseRun {
+            run_id,
+            campaign: info.campaign,
+        });
+    }
+    let run = read_trajectory(&dir.join("trajectories"), run_id)?;
+    draw_figure(kind, out, &run, &info, options)
+}
+
+fn load_info(dir: &Path, run_id: u64) -> Result<RunInfo, PlotError> {
     let metrics = read_metrics(&dir.join("metrics"))?;
-    let info = metrics
+    metrics
         .run_info(run_id)
         .ok_or_else(|| PlotError::NoSuchRun {
             run_id,
             dataset: dir.join("metrics"),
             runs: metrics.len(),
-        })?;
-    match figure_kind(&info) {
-        FigureKind::TimeDomain => {
-            let run = read_trajectory(&dir.join("trajectories"), run_id)?;
-            comparison::write(out, format, &run, &info, options)
-        }
+        })
+}
+
+fn draw_figure(
+    kind: FigureKind,
+    out: &Path,
+    run: &RunTrajectory,
+    info: &RunInfo,
+    options: &ComparisonOptions,
+) -> Result<(), PlotError> {
+    let format = ImageFormat::from_path(out)?;
+    match kind {
+        FigureKind::TimeDomain => comparison::write(out, format, run, info, options),
+        FigureKind::Asd => spectrum::write(out, format, &spectrum::spectra(run)?, info),
     }
 }
