@@ -242,3 +242,182 @@ fn cli_plot_and_report_write_their_files() {
         .assert()
         .code(2);
 }
+
+/// `campaigns/noise.toml` cut to one noise seed: λ_t ∈ {1, 0.1} × homologous/independent,
+/// 100 s at Δt' = 0.01 s, written once for the ASD tests.
+fn noise_dataset() -> &'static Path {
+    static DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    let (_, dir) = DIR.get_or_init(|| {
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns/noise.toml"),
+        )
+        .expect("noise campaign");
+        let seeds =
+            "values = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]";
+        assert!(text.contains(seeds), "noise.toml's seed axis changed");
+        let campaign = tmp.path().join("noise.toml");
+        std::fs::write(&campaign, text.replace(seeds, "values = [0]")).expect("write campaign");
+        let out = tmp.path().join("out");
+        Command::cargo_bin("dfsim")
+            .expect("binary")
+            .arg("run")
+            .arg(&campaign)
+            .arg("--out")
+            .arg(&out)
+            .args(["--trajectories", "--quiet"])
+            .assert()
+            .success();
+        (tmp, out)
+    });
+    dir
+}
+
+/// The noise run with λ_t = `lambda_t` and noise pairing `pairing`.
+fn noise_run(lambda_t: f64, pairing: &str) -> u64 {
+    let m = read_metrics(&noise_dataset().join("metrics")).expect("metrics");
+    let lt = m.numeric("lambda_t").expect("lambda_t");
+    let pairings = m.text("noise_pairing").expect("noise_pairing");
+    let row = (0..m.len())
+        .find(|&r| lt[r] == lambda_t && pairings[r].as_deref() == Some(pairing))
+        .expect("such a run");
+    m.run_ids()[row]
+}
+
+#[test]
+fn cli_plot_of_a_noise_run_also_writes_the_asd_figure_with_both_curves_in_every_panel() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.png");
+    let run = noise_run(1.0, "independent");
+    let assert = Command::cargo_bin("dfsim")
+        .unwrap()
+        .arg("plot")
+        .arg(noise_dataset())
+        .args(["--run", &run.to_string(), "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    let stderr = String::from_utf8_lossy(&assert.get_output().stderr).into_owned();
+    let asd = dir.path().join("run-asd.png");
+    assert!(out.exists(), "no time-domain figure");
+    assert!(stderr.contains("run-asd.png"), "stderr: {stderr}");
+    let img = image::open(&asd).expect("decode the ASD PNG").to_rgb8();
+    assert_eq!(img.dimensions(), plot::spectrum::SIZE);
+    // Layout of spectrum.rs: an 84 px title, a 34 px legend header, five equal panels.
+    let (w, h) = img.dimensions();
+    let panel_h = (h - 84 - 34) / 5;
+    for panel in 0..5 {
+        let y0 = 84 + 34 + panel * panel_h;
+        let (mut blue, mut red) = (0, 0);
+        for y in y0 + 2..y0 + panel_h - 2 {
+            for x in 0..w {
+                let p = img.get_pixel(x, y);
+                blue += usize::from(near(p, BLUE));
+                red += usize::from(near(p, RED));
+            }
+        }
+        assert!(
+            blue > 100 && red > 100,
+            "panel {panel}: {blue} blue and {red} red pixels"
+        );
+    }
+}
+
+#[test]
+fn homologous_spectra_coincide_and_independent_ones_do_not() {
+    let rel = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(f64::MIN_POSITIVE);
+    let trajectories = noise_dataset().join("trajectories");
+    for lambda_t in [1.0, 0.1] {
+        let run = read_trajectory(&trajectories, noise_run(lambda_t, "homologous")).unwrap();
+        let s = plot::spectrum::spectra(&run).expect("spectra");
+        assert_eq!((s.segment_len, s.averages), (2048, 8));
+        assert!((s.fs_hz - 100.0).abs() < 1e-9, "fs = {}", s.fs_hz);
+        for (q, spectrum) in s.quantities.iter().enumerate() {
+            assert_eq!(spectrum.freqs_hz.len(), 1024);
+            assert!((spectrum.freqs_hz[0] - 100.0 / 2048.0).abs() < 1e-12);
+            assert!((spectrum.freqs_hz[1023] - 50.0).abs() < 1e-9);
+            // Bins more than six decades below the peak sit at the rounding floor of the
+            // scaled-up series (|ΔASD| ≈ 1e-16 of the peak), where relative error means
+            // nothing; everywhere else the curves are equal to 1e-9.
+            let peak = spectrum.prototype.iter().copied().fold(0.0, f64::max);
+            for (k, (p, m)) in spectrum.prototype.iter().zip(&spectrum.model).enumerate() {
+                let f = spectrum.freqs_hz[k];
+                assert!(
+                    (p - m).abs() <= 1e-14 * peak,
+                    "λ_t = {lambda_t}, quantity {q}, {f} Hz: {p} against {m}"
+                );
+                if *p > 1e-6 * peak {
+                    assert!(
+                        rel(*p, *m) < 1e-9,
+                        "λ_t = {lambda_t}, quantity {q}, {f} Hz: relative difference {}",
+                        rel(*p, *m)
+                    );
+                }
+            }
+        }
+    }
+    let run = read_trajectory(&trajectories, noise_run(1.0, "independent")).unwrap();
+    let s = plot::spectrum::spectra(&run).unwrap();
+    let worst = s.quantities[0]
+        .prototype
+        .iter()
+        .zip(&s.quantities[0].model)
+        .map(|(p, m)| rel(*p, *m))
+        .fold(0.0, f64::max);
+    assert!(
+        worst > 1e-3,
+        "independent noise gave equal spectra ({worst})"
+    );
+}
+
+#[test]
+fn asd_svg_names_units_pairing_seed_and_band_ratios() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("asd.svg");
+    let run = noise_run(0.1, "homologous");
+    plot::plot_figure(
+        noise_dataset(),
+        run,
+        plot::FigureKind::Asd,
+        &out,
+        &ComparisonOptions::default(),
+    )
+    .expect("ASD figure");
+    let svg = std::fs::read_to_string(&out).unwrap();
+    for text in [
+        "λ_t = 0.1",
+        "homologous",
+        "seed 0",
+        "/√Hz)",
+        "rad/√Hz)",
+        "band 0: ",
+        "band 1: ",
+        "frequency f",
+        "model scaled up",
+    ] {
+        assert!(svg.contains(text), "no '{text}' in the SVG");
+    }
+}
+
+#[test]
+fn a_run_without_noise_gets_no_asd_figure_and_asking_for_one_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run0.png");
+    let written = plot::plot_run(dataset(), 0, &out, &ComparisonOptions::default()).unwrap();
+    assert_eq!(written, vec![out.clone()]);
+    assert!(!dir.path().join("run0-asd.png").exists());
+    let e = plot::plot_figure(
+        dataset(),
+        0,
+        plot::FigureKind::Asd,
+        &dir.path().join("asd.png"),
+        &ComparisonOptions::default(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, PlotError::NotANoiseRun { run_id: 0, ref campaign } if campaign == "smoke"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("[noise]"), "{e}");
+    assert!(!dir.path().join("asd.png").exists());
+}
