@@ -230,64 +230,155 @@ pub fn trajectories_layout() -> TableLayout {
     TableLayout::new(c).expect("trajectory column names are unique")
 }
 
-/// A sink that writes `DIR/metrics/part-NNNNN.parquet` and, when asked,
-/// `DIR/trajectories/part-NNNNN.parquet`.
-pub struct ParquetSink {
+/// When a [`ParquetSink`] commits its current part and starts the next one.
+///
+/// A part becomes visible only when complete, so a crash loses at most the runs of the
+/// unfinished part: smaller parts lose less, larger parts make fewer files.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PartPolicy {
+    /// Commit after this many runs (default: 4096).
+    pub max_runs: u64,
+    /// Commit once the part is this old, checked after each chunk (default: 30 s).
+    pub max_age: std::time::Duration,
+}
+
+impl Default for PartPolicy {
+    fn default() -> Self {
+        Self {
+            max_runs: 4096,
+            max_age: std::time::Duration::from_secs(30),
+        }
+    }
+}
+
+/// The parts being written: metrics and, when asked, trajectories, with the same name.
+struct OpenPart {
     metrics: PartWriter,
     trajectories: Option<PartWriter>,
+    opened: std::time::Instant,
+    runs: u64,
+}
+
+/// A sink that writes shard `I`'s parts `DIR/metrics/part-{I:05}-{seq:05}.parquet` and,
+/// when asked, `DIR/trajectories/part-{I:05}-{seq:05}.parquet`, a new `seq` every
+/// [`PartPolicy`] interval.
+///
+/// A part pair is committed trajectories first, metrics last, so a run that metrics
+/// count as done always has its trajectories; a trajectories part without its metrics
+/// twin is an orphan of a crash, which resume removes.
+pub struct ParquetSink {
+    dir: std::path::PathBuf,
+    shard: u32,
+    next_seq: u32,
+    policy: PartPolicy,
+    metrics_layout: TableLayout,
+    options: PartOptions,
+    with_trajectories: bool,
+    open: Option<OpenPart>,
+    committed: Vec<crate::output::PartSummary>,
     campaign: String,
     /// 1 + number of noise bands when the campaign has noise, else 0.
     noise_bands: usize,
 }
 
 impl ParquetSink {
-    /// Starts part `part` of both datasets under `dir`.
+    /// A sink for shard `shard` under `dir`, whose first part will be `first_seq`.
+    /// Nothing is created until the first run arrives.
     pub fn create(
         dir: &Path,
-        part: u32,
+        shard: u32,
+        first_seq: u32,
         campaign: &Campaign,
         key_value: Vec<(String, String)>,
         trajectories: bool,
-    ) -> Result<Self, OutputError> {
-        let opts = PartOptions {
-            key_value,
-            ..PartOptions::default()
-        };
-        let metrics =
-            PartWriter::create(&dir.join("metrics"), part, &metrics_layout(campaign), &opts)?;
-        let trajectories = if trajectories {
-            Some(PartWriter::create(
-                &dir.join("trajectories"),
-                part,
-                &trajectories_layout(),
-                &opts,
-            )?)
-        } else {
-            None
-        };
+        policy: PartPolicy,
+    ) -> Self {
         let noise_bands = campaign.noise.as_ref().map_or(0, |n| 1 + n.bands_hz.len());
-        Ok(Self {
-            metrics,
-            trajectories,
+        Self {
+            dir: dir.to_path_buf(),
+            shard,
+            next_seq: first_seq,
+            policy,
+            metrics_layout: metrics_layout(campaign),
+            options: PartOptions {
+                key_value,
+                ..PartOptions::default()
+            },
+            with_trajectories: trajectories,
+            open: None,
+            committed: Vec::new(),
             campaign: campaign.name.clone(),
             noise_bands,
-        })
+        }
     }
 
-    /// Completes the parts and renames them into place.
-    pub fn finish(self) -> Result<Vec<crate::output::PartSummary>, OutputError> {
-        let mut out = vec![self.metrics.finish()?];
-        if let Some(t) = self.trajectories {
-            out.push(t.finish()?);
+    fn open_part(&mut self) -> Result<&mut OpenPart, OutputError> {
+        if self.open.is_none() {
+            let name = crate::output::part_file_name_seq(self.shard, self.next_seq);
+            let metrics = PartWriter::create_named(
+                &self.dir.join("metrics"),
+                &name,
+                &self.metrics_layout,
+                &self.options,
+            )?;
+            let trajectories = if self.with_trajectories {
+                Some(PartWriter::create_named(
+                    &self.dir.join("trajectories"),
+                    &name,
+                    &trajectories_layout(),
+                    &self.options,
+                )?)
+            } else {
+                None
+            };
+            self.next_seq += 1;
+            self.open = Some(OpenPart {
+                metrics,
+                trajectories,
+                opened: std::time::Instant::now(),
+                runs: 0,
+            });
         }
-        Ok(out)
+        Ok(self.open.as_mut().expect("opened above"))
+    }
+
+    /// Commits the open part, if any: trajectories renamed into place first, metrics last.
+    pub fn commit(&mut self) -> Result<(), OutputError> {
+        if let Some(open) = self.open.take() {
+            if let Some(t) = open.trajectories {
+                self.committed.push(t.finish()?);
+            }
+            self.committed.push(open.metrics.finish()?);
+        }
+        Ok(())
+    }
+
+    /// Commits the open part and returns every part this sink committed.
+    pub fn finish(mut self) -> Result<Vec<crate::output::PartSummary>, OutputError> {
+        self.commit()?;
+        Ok(std::mem::take(&mut self.committed))
     }
 
     fn write(&mut self, r: &RunRecord) -> Result<(), OutputError> {
+        let (campaign, noise_bands) = (self.campaign.clone(), self.noise_bands);
+        let part = self.open_part()?;
+        part.runs += 1;
+        write_run(part, &campaign, noise_bands, r)
+    }
+}
+
+/// Appends one run's metrics row and trajectory rows to the open part.
+fn write_run(
+    part: &mut OpenPart,
+    campaign: &str,
+    noise_bands: usize,
+    r: &RunRecord,
+) -> Result<(), OutputError> {
+    {
         let res = &r.result;
-        let mut row: Vec<Cell<'_>> = Vec::with_capacity(self.metrics.layout().len());
+        let mut row: Vec<Cell<'_>> = Vec::with_capacity(part.metrics.layout().len());
         row.push(Cell::U64(r.run.run_id));
-        row.push(Cell::Str(&self.campaign));
+        row.push(Cell::Str(campaign));
         row.push(Cell::Str(res.status.as_str()));
         row.push(res.message.as_deref().map_or(Cell::Null, Cell::Str));
         let [lm, lx, lx1, lt] = r.lambda;
@@ -301,7 +392,7 @@ impl ParquetSink {
         for m in &res.metrics {
             row.extend([Cell::F64(m.peak_prototype), Cell::F64(m.peak_model)]);
         }
-        if self.noise_bands > 0 {
+        if noise_bands > 0 {
             row.push(Cell::U64(r.noise_seed));
             row.push(Cell::Str(match r.noise_pairing {
                 crate::noise::Pairing::Homologous => "homologous",
@@ -318,7 +409,7 @@ impl ParquetSink {
                 }
                 None => row.extend(std::iter::repeat_n(
                     Cell::F64(f64::NAN),
-                    10 + 5 * (self.noise_bands - 1),
+                    10 + 5 * (noise_bands - 1),
                 )),
             }
         }
@@ -331,8 +422,8 @@ impl ParquetSink {
             Cell::Bool(s.saturation_hits_prototype + s.saturation_hits_model > 0),
             Cell::F64(s.wall_time_s),
         ]);
-        self.metrics.push_row(&row)?;
-        if let (Some(w), Some(t)) = (self.trajectories.as_mut(), res.trajectory.as_ref()) {
+        part.metrics.push_row(&row)?;
+        if let (Some(w), Some(t)) = (part.trajectories.as_mut(), res.trajectory.as_ref()) {
             let [_, lx, lx1, _] = r.lambda;
             let up = [1.0 / lx, 1.0 / lx, 1.0, 1.0 / lx1, 1.0 / lx1];
             for k in 0..t.t_s.len() {
@@ -370,6 +461,11 @@ impl Sink for ParquetSink {
     ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         for r in records {
             self.write(r)?;
+        }
+        if let Some(open) = &self.open
+            && (open.runs >= self.policy.max_runs || open.opened.elapsed() >= self.policy.max_age)
+        {
+            self.commit()?;
         }
         Ok(())
     }

@@ -1,21 +1,24 @@
 //! The `dfsim` command line: parse, load, run, report, exit with a status.
 //!
-//! Exit status: 0 when every run is ok, 1 when some runs failed, 2 for unusable input or
-//! an I/O failure. `audit` and `design` exit 1 when they find a distortion or a factor
+//! Exit status: 0 when every run is ok, 1 when some runs failed (or, for `run`, `status`
+//! and `merge`, some are still missing), 2 for unusable input or an I/O failure, 130 when
+//! Ctrl-C or SIGTERM stopped a run (its finished runs are committed). `audit` and `design` exit 1 when they find a distortion or a factor
 //! outside the facility's range.
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use dfsim::campaign::Campaign;
-use dfsim::dataset::ParquetSink;
+use dfsim::dataset::{ParquetSink, PartPolicy, metrics_layout, trajectories_layout};
+use dfsim::resume::{self, Manifest, RunState};
+use dfsim::shard::{Shard, ShardSource};
 use dfsim::sim::Recording;
 use dfsim::sim::batch::{BatchOptions, run_campaign};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 #[derive(Parser)]
 #[command(
@@ -30,25 +33,25 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a campaign and write its metrics (and trajectories) as Parquet under DIR.
-    Run {
-        /// The campaign file (TOML).
-        campaign: PathBuf,
-        /// Output folder: DIR/metrics/part-00000.parquet, DIR/trajectories/..., DIR/manifest.json.
+    /// Run a campaign (or one shard of it) and write its metrics and trajectories as
+    /// Parquet under DIR.
+    Run(RunArgs),
+    /// Report done, failed and missing runs per shard of the campaign under DIR.
+    Status {
+        /// The folder a `run` wrote.
+        dir: PathBuf,
+        /// Report per shard of this count (default: the count in DIR/manifest.json).
         #[arg(long)]
-        out: PathBuf,
-        /// Worker threads (default: all cores).
+        shards: Option<u32>,
+    },
+    /// Merge DIR's parts into one part per dataset, rows sorted by run_id.
+    Merge {
+        /// The folder a `run` wrote; it is read, never changed.
+        dir: PathBuf,
+        /// A new folder (OUT/metrics/part-00000.parquet, OUT/trajectories/...), or a
+        /// file ending in .parquet for the metrics alone (default: DIR/merged).
         #[arg(long)]
-        threads: Option<usize>,
-        /// Also write trajectories (same as [output] trajectories = true).
-        #[arg(long)]
-        trajectories: bool,
-        /// No progress bar and no log lines.
-        #[arg(long, short)]
-        quiet: bool,
-        /// Stop at the first failed run.
-        #[arg(long)]
-        fail_fast: bool,
+        out: Option<PathBuf>,
     },
     /// Print the number of runs and the axes of a campaign, without running it.
     Plan {
@@ -122,6 +125,62 @@ enum Command {
     },
 }
 
+/// Arguments of `dfsim run`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// The campaign file (TOML).
+    campaign: PathBuf,
+    /// Output folder: DIR/metrics/part-{shard:05}-{seq:05}.parquet, DIR/trajectories/...,
+    /// DIR/manifest.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Worker threads (default: SLURM_CPUS_PER_TASK when set, else all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Also write trajectories (same as [output] trajectories = true).
+    #[arg(long)]
+    trajectories: bool,
+    /// No progress bar and no log lines.
+    #[arg(long, short)]
+    quiet: bool,
+    /// Stop at the first failed run (after committing the runs finished so far).
+    #[arg(long)]
+    fail_fast: bool,
+    /// Continue an interrupted DIR: run only the run_ids that have no row yet.
+    #[arg(long)]
+    resume: bool,
+    /// Run again the run_ids whose status is not ok (implies --resume); their old rows
+    /// are removed, so each run_id stays once.
+    #[arg(long)]
+    retry_failed: bool,
+    /// Delete the results DIR holds (metrics, trajectories, manifest) and start over,
+    /// even when they belong to another campaign. Never use it in an array job.
+    #[arg(long)]
+    force: bool,
+    /// Wall-time limit per run, in seconds (overrides [campaign] run_time_limit_s).
+    #[arg(long, value_name = "SECONDS")]
+    run_time_limit: Option<f64>,
+    /// Run shard I of N: the run_ids r with r mod N = I (default: from SLURM_ARRAY_TASK_*,
+    /// JOB_COMPLETION_INDEX or AWS_BATCH_JOB_ARRAY_*, else the whole campaign).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Number of shards of a Kubernetes Indexed Job (its spec.completions).
+    #[arg(long, value_name = "N")]
+    shard_count: Option<u32>,
+    /// Commit a part every this many runs.
+    #[arg(long, default_value_t = 4096, value_name = "RUNS")]
+    part_runs: u64,
+    /// Commit a part at least this often, in seconds.
+    #[arg(long, default_value_t = 30.0, value_name = "SECONDS")]
+    part_seconds: f64,
+}
+
+/// Set by Ctrl-C or SIGTERM: the run stops after the current chunk and commits it.
+static CANCEL: AtomicBool = AtomicBool::new(false);
+
+/// Exit status of a run stopped by Ctrl-C or SIGTERM, as a shell reports SIGINT.
+const EXIT_INTERRUPTED: u8 = 130;
+
 /// An error that means the input or the environment is unusable (exit status 2).
 fn load(path: &Path) -> Result<Campaign> {
     let text = std::fs::read_to_string(path)
@@ -152,15 +211,14 @@ fn utc_now() -> String {
     )
 }
 
-fn run(
-    campaign_path: &Path,
-    out: &Path,
-    threads: Option<usize>,
-    trajectories: bool,
-    quiet: bool,
-    fail_fast: bool,
-) -> Result<ExitCode> {
-    let mut campaign = load(campaign_path)?;
+fn env(k: &str) -> Option<String> {
+    std::env::var(k).ok()
+}
+
+fn run(args: &RunArgs) -> Result<ExitCode> {
+    let out = args.out.as_path();
+    let quiet = args.quiet;
+    let mut campaign = load(&args.campaign)?;
     let audit = dfsim::audit::audit(&campaign);
     if !quiet && !audit.is_consistent() {
         eprintln!(
@@ -168,15 +226,97 @@ fn run(
             audit.to_text()
         );
     }
+    let (shard, source) = Shard::detect(args.shard.as_deref(), args.shard_count, &env)?;
+    let time_limit = args
+        .run_time_limit
+        .map(|s| {
+            Duration::try_from_secs_f64(s)
+                .ok()
+                .filter(|d| !d.is_zero())
+                .with_context(|| format!("--run-time-limit {s}: expected seconds > 0"))
+        })
+        .transpose()?;
+    let max_age = Duration::try_from_secs_f64(args.part_seconds).with_context(|| {
+        format!(
+            "--part-seconds {}: expected seconds >= 0",
+            args.part_seconds
+        )
+    })?;
+    let resume = args.resume || args.retry_failed;
+
+    if args.force {
+        resume::clear(out).with_context(|| format!("cannot clear {}", out.display()))?;
+    }
+    let manifest = resume::check_campaign(out, &campaign.source_hash)?;
+    let own_parts = dfsim::output::list_parts(&out.join("metrics"))?
+        .iter()
+        .any(|p| p.index == shard.index);
+    if own_parts && !resume {
+        anyhow::bail!(
+            "{} already holds results of shard {shard}; pass --resume to run only the missing runs, \
+             --retry-failed to also rerun the failed ones, or --force to start over",
+            out.join("metrics").display()
+        );
+    }
+    // Resume keeps the first choice of trajectories, so every run has them or none does.
+    let mut trajectories = args.trajectories || campaign.recording.is_some();
+    if let Some(m) = &manifest {
+        if m.trajectories && !trajectories {
+            trajectories = true;
+        } else if !m.trajectories && trajectories && own_parts {
+            anyhow::bail!(
+                "{} was started without trajectories; resume it without --trajectories, or start over with --force",
+                out.display()
+            );
+        }
+    }
     if trajectories && campaign.recording.is_none() {
         campaign.set_recording(Some(Recording { every: 1 }));
     }
-    let threads = threads.unwrap_or(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start worker threads")?;
+    let (next_seq, orphans) = resume::recover(out, shard.index)?;
+    for o in &orphans {
+        if !quiet {
+            eprintln!(
+                "dfsim: removed {}: its metrics part was never committed, so its runs run again",
+                o.display()
+            );
+        }
+    }
+    if args.retry_failed {
+        let dropped = resume::drop_failed(
+            out,
+            shard,
+            &metrics_layout(&campaign),
+            &trajectories_layout(),
+        )?;
+        if !quiet {
+            eprintln!("dfsim: {} failed runs to run again", dropped.len());
+        }
+    }
+    let n = campaign.len();
+    let before = resume::scan(out, n)?;
+    let ids = before.ids(shard, &[RunState::Missing]);
+
     let started_at = utc_now();
+    if manifest.is_none() {
+        resume::write_manifest(
+            out,
+            &Manifest {
+                campaign: campaign.name.clone(),
+                campaign_file: args.campaign.display().to_string(),
+                campaign_hash: campaign.source_hash.clone(),
+                dfsim_version: env!("CARGO_PKG_VERSION").to_string(),
+                seed: campaign.seed,
+                start_time: started_at.clone(),
+                runs_total: n,
+                shards: shard.count,
+                partition: "interleaved".into(),
+                trajectories,
+                runs: 0,
+                per_status: Default::default(),
+            },
+        )?;
+    }
     let kv = vec![
         (
             "dfsim_version".to_string(),
@@ -185,21 +325,42 @@ fn run(
         ("campaign_name".to_string(), campaign.name.clone()),
         ("campaign_hash".to_string(), campaign.source_hash.clone()),
         ("campaign_seed".to_string(), campaign.seed.to_string()),
-        ("start_time".to_string(), started_at.clone()),
+        ("start_time".to_string(), started_at),
+        ("shard".to_string(), shard.to_string()),
     ];
-    if dfsim::output::list_parts(&out.join("metrics")).is_ok_and(|p| !p.is_empty()) {
-        anyhow::bail!(
-            "{} already holds results; choose another --out or remove that folder",
-            out.join("metrics").display()
-        );
-    }
-    let mut sink = ParquetSink::create(out, 0, &campaign, kv, campaign.recording.is_some())
-        .with_context(|| format!("cannot write results under {}", out.display()))?;
-    let n = campaign.len();
-    let ids: Vec<u64> = (0..n).collect();
+    let policy = PartPolicy {
+        max_runs: args.part_runs.max(1),
+        max_age,
+    };
+    let mut sink = ParquetSink::create(
+        out,
+        shard.index,
+        next_seq,
+        &campaign,
+        kv,
+        trajectories,
+        policy,
+    );
+    let threads = args
+        .threads
+        .or_else(|| dfsim::shard::slurm_threads(&env))
+        .unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start worker threads")?;
+    // A second Ctrl-C exits at once; what is committed stays committed.
+    ctrlc::set_handler(|| {
+        if CANCEL.swap(true, Ordering::SeqCst) {
+            std::process::exit(i32::from(EXIT_INTERRUPTED));
+        }
+    })
+    .context("cannot install the Ctrl-C handler")?;
+
+    let todo = ids.len() as u64;
     let show_bar = !quiet && std::io::stderr().is_terminal();
     let bar = if show_bar {
-        let b = ProgressBar::new(n);
+        let b = ProgressBar::new(todo);
         b.set_style(
             ProgressStyle::with_template(
                 "{elapsed_precise} [{bar:40}] {pos}/{len} runs, ETA {eta}",
@@ -212,72 +373,147 @@ fn run(
         ProgressBar::hidden()
     };
     if !quiet && !show_bar {
+        let from = match source {
+            ShardSource::Whole => String::new(),
+            s => format!(", shard {shard} ({s:?})"),
+        };
         eprintln!(
-            "dfsim: campaign '{}': {n} paired runs on {} threads",
+            "dfsim: campaign '{}': {todo} of {n} paired runs to do{from}, on {} threads",
             campaign.name,
             pool.current_num_threads()
         );
     }
     let t0 = Instant::now();
-    let cancel = AtomicBool::new(false);
     let mut last_log = Instant::now();
+    let options = BatchOptions {
+        fail_fast: args.fail_fast,
+        time_limit,
+        chunk: BatchOptions::default().chunk.min(policy.max_runs as usize),
+        ..BatchOptions::default()
+    };
     let summary = pool.install(|| {
         run_campaign(
             &campaign,
             &ids,
-            &BatchOptions {
-                fail_fast,
-                ..BatchOptions::default()
-            },
+            &options,
             &mut sink,
             &mut |done| {
                 bar.set_position(done);
-                if !quiet && !show_bar && (last_log.elapsed().as_secs() >= 10 || done == n) {
-                    eprintln!("dfsim: {done}/{n} runs");
+                if !quiet && !show_bar && (last_log.elapsed().as_secs() >= 10 || done == todo) {
+                    eprintln!("dfsim: {done}/{todo} runs");
                     last_log = Instant::now();
                 }
             },
-            &cancel,
+            &CANCEL,
         )
     })?;
     bar.finish_and_clear();
-    let parts = sink.finish().context("cannot finish the Parquet parts")?;
+    sink.finish()
+        .context("cannot commit the last Parquet part")?;
     let secs = t0.elapsed().as_secs_f64();
-    let counts: Vec<String> = summary
-        .per_status
-        .iter()
-        .map(|(s, c)| format!("{} {c}", s.as_str()))
-        .collect();
-    let manifest = serde_json::json!({
-        "campaign": campaign.name,
-        "campaign_file": campaign_path.display().to_string(),
-        "campaign_hash": campaign.source_hash,
-        "dfsim_version": env!("CARGO_PKG_VERSION"),
-        "seed": campaign.seed,
-        "start_time": started_at,
-        "runs": summary.runs,
-        "per_status": summary.per_status.iter().map(|(s, c)| (s.as_str(), c)).collect::<std::collections::BTreeMap<_, _>>(),
-        "parts": parts.iter().map(|p| p.path.strip_prefix(out).unwrap_or(&p.path).display().to_string()).collect::<Vec<_>>(),
-    });
-    std::fs::write(
-        out.join("manifest.json"),
-        serde_json::to_string_pretty(&manifest)? + "\n",
-    )
-    .with_context(|| format!("cannot write {}", out.join("manifest.json").display()))?;
+
+    let after = resume::scan(out, n)?;
+    let mut manifest =
+        resume::read_manifest(out)?.context("the manifest vanished during the run")?;
+    manifest.runs = after.rows();
+    manifest.per_status = after.per_status.clone();
+    resume::write_manifest(out, &manifest)?;
+    let (done, failed, missing) = after.counts(shard);
+    let interrupted = CANCEL.load(Ordering::SeqCst);
     if !quiet {
+        let counts: Vec<String> = summary
+            .per_status
+            .iter()
+            .map(|(s, c)| format!("{} {c}", s.as_str()))
+            .collect();
         eprintln!(
-            "dfsim: {} runs in {secs:.2} s ({:.0} runs/s): {}; results in {}",
+            "dfsim: {} runs in {secs:.2} s ({:.0} runs/s): {}{}",
             summary.runs,
             summary.runs as f64 / secs.max(1e-9),
-            counts.join(", "),
+            if counts.is_empty() {
+                "none".to_string()
+            } else {
+                counts.join(", ")
+            },
+            if interrupted {
+                "; interrupted, finished runs committed"
+            } else {
+                ""
+            },
+        );
+        eprintln!(
+            "dfsim: shard {shard}: {done} of {} runs done, {failed} failed, {missing} missing; results in {}",
+            shard.len_of(n),
             out.join("metrics").display()
         );
+        if missing > 0 {
+            eprintln!("dfsim: run again with --resume to finish");
+        }
+        if failed > 0 {
+            eprintln!("dfsim: --retry-failed runs the failed ones again");
+        }
     }
-    Ok(if summary.all_ok() {
-        ExitCode::SUCCESS
-    } else {
+    Ok(if interrupted {
+        ExitCode::from(EXIT_INTERRUPTED)
+    } else if failed > 0 || missing > 0 {
         ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
     })
+}
+
+fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
+    let m = resume::read_manifest(dir)?.with_context(|| {
+        format!(
+            "{} has no {}: it is not a folder `dfsim run` wrote",
+            dir.display(),
+            resume::MANIFEST
+        )
+    })?;
+    let scan = resume::scan(dir, m.runs_total)?;
+    let count = shards.unwrap_or(m.shards).max(1);
+    println!(
+        "campaign {} ({} runs, hash {}), {count} shard(s), interleaved",
+        m.campaign,
+        m.runs_total,
+        &m.campaign_hash[..m.campaign_hash.len().min(12)]
+    );
+    let (mut d, mut f, mut x) = (0, 0, 0);
+    for i in 0..count {
+        let s = Shard::new(i, count).expect("i < count");
+        let (done, failed, missing) = scan.counts(s);
+        println!("shard {s}: done {done}, failed {failed}, missing {missing}");
+        (d, f, x) = (d + done, f + failed, x + missing);
+    }
+    println!("total: done {d}, failed {f}, missing {x}");
+    let per: Vec<String> = scan
+        .per_status
+        .iter()
+        .map(|(s, c)| format!("{s} {c}"))
+        .collect();
+    if !per.is_empty() {
+        println!("per status: {}", per.join(", "));
+    }
+    Ok(ExitCode::from(u8::from(f > 0 || x > 0)))
+}
+
+fn merge(dir: &Path, out: Option<&Path>) -> Result<ExitCode> {
+    let out = out.map_or_else(|| dir.join("merged"), Path::to_path_buf);
+    let summary = dfsim::merge::merge(dir, &out)?;
+    let missing = resume::read_manifest(dir)?.map_or(0, |m| m.runs_total - summary.metrics_rows);
+    for f in &summary.files {
+        eprintln!("dfsim: wrote {}", f.display());
+    }
+    eprintln!(
+        "dfsim: {} runs merged, each once{}",
+        summary.metrics_rows,
+        if missing > 0 {
+            format!("; {missing} runs are missing")
+        } else {
+            String::new()
+        }
+    );
+    Ok(ExitCode::from(u8::from(missing > 0)))
 }
 
 fn plan(path: &Path) -> Result<ExitCode> {
@@ -327,14 +563,9 @@ fn design(path: &Path, campaign: Option<&Path>, format: &str) -> Result<ExitCode
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run {
-            campaign,
-            out,
-            threads,
-            trajectories,
-            quiet,
-            fail_fast,
-        } => run(&campaign, &out, threads, trajectories, quiet, fail_fast),
+        Command::Run(args) => run(&args),
+        Command::Status { dir, shards } => status(&dir, shards),
+        Command::Merge { dir, out } => merge(&dir, out.as_deref()),
         Command::Plan { campaign } => plan(&campaign),
         Command::Scaling {
             lambda_m,

@@ -7,7 +7,7 @@
 //! while the trajectories table is fixed.
 //!
 //! A dataset is a folder, such as `DIR/metrics/`, that holds nothing but
-//! `part-NNNNN.parquet` files. A [`PartWriter`] builds its part under
+//! `part-NNNNN.parquet` or `part-NNNNN-MMMMM.parquet` files (shard, then sequence). A [`PartWriter`] builds its part under
 //! `DIR/.staging/metrics/`, beside the dataset, then `fsync`s and renames it into place,
 //! so a reader never sees a half-written or stray file, and a writer dropped before
 //! [`PartWriter::finish`] leaves the dataset folder untouched.
@@ -27,5 +27,10 @@ pub use batch::{Cell, RowBatch};
 pub use doc::{layout_json, layout_markdown};
 pub use error::{Difference, Mismatch, OutputError};
 pub use layout::{ColumnKind, ColumnSpec, TableLayout};
-pub use part::{PartOptions, PartSummary, PartWriter, part_file_name, staging_dir};
-pub use read::{PartFile, check_file_against_layout, list_parts, read_u64_column};
+pub use part::{
+    PartOptions, PartSummary, PartWriter, part_file_name, part_file_name_seq, staging_dir,
+};
+pub use read::{
+    PartFile, check_file_against_layout, list_parts, parse_part_name, read_part, read_run_status,
+    read_u64_column,
+};

@@ -112,6 +112,12 @@ pub fn part_file_name(index: u32) -> String {
     format!("part-{index:05}.parquet")
 }
 
+/// File name of part `seq` of shard `index`: `part-{index:05}-{seq:05}.parquet`. It
+/// extends [`part_file_name`] so that a shard's parts sort together, in the order written.
+pub fn part_file_name_seq(index: u32, seq: u32) -> String {
+    format!("part-{index:05}-{seq:05}.parquet")
+}
+
 /// The staging folder for `dataset_dir`: `DIR/.staging/NAME` for a dataset `DIR/NAME`.
 ///
 /// It sits beside the dataset, on the same file system so that the final rename is
@@ -166,6 +172,8 @@ pub struct PartWriter {
     final_path: PathBuf,
     rows: u64,
     finished: bool,
+    /// Replace an existing part of the same name on finish (see [`PartWriter::rewrite`]).
+    replace: bool,
 }
 
 impl PartWriter {
@@ -180,8 +188,22 @@ impl PartWriter {
         layout: &TableLayout,
         options: &PartOptions,
     ) -> Result<Self, OutputError> {
+        Self::create_named(dataset_dir, &part_file_name(index), layout, options)
+    }
+
+    /// Starts the part called `file_name` (see [`part_file_name_seq`]) of the dataset in
+    /// `dataset_dir`; otherwise as [`create`](Self::create).
+    pub fn create_named(
+        dataset_dir: &Path,
+        file_name: &str,
+        layout: &TableLayout,
+        options: &PartOptions,
+    ) -> Result<Self, OutputError> {
+        assert!(
+            super::read::parse_part_name(file_name).is_some(),
+            "part names are part-NNNNN.parquet or part-NNNNN-MMMMM.parquet, not {file_name}"
+        );
         let props = options.properties(layout)?;
-        let file_name = part_file_name(index);
         let final_path = dataset_dir.join(&file_name);
         if final_path.exists() {
             return Err(OutputError::PartExists { path: final_path });
@@ -189,7 +211,7 @@ impl PartWriter {
         let staging = staging_dir(dataset_dir)?;
         fs::create_dir_all(&staging)
             .map_err(|e| OutputError::io("create the staging folder", &staging, e))?;
-        let staged = staging.join(&file_name);
+        let staged = staging.join(file_name);
         // A staged file left by a crashed writer is ours to replace.
         let file = File::create(&staged).map_err(|e| OutputError::io("create", &staged, e))?;
         let writer = ArrowWriter::try_new(file, layout.schema().clone(), Some(props))
@@ -205,7 +227,27 @@ impl PartWriter {
             final_path,
             rows: 0,
             finished: false,
+            replace: false,
         })
+    }
+
+    /// Starts a new version of the existing part `file_name`, which
+    /// [`finish`](Self::finish) renames over the old one in a single atomic step, so a
+    /// reader or a crash sees either the old part or the new one, never both or neither.
+    /// Retrying failed runs uses it to drop their rows.
+    pub fn rewrite(
+        dataset_dir: &Path,
+        file_name: &str,
+        layout: &TableLayout,
+        options: &PartOptions,
+    ) -> Result<Self, OutputError> {
+        let staging = staging_dir(dataset_dir)?;
+        // Build under a name the dataset cannot hold, so the existence check passes.
+        let mut w = Self::create_named(&staging.join("rewrite"), file_name, layout, options)?;
+        w.dataset_dir = dataset_dir.to_path_buf();
+        w.final_path = dataset_dir.join(file_name);
+        w.replace = true;
+        Ok(w)
     }
 
     /// The layout this part is written with.
@@ -249,6 +291,30 @@ impl PartWriter {
         Ok(())
     }
 
+    /// Appends an Arrow record batch read back from another part of the same layout, for
+    /// merging and rewriting parts without a round trip through [`Cell`]s.
+    pub fn write_record_batch(
+        &mut self,
+        batch: &arrow_array::RecordBatch,
+    ) -> Result<(), OutputError> {
+        if batch.schema().fields() != self.layout.schema().fields() {
+            return Err(OutputError::BatchLayout {
+                path: self.final_path.clone(),
+            });
+        }
+        self.flush_batch()?;
+        if batch.num_rows() == 0 {
+            return Ok(());
+        }
+        self.writer
+            .as_mut()
+            .expect("the Arrow writer lives until finish consumes the part")
+            .write(batch)
+            .map_err(|e| OutputError::parquet(&self.staged, e))?;
+        self.rows += batch.num_rows() as u64;
+        Ok(())
+    }
+
     fn flush_batch(&mut self) -> Result<(), OutputError> {
         self.rows += write_rows(&mut self.writer, &self.staged, &mut self.batch)?;
         Ok(())
@@ -286,7 +352,7 @@ impl PartWriter {
             }
         }
         // `rename` replaces silently, so check again in case another writer got here first.
-        if self.final_path.exists() {
+        if !self.replace && self.final_path.exists() {
             return Err(OutputError::PartExists {
                 path: self.final_path.clone(),
             });

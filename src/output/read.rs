@@ -17,19 +17,31 @@ use super::layout::TableLayout;
 /// A part found in a dataset folder.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
 pub struct PartFile {
-    /// The part index parsed from the file name.
+    /// The part index parsed from the file name (the shard, for a campaign's parts).
     pub index: u32,
+    /// The sequence number of `part-{index}-{seq}.parquet`, or `None` for
+    /// `part-{index}.parquet`; a shard that writes several parts numbers them this way.
+    pub seq: Option<u32>,
     /// Path of the part.
     pub path: PathBuf,
 }
 
-/// Parses `part-NNNNN.parquet` (five or more digits) into its index.
-fn parse_part_name(name: &str) -> Option<u32> {
-    let digits = name.strip_prefix("part-")?.strip_suffix(".parquet")?;
+/// Parses five or more ASCII digits.
+fn parse_digits(digits: &str) -> Option<u32> {
     if digits.len() < 5 || !digits.bytes().all(|b| b.is_ascii_digit()) {
         return None;
     }
     digits.parse().ok()
+}
+
+/// Parses `part-NNNNN.parquet` or `part-NNNNN-MMMMM.parquet` (five or more digits each)
+/// into its index and sequence number.
+pub fn parse_part_name(name: &str) -> Option<(u32, Option<u32>)> {
+    let stem = name.strip_prefix("part-")?.strip_suffix(".parquet")?;
+    match stem.split_once('-') {
+        None => Some((parse_digits(stem)?, None)),
+        Some((index, seq)) => Some((parse_digits(index)?, Some(parse_digits(seq)?))),
+    }
 }
 
 /// The parts of a dataset, sorted by index, so a resumed campaign can pick the next free
@@ -52,7 +64,7 @@ pub fn list_parts(dataset_dir: &Path) -> Result<Vec<PartFile>, OutputError> {
             .map_err(|e| OutputError::io("inspect", &path, e))?
             .is_file();
         match entry.file_name().to_str().and_then(parse_part_name) {
-            Some(index) if is_file => parts.push(PartFile { index, path }),
+            Some((index, seq)) if is_file => parts.push(PartFile { index, seq, path }),
             _ => return Err(OutputError::StrayFile { path }),
         }
     }
@@ -209,4 +221,91 @@ pub fn check_file_against_layout(path: &Path, layout: &TableLayout) -> Result<()
         }
         .into())
     }
+}
+
+/// Every record batch of one part file, with all columns, and its footer key-value
+/// metadata; merge and retry use it to rewrite parts.
+pub fn read_part(
+    path: &Path,
+) -> Result<(Vec<arrow_array::RecordBatch>, Vec<(String, String)>), OutputError> {
+    let builder = open_reader(path)?;
+    let kv = builder
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .map(|kv| {
+            kv.iter()
+                .map(|e| (e.key.clone(), e.value.clone().unwrap_or_default()))
+                .collect()
+        })
+        .unwrap_or_default();
+    let reader = builder.build().map_err(|e| OutputError::parquet(path, e))?;
+    let mut batches = Vec::new();
+    for batch in reader {
+        batches.push(batch.map_err(|e| OutputError::parquet(path, e.into()))?);
+    }
+    Ok((batches, kv))
+}
+
+/// The `run_id` and `status` columns of one part, row by row, so resume can tell done
+/// runs from failed ones without reading the metrics.
+pub fn read_run_status(path: &Path) -> Result<Vec<(u64, String)>, OutputError> {
+    let builder = open_reader(path)?;
+    let find = |name: &str| {
+        builder
+            .schema()
+            .fields()
+            .iter()
+            .position(|f| f.name() == name)
+            .ok_or_else(|| OutputError::ColumnNotFound {
+                path: path.to_path_buf(),
+                column: name.to_string(),
+            })
+    };
+    let (id_at, status_at) = (find("run_id")?, find("status")?);
+    let mask = ProjectionMask::roots(builder.parquet_schema(), [id_at, status_at]);
+    let reader = builder
+        .with_projection(mask)
+        .build()
+        .map_err(|e| OutputError::parquet(path, e))?;
+    let mut out = Vec::new();
+    for batch in reader {
+        let batch = batch.map_err(|e| OutputError::parquet(path, e.into()))?;
+        let (ids, status) = (
+            batch.column_by_name("run_id"),
+            batch.column_by_name("status"),
+        );
+        let bad = |column: &str| OutputError::ColumnType {
+            path: path.to_path_buf(),
+            column: column.to_string(),
+            expected: "UInt64 run_id and a string status".into(),
+            found: "another type".into(),
+        };
+        let ids = ids
+            .and_then(|a| a.as_any().downcast_ref::<UInt64Array>())
+            .ok_or_else(|| bad("run_id"))?;
+        let status = status.ok_or_else(|| bad("status"))?;
+        let text: Vec<String> = if let Some(d) = status
+            .as_any()
+            .downcast_ref::<arrow_array::DictionaryArray<arrow_array::types::Int32Type>>()
+        {
+            let values = d
+                .values()
+                .as_any()
+                .downcast_ref::<arrow_array::StringArray>()
+                .ok_or_else(|| bad("status"))?;
+            d.keys()
+                .iter()
+                .map(|k| k.map_or_else(String::new, |k| values.value(k as usize).to_string()))
+                .collect()
+        } else if let Some(s) = status.as_any().downcast_ref::<arrow_array::StringArray>() {
+            s.iter()
+                .map(|v| v.unwrap_or_default().to_string())
+                .collect()
+        } else {
+            return Err(bad("status"));
+        };
+        out.extend(ids.values().iter().copied().zip(text));
+    }
+    Ok(out)
 }

@@ -1,9 +1,11 @@
 //! Running a whole campaign: runs in parallel on a rayon pool, results handed in run_id
-//! order to one [`Sink`].
+//! order to one [`Sink`] on its own writer thread.
 //!
-//! Runs are processed in chunks: a chunk is computed in parallel, then handed to the sink
-//! in order. Memory is bounded by the chunk, the output is ordered and identical for any
-//! thread count, and the sink (the only place that writes) never runs concurrently.
+//! Runs are processed in chunks: a chunk is computed in parallel, then sent through a
+//! bounded channel to the writer thread, which hands it to the sink while the next chunk
+//! is computed. Memory is bounded by the chunk size times the channel capacity, the output
+//! is ordered and identical for any thread count, and the sink (the only place that
+//! writes) never runs concurrently.
 
 use super::{PairResult, Status, run_pair};
 use crate::campaign::{Campaign, RunSpec};
@@ -26,8 +28,8 @@ pub struct RunRecord {
     pub result: PairResult,
 }
 
-/// Where finished runs go.
-pub trait Sink {
+/// Where finished runs go. A sink runs on the writer thread, hence `Send`.
+pub trait Sink: Send {
     /// Receives finished runs in run_id order.
     fn accept(
         &mut self,
@@ -42,6 +44,11 @@ pub struct BatchOptions {
     pub chunk: usize,
     /// Stop after the first chunk that holds a failed run.
     pub fail_fast: bool,
+    /// Wall-time limit per run, overriding the campaign's `run_time_limit_s`.
+    pub time_limit: Option<std::time::Duration>,
+    /// Chunks that may wait for the writer (default: 2). With the chunk being computed,
+    /// at most `queue + 2` chunks are in memory.
+    pub queue: usize,
 }
 
 impl Default for BatchOptions {
@@ -49,6 +56,8 @@ impl Default for BatchOptions {
         Self {
             chunk: 1024,
             fail_fast: false,
+            time_limit: None,
+            queue: 2,
         }
     }
 }
@@ -78,11 +87,20 @@ impl Summary {
 #[error("writing results failed: {0}")]
 pub struct SinkFailed(#[source] pub Box<dyn std::error::Error + Send + Sync>);
 
-/// Computes one run.
-pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
+/// Computes one run; `time_limit` overrides the campaign's limit when given.
+pub fn run_one(
+    campaign: &Campaign,
+    run: RunSpec,
+    time_limit: Option<std::time::Duration>,
+) -> RunRecord {
     let params = campaign.params(&run);
     let result = match campaign.setup(&run) {
-        Ok(setup) => run_pair(&setup),
+        Ok(mut setup) => {
+            if time_limit.is_some() {
+                setup.time_limit = time_limit;
+            }
+            run_pair(&setup)
+        }
         Err(e) => PairResult::invalid(e.to_string()),
     };
     RunRecord {
@@ -97,7 +115,9 @@ pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
 /// Runs the given run_ids (ascending) of `campaign` on the current rayon pool.
 ///
 /// `progress` is called from the caller's thread after each chunk with the number of runs
-/// finished so far; `cancel` stops the run between chunks (finished chunks are kept).
+/// computed so far; `cancel` stops the run between chunks. Every chunk computed before
+/// the stop reaches the sink, so a graceful stop loses no finished run. The sink is not
+/// finished here: the caller commits it, which lets it decide what a stop means.
 pub fn run_campaign(
     campaign: &Campaign,
     run_ids: &[u64],
@@ -107,27 +127,41 @@ pub fn run_campaign(
     cancel: &AtomicBool,
 ) -> Result<Summary, SinkFailed> {
     let mut summary = Summary::default();
-    for chunk in run_ids.chunks(options.chunk.max(1)) {
-        if cancel.load(Ordering::Relaxed) {
-            summary.stopped_early = true;
-            break;
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<RunRecord>>(options.queue);
+    std::thread::scope(|scope| {
+        let writer = scope.spawn(move || -> Result<(), SinkFailed> {
+            for records in rx {
+                sink.accept(&records).map_err(SinkFailed)?;
+            }
+            Ok(())
+        });
+        for chunk in run_ids.chunks(options.chunk.max(1)) {
+            if cancel.load(Ordering::Relaxed) {
+                summary.stopped_early = true;
+                break;
+            }
+            let records: Vec<RunRecord> = chunk
+                .par_iter()
+                .map(|&id| run_one(campaign, campaign.run(id), options.time_limit))
+                .collect();
+            let mut failed = false;
+            for r in &records {
+                *summary.per_status.entry(r.result.status).or_default() += 1;
+                failed |= r.result.status != Status::Ok;
+            }
+            summary.runs += records.len() as u64;
+            if tx.send(records).is_err() {
+                // The writer stopped on an error, which `join` reports below.
+                break;
+            }
+            progress(summary.runs);
+            if failed && options.fail_fast {
+                summary.stopped_early = summary.runs < run_ids.len() as u64;
+                break;
+            }
         }
-        let records: Vec<RunRecord> = chunk
-            .par_iter()
-            .map(|&id| run_one(campaign, campaign.run(id)))
-            .collect();
-        sink.accept(&records).map_err(SinkFailed)?;
-        let mut failed = false;
-        for r in &records {
-            *summary.per_status.entry(r.result.status).or_default() += 1;
-            failed |= r.result.status != Status::Ok;
-        }
-        summary.runs += records.len() as u64;
-        progress(summary.runs);
-        if failed && options.fail_fast {
-            summary.stopped_early = summary.runs < run_ids.len() as u64;
-            break;
-        }
-    }
+        drop(tx);
+        writer.join().expect("the writer thread does not panic")
+    })?;
     Ok(summary)
 }
