@@ -42,12 +42,15 @@ fn smoke_campaign_writes_metrics_and_trajectories_that_read_back() {
     let campaign = Campaign::from_toml(&text, "campaigns/smoke.toml").unwrap();
 
     // Nothing but parts inside the dataset folders.
-    assert_eq!(entries(&dir.join("metrics")), ["part-00000.parquet"]);
-    assert_eq!(entries(&dir.join("trajectories")), ["part-00000.parquet"]);
-    let part = dir.join("metrics/part-00000.parquet");
+    assert_eq!(entries(&dir.join("metrics")), ["part-00000-00000.parquet"]);
+    assert_eq!(
+        entries(&dir.join("trajectories")),
+        ["part-00000-00000.parquet"]
+    );
+    let part = dir.join("metrics/part-00000-00000.parquet");
     check_file_against_layout(&part, &metrics_layout(&campaign)).unwrap();
     check_file_against_layout(
-        &dir.join("trajectories/part-00000.parquet"),
+        &dir.join("trajectories/part-00000-00000.parquet"),
         &trajectories_layout(),
     )
     .unwrap();
@@ -106,7 +109,7 @@ fn results_do_not_depend_on_the_thread_count() {
             .success();
     }
     let read = |t: &str| {
-        let f = File::open(out.path().join(t).join("metrics/part-00000.parquet")).unwrap();
+        let f = File::open(out.path().join(t).join("metrics/part-00000-00000.parquet")).unwrap();
         let b = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f)
             .unwrap()
             .build()

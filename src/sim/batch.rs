@@ -87,8 +87,13 @@ impl Summary {
 #[error("writing results failed: {0}")]
 pub struct SinkFailed(#[source] pub Box<dyn std::error::Error + Send + Sync>);
 
+/// Computes one run.
+pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
+    run_one_with(campaign, run, None)
+}
+
 /// Computes one run; `time_limit` overrides the campaign's limit when given.
-pub fn run_one(
+pub fn run_one_with(
     campaign: &Campaign,
     run: RunSpec,
     time_limit: Option<std::time::Duration>,
@@ -142,7 +147,7 @@ pub fn run_campaign(
             }
             let records: Vec<RunRecord> = chunk
                 .par_iter()
-                .map(|&id| run_one(campaign, campaign.run(id), options.time_limit))
+                .map(|&id| run_one_with(campaign, campaign.run(id), options.time_limit))
                 .collect();
             let mut failed = false;
             for r in &records {

@@ -1,0 +1,280 @@
+//! Crash safety, resume, refusal of a foreign folder and failure handling, through the
+//! real binary.
+
+mod common;
+
+use common::*;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+/// 3 × 2 × 3 × 2 = 36 runs of 8 s, written with trajectories in parts of 3 runs, so that
+/// the run lasts a few seconds and commits a part every few tenths of a second.
+fn slow_campaign(dir: &std::path::Path) -> std::path::PathBuf {
+    campaign(
+        dir,
+        "slow.toml",
+        8.0,
+        "[[axis]]\nparam = \"disturbance.force_x_n\"\nvalues = [1.0e-4, 2.0e-4]",
+    )
+}
+
+fn run_args(campaign: &std::path::Path, out: &std::path::Path) -> Command {
+    let mut c = Command::new(bin());
+    c.arg("run").arg(campaign).arg("--out").arg(out).args([
+        "--threads",
+        "2",
+        "--trajectories",
+        "--part-runs",
+        "3",
+        "--quiet",
+    ]);
+    c
+}
+
+#[test]
+fn kill_9_at_any_moment_then_resume_equals_an_uninterrupted_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let c = slow_campaign(tmp.path());
+    let reference = tmp.path().join("reference");
+    let t0 = std::time::Instant::now();
+    assert!(run_args(&c, &reference).status().unwrap().success());
+    let full = t0.elapsed();
+    let want_m = read_sorted(&reference.join("metrics"));
+    let want_t = read_sorted(&reference.join("trajectories"));
+    assert_each_run_once(&want_m, 36, "reference");
+
+    // Kill at spread-out moments, from start-up to the last commits, a few per run.
+    let fractions = [0.05, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.97];
+    for (k, f) in fractions.iter().enumerate() {
+        let out = tmp.path().join(format!("killed-{k}"));
+        let mut child = run_args(&c, &out).stderr(Stdio::null()).spawn().unwrap();
+        std::thread::sleep(full.mul_f64(*f));
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        // A second kill on the resume, half-way, then the final resume.
+        let mut again = run_args(&c, &out)
+            .arg("--resume")
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(full.mul_f64(0.3));
+        again.kill().unwrap();
+        again.wait().unwrap();
+        let status = run_args(&c, &out).arg("--resume").status().unwrap();
+        assert_eq!(status.code(), Some(0), "resume after kill at {f}");
+        let got_m = read_sorted(&out.join("metrics"));
+        assert_each_run_once(&got_m, 36, &format!("kill at {f}"));
+        assert_same_metrics(&got_m, &want_m, &format!("metrics, kill at {f}"));
+        assert_same_metrics(
+            &read_sorted(&out.join("trajectories")),
+            &want_t,
+            &format!("trajectories, kill at {f}"),
+        );
+        let names = |d: &str| {
+            let mut v: Vec<_> = std::fs::read_dir(out.join(d))
+                .unwrap()
+                .map(|e| e.unwrap().file_name())
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(
+            names("metrics"),
+            names("trajectories"),
+            "every metrics part has its trajectories twin and no orphan is left"
+        );
+    }
+}
+
+#[test]
+fn ctrl_c_commits_the_finished_runs_and_exits_130() {
+    let tmp = tempfile::tempdir().unwrap();
+    let c = slow_campaign(tmp.path());
+    let out = tmp.path().join("out");
+    let mut child = run_args(&c, &out).stderr(Stdio::null()).spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let code = child.wait().unwrap().code();
+    if code == Some(0) {
+        return; // the machine finished the campaign before the signal
+    }
+    assert_eq!(code, Some(130));
+    let m = read_sorted(&out.join("metrics"));
+    assert!(m.num_rows() > 0 && m.num_rows() < 36, "{}", m.num_rows());
+    assert!(
+        std::fs::read_dir(out.join(".staging/metrics"))
+            .unwrap()
+            .next()
+            .is_none(),
+        "nothing left half-written"
+    );
+    let status = run_args(&c, &out).arg("--resume").status().unwrap();
+    assert_eq!(status.code(), Some(0));
+    assert_each_run_once(&read_sorted(&out.join("metrics")), 36, "after Ctrl-C");
+}
+
+#[test]
+fn a_folder_of_another_campaign_is_refused_unless_forced() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let run = |campaign: &str, extra: &[&str]| {
+        Command::new(bin())
+            .args(["run", campaign, "--quiet", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    assert!(run("campaigns/smoke.toml", &[]).status.success());
+    let refused = run("campaigns/paper.toml", &[]);
+    assert_eq!(refused.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&refused.stderr);
+    assert!(msg.contains("holds results of campaign 'smoke'"), "{msg}");
+    assert!(msg.contains("--force"), "{msg}");
+    // Resume does not change that.
+    assert_eq!(
+        run("campaigns/paper.toml", &["--resume"]).status.code(),
+        Some(2)
+    );
+    // The same campaign again without --resume is refused too: its shard is written.
+    let again = run("campaigns/smoke.toml", &[]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+    // --force starts over with the new campaign.
+    assert!(run("campaigns/paper.toml", &["--force"]).status.success());
+    let m = read_sorted(&out.join("metrics"));
+    assert_each_run_once(&m, 2, "forced");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["campaign"], "paper");
+}
+
+/// smoke.toml with a first axis whose tiny divergence bound makes its 18 runs diverge:
+/// run_ids 0..18 fail, 18..36 are ok.
+fn failing_campaign(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string("campaigns/smoke.toml")
+        .unwrap()
+        .replace("duration_s = 30.0", "duration_s = 5.0")
+        .replacen(
+            "[[axis]]",
+            "[[axis]]\nparam = \"sim.divergence_bound\"\nvalues = [1.0e-12, 1000.0]\n\n[[axis]]",
+            1,
+        );
+    let p = dir.join("failing.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn failed_runs_are_rows_exit_1_and_retry_reruns_exactly_them_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let c = failing_campaign(tmp.path());
+    let out = tmp.path().join("out");
+    let run = |extra: &[&str]| {
+        Command::new(bin())
+            .arg("run")
+            .arg(&c)
+            .arg("--out")
+            .arg(&out)
+            .args(["--threads", "2", "--part-runs", "5", "--trajectories"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let first = run(&[]);
+    assert_eq!(first.status.code(), Some(1), "some runs failed");
+    let before = read_sorted(&out.join("metrics"));
+    assert_each_run_once(&before, 36, "first run");
+    let failed: Vec<u64> = run_ids_of(&before)
+        .into_iter()
+        .zip(statuses_of(&before))
+        .filter(|(_, s)| s != "ok")
+        .map(|(id, _)| id)
+        .collect();
+    assert_eq!(failed, (0..18).collect::<Vec<_>>());
+    assert!(statuses_of(&before)[..18].iter().all(|s| s == "diverged"));
+
+    // A deterministic failure fails again: the retry runs exactly the failed ids, and
+    // each run_id stays once with the same values.
+    let retry = run(&["--retry-failed"]);
+    assert_eq!(retry.status.code(), Some(1));
+    let msg = String::from_utf8_lossy(&retry.stderr);
+    assert!(msg.contains("18 failed runs to run again"), "{msg}");
+    assert!(msg.contains("18 of 36 paired runs to do"), "{msg}");
+    let after = read_sorted(&out.join("metrics"));
+    assert_each_run_once(&after, 36, "after retry");
+    assert_same_metrics(&after, &before, "retry of deterministic failures");
+    // Trajectories: still one set per run, none duplicated by the retry.
+    let t = read_sorted(&out.join("trajectories"));
+    let mut per_run = std::collections::BTreeMap::<u64, usize>::new();
+    for id in run_ids_of(&t) {
+        *per_run.entry(id).or_default() += 1;
+    }
+    for id in 18..36 {
+        assert_eq!(per_run[&id], 2 * 501, "run {id}");
+    }
+
+    // `status` agrees.
+    let s = Command::new(bin())
+        .arg("status")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(s.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&s.stdout);
+    assert!(
+        text.contains("shard 0/1: done 36, failed 18, missing 0"),
+        "{text}"
+    );
+}
+
+#[test]
+fn fail_fast_stops_early_and_resume_finishes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let c = failing_campaign(tmp.path());
+    let out = tmp.path().join("out");
+    let run = |extra: &[&str]| {
+        Command::new(bin())
+            .arg("run")
+            .arg(&c)
+            .arg("--out")
+            .arg(&out)
+            .args(["--threads", "2", "--part-runs", "2", "--quiet"])
+            .args(extra)
+            .status()
+            .unwrap()
+    };
+    assert_eq!(run(&["--fail-fast"]).code(), Some(1));
+    let partial = read_sorted(&out.join("metrics"));
+    assert_eq!(
+        run_ids_of(&partial),
+        [0, 1],
+        "stopped after the first chunk, which failed, and committed it"
+    );
+    assert_eq!(run(&["--resume"]).code(), Some(1), "failed rows remain");
+    assert_each_run_once(&read_sorted(&out.join("metrics")), 36, "resumed");
+}
+
+#[test]
+fn the_run_time_limit_flag_times_runs_out() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let o = Command::new(bin())
+        .args([
+            "run",
+            "campaigns/paper.toml",
+            "--run-time-limit",
+            "1e-9",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let m = read_sorted(&out.join("metrics"));
+    assert!(statuses_of(&m).iter().all(|s| s == "timeout"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("timeout 2"));
+}
