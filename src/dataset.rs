@@ -374,84 +374,82 @@ fn write_run(
     noise_bands: usize,
     r: &RunRecord,
 ) -> Result<(), OutputError> {
-    {
-        let res = &r.result;
-        let mut row: Vec<Cell<'_>> = Vec::with_capacity(part.metrics.layout().len());
-        row.push(Cell::U64(r.run.run_id));
-        row.push(Cell::Str(campaign));
-        row.push(Cell::Str(res.status.as_str()));
-        row.push(res.message.as_deref().map_or(Cell::Null, Cell::Str));
-        let [lm, lx, lx1, lt] = r.lambda;
-        row.extend([Cell::F64(lt), Cell::F64(lm), Cell::F64(lx), Cell::F64(lx1)]);
-        row.extend(r.run.values.iter().map(|v| match v {
-            Value::Num(x) => Cell::F64(*x),
-            Value::Word(w) => Cell::Str(w),
-        }));
-        row.extend(res.metrics.iter().map(|m| Cell::F64(m.nrmse)));
-        row.extend(res.metrics.iter().map(|m| Cell::F64(m.max_err)));
-        for m in &res.metrics {
-            row.extend([Cell::F64(m.peak_prototype), Cell::F64(m.peak_model)]);
-        }
-        if noise_bands > 0 {
-            row.push(Cell::U64(r.noise_seed));
-            row.push(Cell::Str(match r.noise_pairing {
-                crate::noise::Pairing::Homologous => "homologous",
-                crate::noise::Pairing::Independent => "independent",
-            }));
-            match &res.noise {
-                Some(n) => {
-                    for c in 0..5 {
-                        row.extend([Cell::F64(n.rms_prototype[c]), Cell::F64(n.rms_model[c])]);
-                    }
-                    for band in &n.asd_ratio {
-                        row.extend(band.iter().map(|v| Cell::F64(*v)));
-                    }
-                }
-                None => row.extend(std::iter::repeat_n(
-                    Cell::F64(f64::NAN),
-                    10 + 5 * (noise_bands - 1),
-                )),
-            }
-        }
-        let s = &res.stats;
-        row.extend([
-            Cell::U64(s.steps),
-            Cell::U64(s.control_updates),
-            Cell::U64(s.saturation_hits_prototype),
-            Cell::U64(s.saturation_hits_model),
-            Cell::Bool(s.saturation_hits_prototype + s.saturation_hits_model > 0),
-            Cell::F64(s.wall_time_s),
-        ]);
-        part.metrics.push_row(&row)?;
-        if let (Some(w), Some(t)) = (part.trajectories.as_mut(), res.trajectory.as_ref()) {
-            let [_, lx, lx1, _] = r.lambda;
-            let up = [1.0 / lx, 1.0 / lx, 1.0, 1.0 / lx1, 1.0 / lx1];
-            for k in 0..t.t_s.len() {
-                let p = t.prototype[k];
-                let m = t.model[k];
-                let mut cells = vec![
-                    Cell::U64(r.run.run_id),
-                    Cell::Str("prototype"),
-                    Cell::F64(t.t_s[k]),
-                ];
-                cells.extend(p.iter().map(|v| Cell::F64(*v)));
-                cells.push(Cell::F64(t.t_s[k]));
-                cells.extend(p.iter().map(|v| Cell::F64(*v)));
-                w.push_row(&cells)?;
-                cells.clear();
-                cells.extend([
-                    Cell::U64(r.run.run_id),
-                    Cell::Str("model"),
-                    Cell::F64(t.t_s[k]),
-                ]);
-                cells.extend(m.iter().zip(up).map(|(v, s)| Cell::F64(v * s)));
-                cells.push(Cell::F64(t.model_t_s[k]));
-                cells.extend(m.iter().map(|v| Cell::F64(*v)));
-                w.push_row(&cells)?;
-            }
-        }
-        Ok(())
+    let res = &r.result;
+    let mut row: Vec<Cell<'_>> = Vec::with_capacity(part.metrics.layout().len());
+    row.push(Cell::U64(r.run.run_id));
+    row.push(Cell::Str(campaign));
+    row.push(Cell::Str(res.status.as_str()));
+    row.push(res.message.as_deref().map_or(Cell::Null, Cell::Str));
+    let [lm, lx, lx1, lt] = r.lambda;
+    row.extend([Cell::F64(lt), Cell::F64(lm), Cell::F64(lx), Cell::F64(lx1)]);
+    row.extend(r.run.values.iter().map(|v| match v {
+        Value::Num(x) => Cell::F64(*x),
+        Value::Word(w) => Cell::Str(w),
+    }));
+    row.extend(res.metrics.iter().map(|m| Cell::F64(m.nrmse)));
+    row.extend(res.metrics.iter().map(|m| Cell::F64(m.max_err)));
+    for m in &res.metrics {
+        row.extend([Cell::F64(m.peak_prototype), Cell::F64(m.peak_model)]);
     }
+    if noise_bands > 0 {
+        row.push(Cell::U64(r.noise_seed));
+        row.push(Cell::Str(match r.noise_pairing {
+            crate::noise::Pairing::Homologous => "homologous",
+            crate::noise::Pairing::Independent => "independent",
+        }));
+        match &res.noise {
+            Some(n) => {
+                for c in 0..5 {
+                    row.extend([Cell::F64(n.rms_prototype[c]), Cell::F64(n.rms_model[c])]);
+                }
+                for band in &n.asd_ratio {
+                    row.extend(band.iter().map(|v| Cell::F64(*v)));
+                }
+            }
+            None => row.extend(std::iter::repeat_n(
+                Cell::F64(f64::NAN),
+                10 + 5 * (noise_bands - 1),
+            )),
+        }
+    }
+    let s = &res.stats;
+    row.extend([
+        Cell::U64(s.steps),
+        Cell::U64(s.control_updates),
+        Cell::U64(s.saturation_hits_prototype),
+        Cell::U64(s.saturation_hits_model),
+        Cell::Bool(s.saturation_hits_prototype + s.saturation_hits_model > 0),
+        Cell::F64(s.wall_time_s),
+    ]);
+    part.metrics.push_row(&row)?;
+    if let (Some(w), Some(t)) = (part.trajectories.as_mut(), res.trajectory.as_ref()) {
+        let [_, lx, lx1, _] = r.lambda;
+        let up = [1.0 / lx, 1.0 / lx, 1.0, 1.0 / lx1, 1.0 / lx1];
+        for k in 0..t.t_s.len() {
+            let p = t.prototype[k];
+            let m = t.model[k];
+            let mut cells = vec![
+                Cell::U64(r.run.run_id),
+                Cell::Str("prototype"),
+                Cell::F64(t.t_s[k]),
+            ];
+            cells.extend(p.iter().map(|v| Cell::F64(*v)));
+            cells.push(Cell::F64(t.t_s[k]));
+            cells.extend(p.iter().map(|v| Cell::F64(*v)));
+            w.push_row(&cells)?;
+            cells.clear();
+            cells.extend([
+                Cell::U64(r.run.run_id),
+                Cell::Str("model"),
+                Cell::F64(t.t_s[k]),
+            ]);
+            cells.extend(m.iter().zip(up).map(|(v, s)| Cell::F64(v * s)));
+            cells.push(Cell::F64(t.model_t_s[k]));
+            cells.extend(m.iter().map(|v| Cell::F64(*v)));
+            w.push_row(&cells)?;
+        }
+    }
+    Ok(())
 }
 
 impl Sink for ParquetSink {

@@ -31,6 +31,6 @@ pub use part::{
     PartOptions, PartSummary, PartWriter, part_file_name, part_file_name_seq, staging_dir,
 };
 pub use read::{
-    PartFile, check_file_against_layout, list_parts, parse_part_name, read_part, read_run_status,
-    read_u64_column,
+    PartContents, PartFile, check_file_against_layout, list_parts, parse_part_name, read_part,
+    read_run_status, read_u64_column,
 };

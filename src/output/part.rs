@@ -204,7 +204,7 @@ impl PartWriter {
             "part names are part-NNNNN.parquet or part-NNNNN-MMMMM.parquet, not {file_name}"
         );
         let props = options.properties(layout)?;
-        let final_path = dataset_dir.join(&file_name);
+        let final_path = dataset_dir.join(file_name);
         if final_path.exists() {
             return Err(OutputError::PartExists { path: final_path });
         }

@@ -223,11 +223,12 @@ pub fn check_file_against_layout(path: &Path, layout: &TableLayout) -> Result<()
     }
 }
 
+/// A part read back whole: its record batches and its footer key-value metadata.
+pub type PartContents = (Vec<arrow_array::RecordBatch>, Vec<(String, String)>);
+
 /// Every record batch of one part file, with all columns, and its footer key-value
 /// metadata; merge and retry use it to rewrite parts.
-pub fn read_part(
-    path: &Path,
-) -> Result<(Vec<arrow_array::RecordBatch>, Vec<(String, String)>), OutputError> {
+pub fn read_part(path: &Path) -> Result<PartContents, OutputError> {
     let builder = open_reader(path)?;
     let kv = builder
         .metadata()
