@@ -33,11 +33,17 @@ chmod 755 "$work"
 trap 'rm -rf "$work"' EXIT
 target=${CARGO_TARGET_DIR:-$repo/target}
 say "building the release binary"
-cargo build --locked --release --quiet
-# A private copy: a target folder shared with other checkouts may be rebuilt meanwhile.
-cp "$target/release/dfsim" "$work/dfsim"
+# A private copy: a target folder shared with other checkouts may be rebuilt meanwhile,
+# so check that the copy is this checkout's (it knows --shard) and relink if not.
+for attempt in 1 2 3; do
+    cargo build --locked --release --quiet
+    cp "$target/release/dfsim" "$work/dfsim"
+    "$work/dfsim" run --help | grep -q -- '--shard <I/N>' && break
+    say "the release binary is another checkout's; relinking"
+    touch src/main.rs
+done
 bin="$work/dfsim"
-"$bin" --version
+"$bin" run --help | grep -q -- '--shard <I/N>' || { say "cannot build this checkout's binary"; exit 1; }
 conf=/etc/slurm/slurm.conf
 conf_backup=""
 pids=()
