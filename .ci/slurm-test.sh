@@ -142,7 +142,8 @@ def same(a, b):
         a, b = (pa.Array.from_buffers(pa.uint64(), len(x), x.buffers()[:2]) if x.null_count == 0 else x
                 for x in (a.combine_chunks(), b.combine_chunks()))
     return a.equals(b)
-for ds, key in (("metrics", ["run_id"]), ("trajectories", ["run_id", "system", "t_s"])):
+# sort_by is stable, and each run's trajectory rows are written in one block in the same order.
+for ds, key in (("metrics", ["run_id"]), ("trajectories", ["run_id"])):
     merged = pq.read_table(f"{work}/merged/{ds}")
     single = pq.read_table(f"{work}/single/{ds}").sort_by([(k, "ascending") for k in key])
     merged = merged.sort_by([(k, "ascending") for k in key])
