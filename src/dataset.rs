@@ -251,11 +251,52 @@ pub fn trajectories_layout() -> TableLayout {
     TableLayout::new(c).expect("trajectory column names are unique")
 }
 
-/// A sink that writes `DIR/metrics/part-NNNNN.parquet` and, when asked,
-/// `DIR/trajectories/part-NNNNN.parquet`.
-pub struct ParquetSink {
+/// When a [`ParquetSink`] commits its current part and starts the next one.
+///
+/// A part becomes visible only when complete, so a crash loses at most the runs of the
+/// unfinished part: smaller parts lose less, larger parts make fewer files.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PartPolicy {
+    /// Commit after this many runs (default: 4096).
+    pub max_runs: u64,
+    /// Commit once the part is this old, checked after each chunk (default: 30 s).
+    pub max_age: std::time::Duration,
+}
+
+impl Default for PartPolicy {
+    fn default() -> Self {
+        Self {
+            max_runs: 4096,
+            max_age: std::time::Duration::from_secs(30),
+        }
+    }
+}
+
+/// The parts being written: metrics and, when asked, trajectories, with the same name.
+struct OpenPart {
     metrics: PartWriter,
     trajectories: Option<PartWriter>,
+    opened: std::time::Instant,
+    runs: u64,
+}
+
+/// A sink that writes shard `I`'s parts `DIR/metrics/part-{I:05}-{seq:05}.parquet` and,
+/// when asked, `DIR/trajectories/part-{I:05}-{seq:05}.parquet`, a new `seq` every
+/// [`PartPolicy`] interval.
+///
+/// A part pair is committed trajectories first, metrics last, so a run that metrics
+/// count as done always has its trajectories; a trajectories part without its metrics
+/// twin is an orphan of a crash, which resume removes.
+pub struct ParquetSink {
+    dir: std::path::PathBuf,
+    shard: u32,
+    next_seq: u32,
+    policy: PartPolicy,
+    metrics_layout: TableLayout,
+    options: PartOptions,
+    with_trajectories: bool,
+    open: Option<OpenPart>,
+    committed: Vec<crate::output::PartSummary>,
     campaign: String,
     /// 1 + number of noise bands when the campaign has noise, else 0.
     noise_bands: usize,
@@ -264,151 +305,201 @@ pub struct ParquetSink {
 }
 
 impl ParquetSink {
-    /// Starts part `part` of both datasets under `dir`.
+    /// A sink for shard `shard` under `dir`, whose first part will be `first_seq`.
+    /// Nothing is created until the first run arrives.
     pub fn create(
         dir: &Path,
-        part: u32,
+        shard: u32,
+        first_seq: u32,
         campaign: &Campaign,
         key_value: Vec<(String, String)>,
         trajectories: bool,
-    ) -> Result<Self, OutputError> {
-        let opts = PartOptions {
-            key_value,
-            ..PartOptions::default()
-        };
-        let metrics =
-            PartWriter::create(&dir.join("metrics"), part, &metrics_layout(campaign), &opts)?;
-        let trajectories = if trajectories {
-            Some(PartWriter::create(
-                &dir.join("trajectories"),
-                part,
-                &trajectories_layout(),
-                &opts,
-            )?)
-        } else {
-            None
-        };
+        policy: PartPolicy,
+    ) -> Self {
         let noise_bands = campaign.noise.as_ref().map_or(0, |n| 1 + n.bands_hz.len());
-        Ok(Self {
-            metrics,
-            trajectories,
+        Self {
+            dir: dir.to_path_buf(),
+            shard,
+            next_seq: first_seq,
+            policy,
+            metrics_layout: metrics_layout(campaign),
+            options: PartOptions {
+                key_value,
+                ..PartOptions::default()
+            },
+            with_trajectories: trajectories,
+            open: None,
+            committed: Vec::new(),
             campaign: campaign.name.clone(),
             noise_bands,
             testbed: campaign.base().testbed.is_some(),
-        })
+        }
     }
 
-    /// Completes the parts and renames them into place.
-    pub fn finish(self) -> Result<Vec<crate::output::PartSummary>, OutputError> {
-        let mut out = vec![self.metrics.finish()?];
-        if let Some(t) = self.trajectories {
-            out.push(t.finish()?);
+    fn open_part(&mut self) -> Result<&mut OpenPart, OutputError> {
+        if self.open.is_none() {
+            let name = crate::output::part_file_name_seq(self.shard, self.next_seq);
+            let metrics = PartWriter::create_named(
+                &self.dir.join("metrics"),
+                &name,
+                &self.metrics_layout,
+                &self.options,
+            )?;
+            let trajectories = if self.with_trajectories {
+                Some(PartWriter::create_named(
+                    &self.dir.join("trajectories"),
+                    &name,
+                    &trajectories_layout(),
+                    &self.options,
+                )?)
+            } else {
+                None
+            };
+            self.next_seq += 1;
+            self.open = Some(OpenPart {
+                metrics,
+                trajectories,
+                opened: std::time::Instant::now(),
+                runs: 0,
+            });
         }
-        Ok(out)
+        Ok(self.open.as_mut().expect("opened above"))
     }
 
-    fn write(&mut self, r: &RunRecord) -> Result<(), OutputError> {
-        let res = &r.result;
-        let mut row: Vec<Cell<'_>> = Vec::with_capacity(self.metrics.layout().len());
-        row.push(Cell::U64(r.run.run_id));
-        row.push(Cell::Str(&self.campaign));
-        row.push(Cell::Str(res.status.as_str()));
-        row.push(res.message.as_deref().map_or(Cell::Null, Cell::Str));
-        let [lm, lx, lx1, lt] = r.lambda;
-        row.extend([
-            Cell::F64(lt),
-            Cell::F64(lm),
-            Cell::F64(lx),
-            Cell::F64(lx1),
-            Cell::F64(r.pi_max_rel_error),
-        ]);
-        row.extend(r.run.values.iter().map(|v| match v {
-            Value::Num(x) => Cell::F64(*x),
-            Value::Word(w) => Cell::Str(w),
-        }));
-        row.extend(res.metrics.iter().map(|m| Cell::F64(m.nrmse)));
-        row.extend(res.metrics.iter().map(|m| Cell::F64(m.max_err)));
-        for m in &res.metrics {
-            row.extend([Cell::F64(m.peak_prototype), Cell::F64(m.peak_model)]);
-        }
-        if self.noise_bands > 0 {
-            row.push(Cell::U64(r.noise_seed));
-            row.push(Cell::Str(match r.noise_pairing {
-                crate::noise::Pairing::Homologous => "homologous",
-                crate::noise::Pairing::Independent => "independent",
-            }));
-            match &res.noise {
-                Some(n) => {
-                    for c in 0..5 {
-                        row.extend([Cell::F64(n.rms_prototype[c]), Cell::F64(n.rms_model[c])]);
-                    }
-                    for band in &n.asd_ratio {
-                        row.extend(band.iter().map(|v| Cell::F64(*v)));
-                    }
-                }
-                None => row.extend(std::iter::repeat_n(
-                    Cell::F64(f64::NAN),
-                    10 + 5 * (self.noise_bands - 1),
-                )),
+    /// Commits the open part, if any: trajectories renamed into place first, metrics last.
+    pub fn commit(&mut self) -> Result<(), OutputError> {
+        if let Some(open) = self.open.take() {
+            if let Some(t) = open.trajectories {
+                self.committed.push(t.finish()?);
             }
-        }
-        if self.testbed {
-            match &r.testbed {
-                Some(t) => row.extend([
-                    Cell::Str(if t.physical { "physical" } else { "ideal" }),
-                    Cell::F64(t.mass_ratio),
-                    Cell::F64(t.reports[0].stiffness_margin_ppm),
-                    Cell::F64(t.reports[1].stiffness_margin_ppm),
-                    Cell::F64(t.reports[0].max_residual().max(t.reports[1].max_residual())),
-                ]),
-                None => row.extend([
-                    Cell::Str("ideal"),
-                    Cell::F64(f64::NAN),
-                    Cell::F64(f64::NAN),
-                    Cell::F64(f64::NAN),
-                    Cell::F64(f64::NAN),
-                ]),
-            }
-        }
-        let s = &res.stats;
-        row.extend([
-            Cell::U64(s.steps),
-            Cell::U64(s.control_updates),
-            Cell::U64(s.saturation_hits_prototype),
-            Cell::U64(s.saturation_hits_model),
-            Cell::Bool(s.saturation_hits_prototype + s.saturation_hits_model > 0),
-            Cell::F64(s.wall_time_s),
-        ]);
-        self.metrics.push_row(&row)?;
-        if let (Some(w), Some(t)) = (self.trajectories.as_mut(), res.trajectory.as_ref()) {
-            let [_, lx, lx1, _] = r.lambda;
-            let up = [1.0 / lx, 1.0 / lx, 1.0, 1.0 / lx1, 1.0 / lx1];
-            for k in 0..t.t_s.len() {
-                let p = t.prototype[k];
-                let m = t.model[k];
-                let mut cells = vec![
-                    Cell::U64(r.run.run_id),
-                    Cell::Str("prototype"),
-                    Cell::F64(t.t_s[k]),
-                ];
-                cells.extend(p.iter().map(|v| Cell::F64(*v)));
-                cells.push(Cell::F64(t.t_s[k]));
-                cells.extend(p.iter().map(|v| Cell::F64(*v)));
-                w.push_row(&cells)?;
-                cells.clear();
-                cells.extend([
-                    Cell::U64(r.run.run_id),
-                    Cell::Str("model"),
-                    Cell::F64(t.t_s[k]),
-                ]);
-                cells.extend(m.iter().zip(up).map(|(v, s)| Cell::F64(v * s)));
-                cells.push(Cell::F64(t.model_t_s[k]));
-                cells.extend(m.iter().map(|v| Cell::F64(*v)));
-                w.push_row(&cells)?;
-            }
+            self.committed.push(open.metrics.finish()?);
         }
         Ok(())
     }
+
+    /// Commits the open part and returns every part this sink committed.
+    pub fn finish(mut self) -> Result<Vec<crate::output::PartSummary>, OutputError> {
+        self.commit()?;
+        Ok(std::mem::take(&mut self.committed))
+    }
+
+    fn write(&mut self, r: &RunRecord) -> Result<(), OutputError> {
+        let (campaign, noise_bands, testbed) =
+            (self.campaign.clone(), self.noise_bands, self.testbed);
+        let part = self.open_part()?;
+        part.runs += 1;
+        write_run(part, &campaign, noise_bands, testbed, r)
+    }
+}
+
+/// Appends one run's metrics row and trajectory rows to the open part.
+fn write_run(
+    part: &mut OpenPart,
+    campaign: &str,
+    noise_bands: usize,
+    testbed: bool,
+    r: &RunRecord,
+) -> Result<(), OutputError> {
+    let res = &r.result;
+    let mut row: Vec<Cell<'_>> = Vec::with_capacity(part.metrics.layout().len());
+    row.push(Cell::U64(r.run.run_id));
+    row.push(Cell::Str(campaign));
+    row.push(Cell::Str(res.status.as_str()));
+    row.push(res.message.as_deref().map_or(Cell::Null, Cell::Str));
+    let [lm, lx, lx1, lt] = r.lambda;
+    row.extend([
+        Cell::F64(lt),
+        Cell::F64(lm),
+        Cell::F64(lx),
+        Cell::F64(lx1),
+        Cell::F64(r.pi_max_rel_error),
+    ]);
+    row.extend(r.run.values.iter().map(|v| match v {
+        Value::Num(x) => Cell::F64(*x),
+        Value::Word(w) => Cell::Str(w),
+    }));
+    row.extend(res.metrics.iter().map(|m| Cell::F64(m.nrmse)));
+    row.extend(res.metrics.iter().map(|m| Cell::F64(m.max_err)));
+    for m in &res.metrics {
+        row.extend([Cell::F64(m.peak_prototype), Cell::F64(m.peak_model)]);
+    }
+    if noise_bands > 0 {
+        row.push(Cell::U64(r.noise_seed));
+        row.push(Cell::Str(match r.noise_pairing {
+            crate::noise::Pairing::Homologous => "homologous",
+            crate::noise::Pairing::Independent => "independent",
+        }));
+        match &res.noise {
+            Some(n) => {
+                for c in 0..5 {
+                    row.extend([Cell::F64(n.rms_prototype[c]), Cell::F64(n.rms_model[c])]);
+                }
+                for band in &n.asd_ratio {
+                    row.extend(band.iter().map(|v| Cell::F64(*v)));
+                }
+            }
+            None => row.extend(std::iter::repeat_n(
+                Cell::F64(f64::NAN),
+                10 + 5 * (noise_bands - 1),
+            )),
+        }
+    }
+    if testbed {
+        match &r.testbed {
+            Some(t) => row.extend([
+                Cell::Str(if t.physical { "physical" } else { "ideal" }),
+                Cell::F64(t.mass_ratio),
+                Cell::F64(t.reports[0].stiffness_margin_ppm),
+                Cell::F64(t.reports[1].stiffness_margin_ppm),
+                Cell::F64(t.reports[0].max_residual().max(t.reports[1].max_residual())),
+            ]),
+            None => row.extend([
+                Cell::Str("ideal"),
+                Cell::F64(f64::NAN),
+                Cell::F64(f64::NAN),
+                Cell::F64(f64::NAN),
+                Cell::F64(f64::NAN),
+            ]),
+        }
+    }
+    let s = &res.stats;
+    row.extend([
+        Cell::U64(s.steps),
+        Cell::U64(s.control_updates),
+        Cell::U64(s.saturation_hits_prototype),
+        Cell::U64(s.saturation_hits_model),
+        Cell::Bool(s.saturation_hits_prototype + s.saturation_hits_model > 0),
+        Cell::F64(s.wall_time_s),
+    ]);
+    part.metrics.push_row(&row)?;
+    if let (Some(w), Some(t)) = (part.trajectories.as_mut(), res.trajectory.as_ref()) {
+        let [_, lx, lx1, _] = r.lambda;
+        let up = [1.0 / lx, 1.0 / lx, 1.0, 1.0 / lx1, 1.0 / lx1];
+        for k in 0..t.t_s.len() {
+            let p = t.prototype[k];
+            let m = t.model[k];
+            let mut cells = vec![
+                Cell::U64(r.run.run_id),
+                Cell::Str("prototype"),
+                Cell::F64(t.t_s[k]),
+            ];
+            cells.extend(p.iter().map(|v| Cell::F64(*v)));
+            cells.push(Cell::F64(t.t_s[k]));
+            cells.extend(p.iter().map(|v| Cell::F64(*v)));
+            w.push_row(&cells)?;
+            cells.clear();
+            cells.extend([
+                Cell::U64(r.run.run_id),
+                Cell::Str("model"),
+                Cell::F64(t.t_s[k]),
+            ]);
+            cells.extend(m.iter().zip(up).map(|(v, s)| Cell::F64(v * s)));
+            cells.push(Cell::F64(t.model_t_s[k]));
+            cells.extend(m.iter().map(|v| Cell::F64(*v)));
+            w.push_row(&cells)?;
+        }
+    }
+    Ok(())
 }
 
 impl Sink for ParquetSink {
@@ -418,6 +509,11 @@ impl Sink for ParquetSink {
     ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         for r in records {
             self.write(r)?;
+        }
+        if let Some(open) = &self.open
+            && (open.runs >= self.policy.max_runs || open.opened.elapsed() >= self.policy.max_age)
+        {
+            self.commit()?;
         }
         Ok(())
     }
