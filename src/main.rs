@@ -220,6 +220,10 @@ struct RunArgs {
     /// Number of shards of a Kubernetes Indexed Job (its spec.completions).
     #[arg(long, value_name = "N")]
     shard_count: Option<u32>,
+    /// Override a scalar of the file: `--set controller.kp_x=180` (repeatable); the
+    /// overrides are part of the campaign hash, so resume and shards must repeat them.
+    #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
+    set: Vec<(String, String)>,
     /// Run only a stratified sample: N runs or P% of them (the same run_ids and rows as
     /// in the full campaign); combines with --shard and --resume.
     #[arg(long, value_name = "N|P%")]
@@ -237,6 +241,17 @@ static CANCEL: AtomicBool = AtomicBool::new(false);
 
 /// Exit status of a run stopped by Ctrl-C or SIGTERM, as a shell reports SIGINT.
 const EXIT_INTERRUPTED: u8 = 130;
+
+/// A campaign file with `--set` overrides applied.
+fn load_with(path: &Path, set: &[(String, String)]) -> Result<Campaign> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read campaign file {}", path.display()))?;
+    Ok(Campaign::from_toml_with_overrides(
+        &text,
+        &path.display().to_string(),
+        set,
+    )?)
+}
 
 /// An error that means the input or the environment is unusable (exit status 2).
 fn load(path: &Path) -> Result<Campaign> {
@@ -275,7 +290,7 @@ fn env(k: &str) -> Option<String> {
 fn run(args: &RunArgs) -> Result<ExitCode> {
     let out = args.out.as_path();
     let quiet = args.quiet;
-    let mut campaign = load(&args.campaign)?;
+    let mut campaign = load_with(&args.campaign, &args.set)?;
     let audit = dfsim::audit::audit(&campaign);
     if !quiet && !audit.is_consistent() {
         eprintln!(

@@ -307,3 +307,45 @@ fn unusable_input_exits_2_and_tolerance_errors_point_at_file_line_col() {
     assert_eq!(code, 2);
     assert!(err.contains(&format!("{}:2:14:", file.display())), "{err}");
 }
+
+/// A sample split over shards is the same sample: each shard runs the sampled run_ids of
+/// its own partition, and the union equals the single-process sample row for row.
+#[test]
+fn a_sample_split_over_shards_equals_the_unsharded_sample() {
+    let tmp = tempfile::tempdir().unwrap();
+    let single = tmp.path().join("single");
+    run(&single, &["--sample", "6", "--threads", "1"]);
+    let sharded = tmp.path().join("sharded");
+    for i in 0..3 {
+        run(&sharded, &["--sample", "6", "--shard", &format!("{i}/3")]);
+    }
+    let (a, b) = (table(&single), table(&sharded));
+    let (ia, ib) = (ids(&a), ids(&b));
+    let mut sorted = ib.clone();
+    sorted.sort_unstable();
+    assert_eq!(ia, sorted, "the same run_ids, each once");
+    for (row, id) in ia.iter().enumerate() {
+        let other = ib.iter().position(|x| x == id).unwrap();
+        assert_eq!(row_bits(&a, row), row_bits(&b, other), "run {id}");
+    }
+}
+
+#[test]
+fn a_bad_set_override_on_run_exits_2_and_names_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    dfsim()
+        .args([
+            "run",
+            "campaigns/smoke.toml",
+            "--quiet",
+            "--set",
+            "controller.kp_q=1",
+            "--out",
+        ])
+        .arg(tmp.path().join("x"))
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains(
+            "--set controller.kp_q=1: unknown path",
+        ));
+}
