@@ -349,3 +349,23 @@ fn a_bad_set_override_on_run_exits_2_and_names_it() {
             "--set controller.kp_q=1: unknown path",
         ));
 }
+
+/// Sampling a Monte Carlo campaign stratifies over its grid axes and the sample index,
+/// without expanding it: every value of every grid axis appears once N reaches the
+/// longest axis, and the ids are distinct and sorted.
+#[test]
+fn a_monte_carlo_campaign_samples_without_expansion_and_covers_its_axes() {
+    let text = std::fs::read_to_string("campaigns/overnight.toml").unwrap();
+    let c = Campaign::from_toml(&text, "campaigns/overnight.toml").unwrap();
+    assert_eq!(c.len(), 100_000);
+    let ids = sample(&c, 200);
+    assert_eq!(ids.len(), 200);
+    assert!(ids.windows(2).all(|w| w[0] < w[1]) && *ids.last().unwrap() < c.len());
+    for (pos, axis) in c.axes().iter().enumerate().filter(|(_, a)| !a.is_drawn()) {
+        let seen: std::collections::HashSet<String> = ids
+            .iter()
+            .map(|&id| c.run(id).values[pos].to_string())
+            .collect();
+        assert_eq!(seen.len(), axis.values.len(), "axis {}", axis.param);
+    }
+}

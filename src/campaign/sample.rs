@@ -83,13 +83,29 @@ impl FromStr for SampleSize {
 
 /// The sampled `run_id`s of `campaign`: `min(n, len)` distinct ids, sorted, stratified
 /// over the grid axes as the [module](self) describes.
+///
+/// A campaign of one grid is stratified over that grid's axes (a zip counts as one axis)
+/// and, with `[montecarlo]`, over the sample index as the innermost axis. Concatenated
+/// grids fall back to [`sample_flat`] over all run ids.
 pub fn sample(campaign: &Campaign, n: u64) -> Vec<u64> {
-    let lengths: Vec<u64> = campaign
-        .axes()
-        .iter()
-        .map(|a| a.values.len() as u64)
-        .collect();
-    sample_grid(&lengths, campaign.seed, n)
+    use super::grid::GridMode;
+    let samples = campaign.samples();
+    match campaign.grids() {
+        [g] => {
+            let mut lengths: Vec<u64> = match g.mode {
+                GridMode::Product => g.values.iter().map(|v| v.len() as u64).collect(),
+                GridMode::Zip => vec![g.points],
+            };
+            if samples > 1 {
+                lengths.push(samples);
+            }
+            sample_grid(&lengths, campaign.seed, n)
+                .into_iter()
+                .map(|local| g.first_run + local)
+                .collect()
+        }
+        _ => sample_flat(campaign.len(), campaign.seed, n),
+    }
 }
 
 /// [`sample`] for a grid of axis lengths `lengths` (first axis slowest) and seed `seed`,
