@@ -86,6 +86,20 @@ fn kill_9_at_any_moment_then_resume_equals_an_uninterrupted_run() {
     }
 }
 
+fn assert_each_run_at_most_once(m: &arrow_array::RecordBatch) {
+    let ids = m
+        .column_by_name("run_id")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<arrow_array::UInt64Array>()
+        .unwrap();
+    let mut v: Vec<u64> = ids.values().to_vec();
+    let n = v.len();
+    v.sort_unstable();
+    v.dedup();
+    assert_eq!(v.len(), n, "a run_id written twice");
+}
+
 #[test]
 fn ctrl_c_commits_the_finished_runs_and_exits_130() {
     let tmp = tempfile::tempdir().unwrap();
@@ -103,7 +117,10 @@ fn ctrl_c_commits_the_finished_runs_and_exits_130() {
     }
     assert_eq!(code, Some(130));
     let m = read_sorted(&out.join("metrics"));
-    assert!(m.num_rows() > 0 && m.num_rows() < 36, "{}", m.num_rows());
+    // The chunk running when the signal came is finished and committed; when that was the
+    // last chunk every run is there, and the resume below has nothing left to do.
+    assert!(m.num_rows() > 0 && m.num_rows() <= 36, "{}", m.num_rows());
+    assert_each_run_at_most_once(&m);
     assert!(
         std::fs::read_dir(out.join(".staging/metrics"))
             .unwrap()
