@@ -836,6 +836,35 @@ impl<T: Real> AllocationKernel<T> {
         }
     }
 
+    /// Lane `l` allocates with `allocators[l]`, so runs whose layouts differ (e.g. by the
+    /// lever-arm scale) share one lane value. All must have the same thruster count. A lane
+    /// without saturation gets T_max = +∞, which clips nothing: min(T, ∞) = T and T > ∞ is
+    /// false, bit for bit what skipping the clip gives.
+    ///
+    /// # Panics
+    /// If `allocators.len()` is not `T::LANES` or the thruster counts differ.
+    pub fn from_lanes(allocators: &[&Allocator]) -> Self {
+        assert_eq!(allocators.len(), T::LANES, "one allocator per lane");
+        let n = allocators[0].thruster_count();
+        assert!(
+            allocators.iter().all(|a| a.thruster_count() == n),
+            "lanes must have the same thruster count"
+        );
+        let coeffs = (0..n)
+            .map(|j| ThrusterCoeffs {
+                plus: core::array::from_fn(|i| T::from_fn(|l| allocators[l].a_plus[(j, i)])),
+                minus: core::array::from_fn(|i| T::from_fn(|l| allocators[l].a_minus[(j, i)])),
+                wrench: core::array::from_fn(|i| T::from_fn(|l| allocators[l].a[(i, j)])),
+            })
+            .collect();
+        let any_max = allocators.iter().any(|a| a.max_thrust_n.is_some());
+        Self {
+            coeffs,
+            max_thrust: any_max
+                .then(|| T::from_fn(|l| allocators[l].max_thrust_n.unwrap_or(f64::INFINITY))),
+        }
+    }
+
     /// Number of thrusters N, the length `allocate` expects of its buffer.
     pub fn thruster_count(&self) -> usize {
         self.coeffs.len()
@@ -851,7 +880,9 @@ impl<T: Real> AllocationKernel<T> {
     ///
     /// # Panics
     /// If `thrust_n.len()` differs from [`AllocationKernel::thruster_count`].
-    #[inline]
+    // `always`: the lane kernel runs inside `#[target_feature]` functions, and only inlined
+    // code inherits their instruction set.
+    #[inline(always)]
     pub fn allocate(&self, u: [T; 3], thrust_n: &mut [T]) -> Allocated<T> {
         assert_eq!(
             thrust_n.len(),

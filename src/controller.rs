@@ -120,6 +120,24 @@ impl<T: Real> Controller<T> {
         }
     }
 
+    /// Lane `l` runs `parts[l]`, so runs with different gains share one lane value.
+    ///
+    /// # Panics
+    /// If `parts.len()` is not `T::LANES`.
+    pub fn from_lanes(parts: &[Controller<f64>]) -> Self {
+        assert_eq!(parts.len(), T::LANES, "one controller per lane");
+        let g = |f: &dyn Fn(&Controller<f64>) -> f64| T::from_fn(|l| f(&parts[l]));
+        Self {
+            kp: core::array::from_fn(|a| g(&|c| c.kp[a])),
+            ki: core::array::from_fn(|a| g(&|c| c.ki[a])),
+            kd: core::array::from_fn(|a| g(&|c| c.kd[a])),
+            period_s: g(&|c| c.period_s),
+            inv_period: g(&|c| c.inv_period),
+            n_inv: core::array::from_fn(|r| core::array::from_fn(|k| g(&|c| c.n_inv[r][k]))),
+            setpoint: core::array::from_fn(|a| g(&|c| c.setpoint[a])),
+        }
+    }
+
     /// Platform errors (e_x m, e_y m, e_φ rad) from measured (x1 m, x2 m, φ rad): eq. (53).
     #[inline(always)]
     pub fn errors(&self, measured: [T; 3]) -> [T; 3] {

@@ -7,6 +7,7 @@ pub mod campaign;
 pub mod controller;
 pub mod dataset;
 pub mod dimensions;
+pub mod discretize;
 pub mod metrics;
 pub mod noise;
 pub mod output;

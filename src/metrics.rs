@@ -101,25 +101,50 @@ impl Sums {
     }
 
     fn finish(&self) -> ChannelMetrics {
+        ChannelMetrics::from_sums(
+            [
+                self.sum_sq_err,
+                self.max_abs_err,
+                self.max_abs_proto,
+                self.max_abs_model,
+                self.max_abs_scaled,
+            ],
+            self.n,
+        )
+    }
+}
+
+impl ChannelMetrics {
+    /// The metrics from streaming sums `[Σe², max|e|, max|c'|, max|c|, max|c/λ|]` over `n`
+    /// samples, where e = c/λ − c'. The one place that normalises, shared by
+    /// [`Accumulator`] and the lane kernel's per-lane sums so both finish alike.
+    pub fn from_sums(sums: [f64; 5], n: u64) -> Self {
+        let [
+            sum_sq_err,
+            max_abs_err,
+            max_abs_proto,
+            max_abs_model,
+            max_abs_scaled,
+        ] = sums;
         let norm = |v: f64| {
-            if self.max_abs_proto > 0.0 {
-                v / self.max_abs_proto
-            } else if self.max_abs_scaled == 0.0 && v == 0.0 {
+            if max_abs_proto > 0.0 {
+                v / max_abs_proto
+            } else if max_abs_scaled == 0.0 && v == 0.0 {
                 0.0
             } else {
                 f64::INFINITY
             }
         };
-        let rms = if self.n == 0 {
+        let rms = if n == 0 {
             0.0
         } else {
-            (self.sum_sq_err / self.n as f64).sqrt()
+            (sum_sq_err / n as f64).sqrt()
         };
         ChannelMetrics {
             nrmse: norm(rms),
-            max_err: norm(self.max_abs_err),
-            peak_prototype: self.max_abs_proto,
-            peak_model: self.max_abs_model,
+            max_err: norm(max_abs_err),
+            peak_prototype: max_abs_proto,
+            peak_model: max_abs_model,
         }
     }
 }

@@ -12,6 +12,7 @@
 //! A numeric failure (non-finite state, divergence, time-out) is a [`Status`], not an error.
 
 pub mod batch;
+pub mod lanes;
 
 use crate::allocation::{AllocationKernel, Allocator};
 use crate::campaign::NoiseConfig;

@@ -7,6 +7,15 @@
 //!
 //! Policy: no fused multiply-add anywhere in the generic code, so that a lane type and the
 //! scalar path perform the same IEEE operations in the same order and agree bit for bit.
+//! Rust never contracts `a * b + c` into an FMA on its own (there is no fast-math), so this
+//! holds even inside `#[target_feature(enable = "avx512f")]` code; `tests/lanes.rs` checks it.
+//!
+//! The SIMD lane types live in [`simd`] and are crate-private: their operations are only
+//! sound on a CPU with the instruction set they use, so only code that has checked
+//! `is_x86_feature_detected!` may create them ([`crate::sim::lanes`] does).
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod simd;
 
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -45,6 +54,11 @@ pub trait Real:
     fn lane(self, i: usize) -> f64;
     /// Number of lanes.
     const LANES: usize;
+    /// Lane `i` set to `f(i)`, for `i` in `0..LANES`: how per-run parameters become one lane
+    /// value.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// Writes lane `i` into `out[i]`; `out` must hold at least `LANES` values.
+    fn write_lanes(self, out: &mut [f64]);
 
     /// Zero in every lane.
     #[inline(always)]
@@ -91,6 +105,14 @@ impl Real for f64 {
     #[inline(always)]
     fn lane(self, _i: usize) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        f(0)
+    }
+    #[inline(always)]
+    fn write_lanes(self, out: &mut [f64]) {
+        out[0] = self;
     }
 }
 

@@ -1,0 +1,835 @@
+//! Lanes of paired runs advanced in lock-step through one generic kernel.
+//!
+//! A lane is one paired run; a lane value ([`Real`]) holds the same quantity of `T::LANES`
+//! runs, each with its own parameters (plant, gains, allocator, scale factors), noise
+//! streams and status. The kernel ([`Group`]) is written once over `T`: `T = f64` is the
+//! scalar path, and the SIMD types of [`crate::real::simd`] run 4 (AVX2) or 8 (AVX-512)
+//! runs per instruction. Every lane performs the operations of the scalar path in the same
+//! order, so lane k's result is bit for bit the result of that run computed alone
+//! (`tests/lanes.rs`).
+//!
+//! Per step k of each side, as in [`super::run_pair`]:
+//! 1. at the side's control instants: sample (x1, x2, φ) plus sensor noise, PID (eq. 54),
+//!    allocate (eq. 60), add thruster noise; the wrench is held until the next instant;
+//! 2. add the disturbance pulse where it is on;
+//! 3. advance the plant by the held-input map x ← Φ x + Γ w ([`crate::discretize`]): the
+//!    folded RK4 step at the scenario's step, or the exact map over one control period;
+//! 4. feed the homologous sample to the per-lane metric sums.
+//!
+//! Branches are taken on timing only (control instants, pulse edges), which all lanes of a
+//! group share: [`run_pairs`] groups runs by timing. A lane that turns non-finite, diverges
+//! or times out is finished at that instant (its metrics frozen, its status set) and masked
+//! for the rest of the group; the other lanes go on.
+//!
+//! Dispatch: [`LaneWidth::detect`] picks AVX-512 or AVX2 once by `is_x86_feature_detected!`,
+//! and the generic kernel is instantiated inside `#[target_feature]` wrappers, so one binary
+//! stays portable. Everything the loop calls is `#[inline(always)]` so that it inherits the
+//! wrapper's instruction set. The loop allocates nothing (`tests/alloc_free.rs`).
+
+use super::{PairResult, PairSetup, RunStats, Status, Trajectory};
+use crate::allocation::{AllocationKernel, Allocator};
+use crate::campaign::NoiseConfig;
+use crate::controller::{Controller, PidState, sensor_inverse};
+use crate::discretize::{Integrator, LinearMap, NW, StepMap};
+use crate::metrics::{ChannelMetrics, noise_metrics};
+use crate::noise::{Channel as NoiseChannel, NoisePair, NoiseScaling, NoiseSource, SourceId};
+use crate::plant::{NX, idx};
+use crate::real::Real;
+use crate::scenario::{Scenario, Timing};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The widest lane type of this build, and the size of per-lane scratch buffers.
+const MAX_LANES: usize = 8;
+
+/// How many runs one instruction advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LaneWidth {
+    /// One run at a time in `f64`: the reference path, on any CPU.
+    Scalar,
+    /// Four runs per AVX register (needs AVX2).
+    Avx2,
+    /// Eight runs per AVX-512 register (needs AVX-512F); also the one with 32 registers.
+    Avx512,
+}
+
+impl LaneWidth {
+    /// The widest width this CPU supports, detected at run time.
+    pub fn detect() -> Self {
+        [LaneWidth::Avx512, LaneWidth::Avx2]
+            .into_iter()
+            .find(|w| w.is_available())
+            .unwrap_or(LaneWidth::Scalar)
+    }
+
+    /// True when this CPU can run the width.
+    pub fn is_available(self) -> bool {
+        match self {
+            LaneWidth::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            LaneWidth::Avx2 => is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            LaneWidth::Avx512 => is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// Runs per lane value.
+    pub fn lanes(self) -> usize {
+        match self {
+            LaneWidth::Scalar => 1,
+            LaneWidth::Avx2 => 4,
+            LaneWidth::Avx512 => 8,
+        }
+    }
+
+    /// Name for reports (`scalar`, `avx2`, `avx512`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LaneWidth::Scalar => "scalar",
+            LaneWidth::Avx2 => "avx2",
+            LaneWidth::Avx512 => "avx512",
+        }
+    }
+}
+
+/// One side of one run, prepared in `f64` outside the loop.
+struct SidePrep {
+    /// Timing in plant updates: RK4 steps, or control periods for the exact map.
+    timing: Timing,
+    /// Length of one plant update (s).
+    dt_s: f64,
+    map: StepMap<f64>,
+    ctrl: Controller<f64>,
+    allocator: Arc<Allocator>,
+    pulse: [f64; 3],
+    thrust_noise: Vec<NoiseSource>,
+    sensor_noise: [Option<NoiseSource>; 3],
+}
+
+/// One run prepared in `f64`.
+struct Prep {
+    sides: [SidePrep; 2],
+    /// λ_c per metric channel (x, y, φ, x1, x2, thrust).
+    scale: [f64; 6],
+    bound: f64,
+    model_bound: f64,
+    time_limit: Option<Duration>,
+    record_every: Option<u64>,
+    noise: Option<(Arc<NoiseConfig>, f64)>,
+}
+
+impl Prep {
+    /// What lanes of one group must share: the branch structure of the loop.
+    fn key(&self) -> [u64; 13] {
+        let side = |s: &SidePrep, out: &mut [u64]| {
+            out[0] = s.timing.steps;
+            out[1] = s.timing.steps_per_control;
+            out[2] = s.timing.pulse_start_step;
+            out[3] = s.timing.pulse_end_step;
+            out[4] = s.allocator.thruster_count() as u64;
+            out[5] = (s.thrust_noise.len() as u64) << 3
+                | s.sensor_noise
+                    .iter()
+                    .enumerate()
+                    .map(|(i, n)| u64::from(n.is_some()) << i)
+                    .sum::<u64>();
+        };
+        let mut k = [0; 13];
+        side(&self.sides[0], &mut k[0..6]);
+        side(&self.sides[1], &mut k[6..12]);
+        k[12] = u64::from(self.noise.is_some());
+        k
+    }
+}
+
+/// Effective timing of a side under `integrator`, or why it cannot run.
+fn side_timing(s: &Scenario, integrator: Integrator) -> Result<(Timing, f64), String> {
+    let t = s.timing().map_err(|e| e.to_string())?;
+    match integrator {
+        Integrator::Rk4 => Ok((t, s.step_s)),
+        Integrator::Exact => {
+            let n = t.steps_per_control;
+            let on_instant = |what: &str, step: u64| {
+                if step % n == 0 {
+                    Ok(step / n)
+                } else {
+                    Err(format!(
+                        "the exact integrator holds the input over whole control periods, but \
+                         {what} ({} s) is not a control instant; make it a multiple of the \
+                         control period {} s or use integrator \"rk4\"",
+                        step as f64 * s.step_s,
+                        s.control_period_s
+                    ))
+                }
+            };
+            Ok((
+                Timing {
+                    steps: on_instant("the duration", t.steps)?,
+                    steps_per_control: 1,
+                    pulse_start_step: on_instant("the disturbance start", t.pulse_start_step)?,
+                    pulse_end_step: on_instant("the disturbance end", t.pulse_end_step)?,
+                },
+                s.control_period_s,
+            ))
+        }
+    }
+}
+
+fn prepare_side(side: &super::SideSetup, integrator: Integrator) -> Result<SidePrep, String> {
+    let s = &side.scenario;
+    let (timing, dt_s) = side_timing(s, integrator)?;
+    let n_inv = sensor_inverse(&s.plant.test_masses).map_err(|e| e.to_string())?;
+    let dense = match integrator {
+        Integrator::Rk4 => LinearMap::rk4(&s.plant, s.step_s),
+        Integrator::Exact => LinearMap::exact(&s.plant, s.control_period_s),
+    };
+    let map = dense
+        .blocks()
+        .ok_or("the plant's step map couples coordinate pairs; it is not the ideal plant")?;
+    Ok(SidePrep {
+        timing,
+        dt_s,
+        map,
+        ctrl: Controller::new(&s.gains, s.control_period_s, &n_inv, s.setpoint),
+        allocator: side.allocator.clone(),
+        pulse: s.disturbance.wrench,
+        thrust_noise: Vec::new(),
+        sensor_noise: [None, None, None],
+    })
+}
+
+/// Prepares one run, or the result that says why it cannot start (as [`super::run_pair`]).
+fn prepare(setup: &PairSetup, integrator: Integrator) -> Result<Prep, PairResult> {
+    let (mut p, mut m) = match (
+        prepare_side(&setup.prototype, integrator),
+        prepare_side(&setup.model, integrator),
+    ) {
+        (Ok(p), Ok(m)) => (p, m),
+        (Err(e), _) => return Err(PairResult::invalid(format!("prototype: {e}"))),
+        (_, Err(e)) => return Err(PairResult::invalid(format!("model: {e}"))),
+    };
+    if p.timing.steps != m.timing.steps {
+        return Err(PairResult::invalid(format!(
+            "the model runs {} steps and the prototype {}: the model's duration and step must be \
+             λ_t times the prototype's for samples to be homologous",
+            m.timing.steps, p.timing.steps
+        )));
+    }
+    let f = &setup.factors;
+    let fs = 1.0 / setup.prototype.scenario.control_period_s;
+    if let Some(n) = &setup.noise {
+        attach_noise(n, f, fs, &mut p, &mut m)
+            .map_err(|e| PairResult::invalid(format!("noise: {e}")))?;
+    }
+    Ok(Prep {
+        sides: [p, m],
+        scale: [
+            f.length(),
+            f.length(),
+            f.angle(),
+            f.tm_length(),
+            f.tm_length(),
+            f.force(),
+        ],
+        bound: setup.divergence_bound,
+        model_bound: setup.divergence_bound * f.length().max(f.tm_length()).max(1.0),
+        time_limit: setup.time_limit,
+        record_every: setup.recording.map(|r| r.every.max(1)),
+        noise: setup.noise.as_ref().map(|n| (n.config.clone(), fs)),
+    })
+}
+
+/// Both sides' noise sources, each from (campaign seed, noise seed, source id) and scaled by
+/// its quantity's λ: thrusts by λ_F, x_i by λ_x1, φ by 1 (as `run_pair`).
+fn attach_noise(
+    n: &super::NoiseSetup,
+    f: &crate::scaling::Factors,
+    fs: f64,
+    p: &mut SidePrep,
+    m: &mut SidePrep,
+) -> Result<(), crate::noise::NoiseError> {
+    let pair = |spec, lambda_q, source| {
+        NoisePair::new(
+            spec,
+            fs,
+            NoiseScaling::new(lambda_q, f.time())?,
+            n.pairing,
+            n.campaign_seed,
+            n.noise_seed,
+            source,
+        )
+    };
+    let decl = &n.config.decl;
+    if let Some(spec) = &decl.thrust {
+        for j in 0..p.allocator.thruster_count() {
+            let np = pair(spec, f.force(), SourceId::Thrust(j as u16))?;
+            p.thrust_noise.push(np.prototype);
+            m.thrust_noise.push(np.model);
+        }
+    }
+    for (i, (spec, ch, lambda)) in [
+        (&decl.x1, NoiseChannel::X1, f.tm_length()),
+        (&decl.x2, NoiseChannel::X2, f.tm_length()),
+        (&decl.phi, NoiseChannel::Phi, f.angle()),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        if let Some(spec) = spec {
+            let np = pair(spec, lambda, SourceId::Sensor(ch))?;
+            p.sensor_noise[i] = Some(np.prototype);
+            m.sensor_noise[i] = Some(np.model);
+        }
+    }
+    Ok(())
+}
+
+/// One side of a group in the loop.
+struct Side<T: Real> {
+    timing: Timing,
+    map: StepMap<T>,
+    ctrl: Controller<T>,
+    pid: PidState<T>,
+    alloc: AllocationKernel<T>,
+    x: [T; NX],
+    thrust: Vec<T>,
+    control_wrench: [T; 3],
+    pulse: [T; 3],
+    clipped: T,
+    /// Columns of A per thruster, to add the thrust noise's wrench.
+    wrench_cols: Vec<[T; 3]>,
+    /// `[thruster][lane]`, or empty.
+    thrust_noise: Vec<Vec<NoiseSource>>,
+    /// `[channel][lane]` for (x1, x2, φ); empty where the channel has no noise.
+    sensor_noise: [Vec<NoiseSource>; 3],
+    /// `[lane]`: (x, y, φ, x1, x2) at each control instant, when spectra are wanted.
+    samples: Vec<Vec<[f64; 5]>>,
+}
+
+impl<T: Real> Side<T> {
+    fn new(preps: &mut [Prep], s: usize) -> Self {
+        let lanes = T::LANES;
+        let n_thr = preps[0].sides[s].allocator.thruster_count();
+        let mut thrust_noise: Vec<Vec<NoiseSource>> = (0..n_thr).map(|_| Vec::new()).collect();
+        let mut sensor_noise: [Vec<NoiseSource>; 3] = Default::default();
+        for prep in preps.iter_mut().take(lanes) {
+            let side = &mut prep.sides[s];
+            for (j, src) in side.thrust_noise.drain(..).enumerate() {
+                thrust_noise[j].push(src);
+            }
+            for (i, src) in side.sensor_noise.iter_mut().enumerate() {
+                if let Some(src) = src.take() {
+                    sensor_noise[i].push(src);
+                }
+            }
+        }
+        let sp = |l: usize| &preps[l].sides[s];
+        let allocators: Vec<&Allocator> = (0..lanes).map(|l| &*sp(l).allocator).collect();
+        let maps: Vec<StepMap<f64>> = (0..lanes).map(|l| sp(l).map).collect();
+        let ctrls: Vec<Controller<f64>> = (0..lanes).map(|l| sp(l).ctrl).collect();
+        let wrench_cols = (0..n_thr)
+            .map(|j| core::array::from_fn(|a| T::from_fn(|l| sp(l).allocator.a()[(a, j)])))
+            .collect();
+        let pulse = core::array::from_fn(|a| T::from_fn(|l| sp(l).pulse[a]));
+        let timing = sp(0).timing;
+        let with_spectra = preps[0].noise.is_some();
+        let n_ctrl = timing.steps.div_ceil(timing.steps_per_control) as usize;
+        thrust_noise.retain(|v| !v.is_empty());
+        Self {
+            timing,
+            map: StepMap::from_lanes(&maps),
+            ctrl: Controller::from_lanes(&ctrls),
+            pid: PidState::new(),
+            alloc: AllocationKernel::from_lanes(&allocators),
+            x: [T::zero(); NX],
+            thrust: vec![T::zero(); n_thr],
+            control_wrench: [T::zero(); 3],
+            pulse,
+            clipped: T::zero(),
+            wrench_cols,
+            thrust_noise,
+            sensor_noise,
+            samples: (0..lanes)
+                .map(|_| {
+                    if with_spectra {
+                        Vec::with_capacity(n_ctrl)
+                    } else {
+                        Vec::new()
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// Lane values of (x, y, φ, x1, x2), `[coordinate][lane]`.
+    #[inline(always)]
+    fn coords_lanes(&self) -> [[f64; MAX_LANES]; 5] {
+        let mut out = [[0.0; MAX_LANES]; 5];
+        for (c, o) in out.iter_mut().enumerate() {
+            self.x[c].write_lanes(o);
+        }
+        out
+    }
+
+    /// Steps from k to k+1 (plant updates, see [`SidePrep::timing`]).
+    #[inline(always)]
+    fn step(&mut self, k: u64, active: &[bool; MAX_LANES], spectra: bool) {
+        if k % self.timing.steps_per_control == 0 {
+            if spectra {
+                let c = self.coords_lanes();
+                for (l, s) in self.samples.iter_mut().enumerate() {
+                    if active[l] {
+                        s.push([c[0][l], c[1][l], c[2][l], c[3][l], c[4][l]]);
+                    }
+                }
+            }
+            let mut measured = [self.x[idx::X1], self.x[idx::X2], self.x[idx::PHI]];
+            for (m, srcs) in measured.iter_mut().zip(&mut self.sensor_noise) {
+                if !srcs.is_empty() {
+                    *m += T::from_fn(|l| srcs[l].next_sample());
+                }
+            }
+            let u = self.ctrl.update(&mut self.pid, measured);
+            let out = self.alloc.allocate(u, &mut self.thrust);
+            self.control_wrench = out.applied;
+            self.clipped += out.clipped;
+            // Thruster noise perturbs each delivered thrust, held with it until the next
+            // instant; its wrench adds to the commanded one through A.
+            for ((t, srcs), col) in self
+                .thrust
+                .iter_mut()
+                .zip(&mut self.thrust_noise)
+                .zip(&self.wrench_cols)
+            {
+                let n = T::from_fn(|l| srcs[l].next_sample());
+                *t += n;
+                for (w, c) in self.control_wrench.iter_mut().zip(col) {
+                    *w += *c * n;
+                }
+            }
+        }
+        let on = k >= self.timing.pulse_start_step && k < self.timing.pulse_end_step;
+        let mut w = [T::zero(); NW];
+        for a in 0..NW {
+            w[a] = self.control_wrench[a] + if on { self.pulse[a] } else { T::zero() };
+        }
+        self.map.apply(&mut self.x, &w);
+    }
+}
+
+/// Streaming sums of one metric channel, per lane: the operations of
+/// [`crate::metrics::Accumulator`], in its order.
+#[derive(Clone, Copy)]
+struct LaneSums<T> {
+    sum_sq_err: T,
+    max_abs_err: T,
+    max_abs_proto: T,
+    max_abs_model: T,
+    max_abs_scaled: T,
+}
+
+impl<T: Real> LaneSums<T> {
+    #[inline(always)]
+    fn add(&mut self, proto: T, model: T, inv_scale: T) {
+        let scaled = model * inv_scale;
+        let e = scaled - proto;
+        self.sum_sq_err += e * e;
+        self.max_abs_err = self.max_abs_err.max(e.abs());
+        self.max_abs_proto = self.max_abs_proto.max(proto.abs());
+        self.max_abs_model = self.max_abs_model.max(model.abs());
+        self.max_abs_scaled = self.max_abs_scaled.max(scaled.abs());
+    }
+
+    fn finish(&self, l: usize, n: u64) -> ChannelMetrics {
+        ChannelMetrics::from_sums(
+            [
+                self.sum_sq_err.lane(l),
+                self.max_abs_err.lane(l),
+                self.max_abs_proto.lane(l),
+                self.max_abs_model.lane(l),
+                self.max_abs_scaled.lane(l),
+            ],
+            n,
+        )
+    }
+}
+
+/// How a lane ended, captured the moment it did.
+struct Ended {
+    status: Status,
+    message: Option<String>,
+    done: u64,
+    n: u64,
+    metrics: [ChannelMetrics; 6],
+    clipped: [f64; 2],
+    wall_time_s: f64,
+}
+
+/// `T::LANES` runs in lock-step: the kernel.
+pub(crate) struct Group<T: Real> {
+    sides: [Side<T>; 2],
+    sums: [LaneSums<T>; 6],
+    inv_scale: [T; 6],
+    /// Samples added so far (the same for every active lane).
+    n: u64,
+    active: [bool; MAX_LANES],
+    ended: Vec<Option<Ended>>,
+    traj: Vec<Option<Trajectory>>,
+    record_every: Vec<u64>,
+    bound: [f64; MAX_LANES],
+    model_bound: [f64; MAX_LANES],
+    time_limit: Vec<Option<Duration>>,
+    noise: Vec<Option<(Arc<NoiseConfig>, f64)>>,
+    scale: Vec<[f64; 6]>,
+    dt_s: Vec<[f64; 2]>,
+    started: Instant,
+}
+
+impl<T: Real> Group<T> {
+    /// Gathers `preps` (exactly `T::LANES`, sharing [`Prep::key`]) into lane values.
+    #[inline(always)]
+    fn new(mut preps: Vec<Prep>) -> Self {
+        let lanes = T::LANES;
+        assert_eq!(preps.len(), lanes, "one run per lane");
+        let sides = [Side::new(&mut preps, 0), Side::new(&mut preps, 1)];
+        let zero = LaneSums {
+            sum_sq_err: T::zero(),
+            max_abs_err: T::zero(),
+            max_abs_proto: T::zero(),
+            max_abs_model: T::zero(),
+            max_abs_scaled: T::zero(),
+        };
+        let steps = sides[0].timing.steps;
+        let traj = preps
+            .iter()
+            .map(|p| {
+                p.record_every.map(|every| {
+                    let n = (steps / every + 2) as usize;
+                    let mut t = Trajectory {
+                        t_s: Vec::with_capacity(n),
+                        model_t_s: Vec::with_capacity(n),
+                        prototype: Vec::with_capacity(n),
+                        model: Vec::with_capacity(n),
+                    };
+                    t.t_s.push(0.0);
+                    t.model_t_s.push(0.0);
+                    t.prototype.push([0.0; 5]);
+                    t.model.push([0.0; 5]);
+                    t
+                })
+            })
+            .collect();
+        let mut bound = [0.0; MAX_LANES];
+        let mut model_bound = [0.0; MAX_LANES];
+        for (l, p) in preps.iter().enumerate() {
+            bound[l] = p.bound;
+            model_bound[l] = p.model_bound;
+        }
+        let mut active = [false; MAX_LANES];
+        active[..lanes].fill(true);
+        Self {
+            sides,
+            sums: [zero; 6],
+            inv_scale: core::array::from_fn(|c| T::from_fn(|l| 1.0 / preps[l].scale[c])),
+            n: 0,
+            active,
+            ended: (0..lanes).map(|_| None).collect(),
+            traj,
+            record_every: preps
+                .iter()
+                .map(|p| p.record_every.unwrap_or(u64::MAX))
+                .collect(),
+            bound,
+            model_bound,
+            time_limit: preps.iter().map(|p| p.time_limit).collect(),
+            noise: preps.iter_mut().map(|p| p.noise.take()).collect(),
+            scale: preps.iter().map(|p| p.scale).collect(),
+            dt_s: preps
+                .iter()
+                .map(|p| [p.sides[0].dt_s, p.sides[1].dt_s])
+                .collect(),
+            started: Instant::now(),
+        }
+    }
+
+    /// The stepping loop: every plant update of both sides, metrics after each. Allocates
+    /// nothing.
+    #[inline(always)]
+    fn run(&mut self) {
+        let steps = self.sides[0].timing.steps;
+        let spc = self.sides[0].timing.steps_per_control;
+        let spectra = self.noise[0].is_some();
+        let recording = self.traj.iter().any(Option::is_some);
+        let any_limit = self.time_limit.iter().any(Option::is_some);
+        for k in 0..steps {
+            let active = self.active;
+            self.sides[0].step(k, &active, spectra);
+            self.sides[1].step(k, &active, spectra);
+            let [p, m] = &self.sides;
+            for c in 0..5 {
+                self.sums[c].add(p.x[c], m.x[c], self.inv_scale[c]);
+            }
+            for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
+                self.sums[5].add(*tp, *tm, self.inv_scale[5]);
+            }
+            self.n += 1;
+            let done = k + 1;
+            if recording {
+                self.record(done, steps);
+            }
+            // Health checks once per prototype control period keep them out of the hot path.
+            if (done % spc == 0 || done == steps) && self.check(done, any_limit) {
+                break;
+            }
+        }
+        for l in 0..T::LANES {
+            if self.active[l] {
+                self.end(l, Status::Ok, None, steps);
+            }
+        }
+    }
+
+    fn record(&mut self, done: u64, steps: u64) {
+        let cp = self.sides[0].coords_lanes();
+        let cm = self.sides[1].coords_lanes();
+        for (l, t) in self.traj.iter_mut().enumerate() {
+            if let Some(t) = t
+                && self.active[l]
+                && (done % self.record_every[l] == 0 || done == steps)
+            {
+                t.t_s.push(done as f64 * self.dt_s[l][0]);
+                t.model_t_s.push(done as f64 * self.dt_s[l][1]);
+                t.prototype.push(core::array::from_fn(|c| cp[c][l]));
+                t.model.push(core::array::from_fn(|c| cm[c][l]));
+            }
+        }
+    }
+
+    /// Finishes every lane that failed a check; true when no lane is left.
+    fn check(&mut self, done: u64, any_limit: bool) -> bool {
+        let mut xs = [[[0.0; MAX_LANES]; NX]; 2];
+        for (s, side) in self.sides.iter().enumerate() {
+            for (j, v) in side.x.iter().enumerate() {
+                v.write_lanes(&mut xs[s][j]);
+            }
+        }
+        let elapsed = any_limit.then(|| self.started.elapsed());
+        for l in 0..T::LANES {
+            if !self.active[l] {
+                continue;
+            }
+            let t_s = done as f64 * self.dt_s[l][0];
+            let finite = xs.iter().flatten().all(|v| v[l].is_finite());
+            let big = |s: usize| xs[s][..5].iter().fold(0.0_f64, |a, v| a.max(v[l].abs()));
+            let failed = if !finite {
+                Some((
+                    Status::NonFinite,
+                    format!("non-finite state at prototype time {t_s} s"),
+                ))
+            } else if big(0) > self.bound[l] || big(1) > self.model_bound[l] {
+                Some((
+                    Status::Diverged,
+                    format!(
+                        "|state| exceeded the divergence bound {} at prototype time {t_s} s",
+                        self.bound[l]
+                    ),
+                ))
+            } else if let (Some(limit), Some(e)) = (self.time_limit[l], elapsed)
+                && e > limit
+            {
+                Some((
+                    Status::Timeout,
+                    format!("exceeded the time limit of {} s", limit.as_secs_f64()),
+                ))
+            } else {
+                None
+            };
+            if let Some((status, message)) = failed {
+                self.end(l, status, Some(message), done);
+            }
+        }
+        !self.active[..T::LANES].iter().any(|a| *a)
+    }
+
+    /// Freezes lane `l`'s outcome now and masks it.
+    fn end(&mut self, l: usize, status: Status, message: Option<String>, done: u64) {
+        self.active[l] = false;
+        self.ended[l] = Some(Ended {
+            status,
+            message,
+            done,
+            n: self.n,
+            metrics: core::array::from_fn(|c| self.sums[c].finish(l, self.n)),
+            clipped: [self.sides[0].clipped.lane(l), self.sides[1].clipped.lane(l)],
+            wall_time_s: self.started.elapsed().as_secs_f64() / T::LANES as f64,
+        });
+    }
+
+    /// Per-lane results, in lane order.
+    fn finish(mut self) -> Vec<PairResult> {
+        let spc = self.sides[0].timing.steps_per_control;
+        let [mut p, mut m] = self.sides;
+        (0..T::LANES)
+            .map(|l| {
+                let e = self.ended[l].take().expect("every lane ends in run()");
+                debug_assert!(e.n == e.done);
+                let noise = self.noise[l].as_ref().map(|(config, fs)| {
+                    let s = self.scale[l];
+                    noise_metrics(
+                        &std::mem::take(&mut p.samples[l]),
+                        &std::mem::take(&mut m.samples[l]),
+                        [s[0], s[1], s[2], s[3], s[4]],
+                        *fs,
+                        config,
+                    )
+                });
+                PairResult {
+                    status: e.status,
+                    message: e.message,
+                    metrics: e.metrics,
+                    stats: RunStats {
+                        steps: e.done,
+                        control_updates: e.done.div_ceil(spc),
+                        saturation_hits_prototype: e.clipped[0] as u64,
+                        saturation_hits_model: e.clipped[1] as u64,
+                        wall_time_s: e.wall_time_s,
+                    },
+                    trajectory: self.traj[l].take(),
+                    noise,
+                }
+            })
+            .collect()
+    }
+}
+
+/// Runs one group of `T::LANES` prepared runs: gather, loop, scatter.
+#[inline(always)]
+fn run_group<T: Real>(preps: Vec<Prep>) -> Vec<PairResult> {
+    let mut g = Group::<T>::new(preps);
+    g.run();
+    g.finish()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_group_avx2(preps: Vec<Prep>) -> Vec<PairResult> {
+    run_group::<crate::real::simd::F64x4>(preps)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn run_group_avx512(preps: Vec<Prep>) -> Vec<PairResult> {
+    run_group::<crate::real::simd::F64x8>(preps)
+}
+
+/// Runs one group at `width`; the caller has checked that the CPU supports it.
+fn dispatch(width: LaneWidth, preps: Vec<Prep>) -> Vec<PairResult> {
+    match width {
+        LaneWidth::Scalar => run_group::<f64>(preps),
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `run_pairs_with` runs this width only when `is_available` said so.
+        LaneWidth::Avx2 => unsafe { run_group_avx2(preps) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        LaneWidth::Avx512 => unsafe { run_group_avx512(preps) },
+        #[cfg(not(target_arch = "x86_64"))]
+        _ => unreachable!("no SIMD width is available off x86_64"),
+    }
+}
+
+/// Runs one paired run alone on the scalar path (`T = f64`, one lane).
+pub fn run_pair_with(setup: &PairSetup, integrator: Integrator) -> PairResult {
+    match prepare(setup, integrator) {
+        Ok(p) => run_group::<f64>(vec![p]).pop().expect("one lane"),
+        Err(invalid) => invalid,
+    }
+}
+
+/// Runs every setup at the widest lane width of this CPU; results in input order.
+pub fn run_pairs(setups: &[PairSetup], integrator: Integrator) -> Vec<PairResult> {
+    run_pairs_with(setups, integrator, LaneWidth::detect()).expect("detected width is available")
+}
+
+/// Runs every setup at `width`, or `None` when this CPU lacks it; results in input order.
+///
+/// Runs that cannot start are reported as [`Status::Invalid`] without entering a lane.
+/// The others are grouped by their loop structure (timing, thruster count, noise sources),
+/// in input order, and each group runs in chunks of `width.lanes()`; a short last chunk is
+/// padded with copies of its first run, whose results are dropped. A lane's result does not
+/// depend on its neighbours, so grouping and padding change no result.
+pub fn run_pairs_with(
+    setups: &[PairSetup],
+    integrator: Integrator,
+    width: LaneWidth,
+) -> Option<Vec<PairResult>> {
+    if !width.is_available() {
+        return None;
+    }
+    let lanes = width.lanes();
+    let mut out: Vec<Option<PairResult>> = (0..setups.len()).map(|_| None).collect();
+    let mut groups: Vec<([u64; 13], Vec<(usize, Prep)>)> = Vec::new();
+    for (i, s) in setups.iter().enumerate() {
+        match prepare(s, integrator) {
+            Err(invalid) => out[i] = Some(invalid),
+            Ok(p) => {
+                let key = p.key();
+                match groups.iter_mut().find(|(k, _)| *k == key) {
+                    Some((_, g)) => g.push((i, p)),
+                    None => groups.push((key, vec![(i, p)])),
+                }
+            }
+        }
+    }
+    for (_, members) in groups {
+        let mut members = members.into_iter().peekable();
+        while members.peek().is_some() {
+            let chunk: Vec<(usize, Prep)> = members.by_ref().take(lanes).collect();
+            let ids: Vec<usize> = chunk.iter().map(|(i, _)| *i).collect();
+            let mut preps: Vec<Prep> = chunk.into_iter().map(|(_, p)| p).collect();
+            while preps.len() < lanes {
+                // Preparing is deterministic, so a fresh copy runs the same, independently.
+                preps.push(
+                    prepare(&setups[ids[0]], integrator)
+                        .ok()
+                        .expect("prepared once"),
+                );
+            }
+            for (i, r) in ids.iter().zip(dispatch(width, preps)) {
+                out[*i] = Some(r);
+            }
+        }
+    }
+    Some(
+        out.into_iter()
+            .map(|r| r.expect("every run has a result"))
+            .collect(),
+    )
+}
+
+/// A scalar run split into its phases, so a test can watch the stepping loop alone.
+pub struct SteppingProbe {
+    group: Group<f64>,
+}
+
+impl SteppingProbe {
+    /// Sets the run up (this allocates), or says why it cannot start.
+    pub fn new(setup: &PairSetup, integrator: Integrator) -> Result<Self, PairResult> {
+        let p = prepare(setup, integrator)?;
+        Ok(Self {
+            group: Group::new(vec![p]),
+        })
+    }
+
+    /// The stepping loop, the part that must not allocate. (A lane that fails formats its
+    /// status message when it fails; a run that ends `ok` allocates nothing here.)
+    pub fn run(&mut self) {
+        self.group.run();
+    }
+
+    /// The result.
+    pub fn finish(self) -> PairResult {
+        self.group.finish().pop().expect("one lane")
+    }
+}

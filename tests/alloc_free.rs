@@ -1,0 +1,91 @@
+//! The stepping loop of a paired run allocates nothing.
+//!
+//! A counting global allocator (global only in this test binary) counts every allocation.
+//! Setup and the result may allocate; the loop between them must not. Tests in one binary
+//! run in parallel threads, so the count is per thread.
+
+use dfsim::campaign::Campaign;
+use dfsim::discretize::Integrator;
+use dfsim::sim::lanes::{LaneWidth, SteppingProbe, run_pairs_with};
+use dfsim::sim::{PairSetup, Status};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards to the system allocator; counting touches only a thread-local `Cell`
+// with a const initialiser, which does not allocate.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as ours.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as ours.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as ours.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+fn setups(text: &str, duration_s: f64) -> Vec<PairSetup> {
+    let c = Campaign::from_toml(text, "campaign.toml").unwrap();
+    (0..c.len().min(4))
+        .map(|id| {
+            let mut p = c.params(&c.run(id));
+            p.duration_s = duration_s;
+            c.setup_params(&p).unwrap()
+        })
+        .collect()
+}
+
+const PAPER: &str = include_str!("../campaigns/paper.toml");
+const NOISE: &str = include_str!("../campaigns/noise.toml");
+
+/// The scalar loop, noise-free and noisy, under both integrators: zero allocations.
+#[test]
+fn stepping_loop_allocates_nothing() {
+    for (text, name) in [(PAPER, "paper"), (NOISE, "noise")] {
+        for integrator in [Integrator::Rk4, Integrator::Exact] {
+            for s in setups(text, 100.0) {
+                let mut probe = SteppingProbe::new(&s, integrator).expect("valid");
+                let before = allocations();
+                probe.run();
+                let during = allocations() - before;
+                let r = probe.finish();
+                assert_eq!(r.status, Status::Ok);
+                assert_eq!(during, 0, "{name} {integrator:?}: {during} allocations");
+            }
+        }
+    }
+}
+
+/// The SIMD path runs the same generic loop; its allocations do not grow with the number
+/// of steps, so none happens per step.
+#[test]
+fn lane_path_allocations_do_not_grow_with_steps() {
+    let count = |text: &str, duration_s: f64| {
+        let s = setups(text, duration_s);
+        let before = allocations();
+        let r = run_pairs_with(&s, Integrator::Rk4, LaneWidth::detect()).unwrap();
+        let n = allocations() - before;
+        assert!(r.iter().all(|r| r.status == Status::Ok));
+        n
+    };
+    assert_eq!(count(PAPER, 10.0), count(PAPER, 100.0), "paper");
+}

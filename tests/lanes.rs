@@ -1,0 +1,231 @@
+//! The lane kernel: lanes agree bit for bit with the scalar path, a failing lane is masked
+//! and reported, the exact discretisation agrees with RK4, and similarity still holds.
+
+use dfsim::campaign::{Campaign, Params};
+use dfsim::discretize::Integrator;
+use dfsim::metrics::Channel;
+use dfsim::sim::lanes::{LaneWidth, run_pair_with, run_pairs_with};
+use dfsim::sim::{PairResult, PairSetup, Recording, Status};
+
+fn campaign(text: &str) -> Campaign {
+    Campaign::from_toml(text, "campaign.toml").expect("valid campaign")
+}
+
+fn paper() -> Campaign {
+    campaign(include_str!("../campaigns/paper.toml"))
+}
+
+/// A mix of runs that differ in every per-lane parameter: λ's, gains, plant, pulse.
+fn varied_setups(c: &Campaign) -> Vec<PairSetup> {
+    let mut out = Vec::new();
+    for i in 0..11 {
+        let mut p: Params = c.base().clone();
+        p.lambda[0] = [0.2, 0.5, 1.0, 2.0][i % 4];
+        p.lambda[1] = [0.25, 0.1, 1.0][i % 3];
+        p.lambda[2] = p.lambda[1];
+        p.lambda[3] = [1.0, 0.1, 1.0, 0.1, 1.0][i % 5];
+        p.gain_scale = 1.0 + 0.05 * i as f64;
+        p.mass_kg = 500.0 + 10.0 * i as f64;
+        p.disturbance[1] = -1e-4 * (1 + i % 3) as f64;
+        out.push(c.setup_params(&p).expect("valid parameters"));
+    }
+    out
+}
+
+/// Every result field compared by bits (wall time aside).
+fn assert_same(a: &PairResult, b: &PairResult, what: &str) {
+    assert_eq!(a.status, b.status, "{what}");
+    assert_eq!(a.message, b.message, "{what}");
+    for (c, (x, y)) in Channel::ALL.iter().zip(a.metrics.iter().zip(&b.metrics)) {
+        for (u, v) in [
+            (x.nrmse, y.nrmse),
+            (x.max_err, y.max_err),
+            (x.peak_prototype, y.peak_prototype),
+            (x.peak_model, y.peak_model),
+        ] {
+            assert_eq!(u.to_bits(), v.to_bits(), "{what}: channel {}", c.name());
+        }
+    }
+    let (mut sa, mut sb) = (a.stats, b.stats);
+    sa.wall_time_s = 0.0;
+    sb.wall_time_s = 0.0;
+    assert_eq!(sa, sb, "{what}");
+    assert_eq!(a.trajectory, b.trajectory, "{what}");
+    assert_eq!(
+        format!("{:?}", a.noise),
+        format!("{:?}", b.noise),
+        "{what}: noise metrics"
+    );
+}
+
+fn widths() -> Vec<LaneWidth> {
+    let w: Vec<LaneWidth> = [LaneWidth::Scalar, LaneWidth::Avx2, LaneWidth::Avx512]
+        .into_iter()
+        .filter(|w| w.is_available())
+        .collect();
+    eprintln!("lane widths on this CPU: {w:?}");
+    w
+}
+
+fn check_bit_identity(setups: &[PairSetup], integrator: Integrator) {
+    let alone: Vec<PairResult> = setups
+        .iter()
+        .map(|s| run_pair_with(s, integrator))
+        .collect();
+    for w in widths() {
+        let lanes = run_pairs_with(setups, integrator, w).expect("available");
+        for (i, (a, b)) in alone.iter().zip(&lanes).enumerate() {
+            assert_same(a, b, &format!("{} run {i} {integrator:?}", w.as_str()));
+        }
+    }
+}
+
+/// Lane k of a group is the run computed alone, at every lane width, for both integrators:
+/// the same IEEE operations in the same order, and no FMA anywhere.
+#[test]
+fn lanes_are_bit_identical_to_the_scalar_path() {
+    let c = paper();
+    let setups = varied_setups(&c);
+    check_bit_identity(&setups, Integrator::Rk4);
+    check_bit_identity(&setups, Integrator::Exact);
+}
+
+/// With recording on, trajectories are identical too.
+#[test]
+fn recorded_trajectories_are_bit_identical() {
+    let mut c = paper();
+    c.set_recording(Some(Recording { every: 7 }));
+    check_bit_identity(&varied_setups(&c)[..5], Integrator::Rk4);
+}
+
+/// Noise: each lane draws its own streams, so spectra are identical to the run alone.
+#[test]
+fn noisy_lanes_are_bit_identical() {
+    let c = campaign(include_str!("../campaigns/noise.toml"));
+    let setups: Vec<PairSetup> = (0..c.len().min(10))
+        .map(|id| c.setup(&c.run(id)).expect("valid"))
+        .collect();
+    check_bit_identity(&setups, Integrator::Rk4);
+}
+
+/// A diverging lane is masked and reported; its neighbours are unaffected.
+#[test]
+fn a_diverging_lane_is_masked_not_fatal() {
+    let c = paper();
+    let mut setups = varied_setups(&c);
+    let mut p = c.base().clone();
+    p.model.unscaled_gains = true;
+    p.lambda[3] = 0.1;
+    p.gain_scale = 50.0;
+    p.divergence_bound = 1e-3;
+    setups.insert(2, c.setup_params(&p).unwrap());
+    let alone = run_pair_with(&setups[2], Integrator::Rk4);
+    assert_ne!(alone.status, Status::Ok, "{:?}", alone.message);
+    check_bit_identity(&setups, Integrator::Rk4);
+}
+
+/// A run that cannot start is Invalid without disturbing a group.
+#[test]
+fn an_invalid_run_is_reported_in_place() {
+    let c = paper();
+    let mut setups = varied_setups(&c)[..3].to_vec();
+    let mut p = c.base().clone();
+    p.step_s = 0.03; // 0.1 s is not a whole number of 0.03 s steps
+    if let Ok(s) = c.setup_params(&p) {
+        setups.insert(1, s);
+        let r = run_pairs_with(&setups, Integrator::Rk4, LaneWidth::detect()).unwrap();
+        assert_eq!(r[1].status, Status::Invalid);
+        assert!(
+            r.iter()
+                .enumerate()
+                .all(|(i, r)| i == 1 || r.status == Status::Ok)
+        );
+    }
+}
+
+/// The paper groups stay similar to round-off on the lane path, under both integrators, and
+/// the classic mistakes stay clearly dissimilar (the thresholds of `tests/sim.rs`).
+#[test]
+fn similarity_thresholds_hold_on_the_lane_path() {
+    let c = paper();
+    let mut setups = Vec::new();
+    for lambda_t in [1.0, 0.1] {
+        let mut p = c.base().clone();
+        p.lambda[3] = lambda_t;
+        setups.push(c.setup_params(&p).unwrap());
+    }
+    let mut bad = c.base().clone();
+    bad.model.unscaled_gains = true;
+    setups.push(c.setup_params(&bad).unwrap());
+    let mut bad = c.base().clone();
+    bad.lambda[3] = 0.1;
+    bad.model.period_s = Some(0.1);
+    setups.push(c.setup_params(&bad).unwrap());
+    for integrator in [Integrator::Rk4, Integrator::Exact] {
+        let r = run_pairs_with(&setups, integrator, LaneWidth::detect()).unwrap();
+        for g in &r[..2] {
+            assert_eq!(g.status, Status::Ok, "{:?}", g.message);
+            for (ch, m) in Channel::ALL.iter().zip(&g.metrics) {
+                assert!(
+                    m.nrmse <= 1e-9,
+                    "{integrator:?} nrmse_{} {:e}",
+                    ch.name(),
+                    m.nrmse
+                );
+                assert!(m.max_err <= 1e-9, "{integrator:?} max_err_{}", ch.name());
+                assert!(m.peak_prototype > 0.0);
+            }
+        }
+        for (i, g) in r[2..].iter().enumerate() {
+            let worst = g.metrics.iter().map(|m| m.nrmse).fold(0.0, f64::max);
+            // The non-homologous period puts the model's instants off the prototype's; the
+            // exact integrator refuses it (its periods differ by 10×, not its step).
+            if g.status != Status::Invalid {
+                assert!(worst > 1e-3, "{integrator:?} mistake {i}: {worst:e}");
+            }
+        }
+    }
+}
+
+/// Exact ZOH against RK4 at the control instants, relative to each channel's peak.
+///
+/// Between instants the plant is open-loop with the wrench held. The platform axes are
+/// double integrators, which RK4 integrates exactly (the motion is quadratic). The test
+/// masses are oscillators with |K| = 1.5e-4 s⁻² (ω = 0.012 rad/s, and ω scales as 1/λ_t on
+/// the model side), so RK4's error per step is ~ (ωh)⁵/120 ≈ 2e-22: far below round-off.
+/// What is left is the rounding of two different maps, amplified by the loop.
+#[test]
+fn exact_agrees_with_rk4_at_the_control_instants() {
+    let mut c = paper();
+    for lambda_t in [1.0, 0.1] {
+        let mut p = c.base().clone();
+        p.lambda[3] = lambda_t;
+        c.set_recording(Some(Recording { every: 10 }));
+        let rk4 = run_pair_with(&c.setup_params(&p).unwrap(), Integrator::Rk4);
+        c.set_recording(Some(Recording { every: 1 }));
+        let exact = run_pair_with(&c.setup_params(&p).unwrap(), Integrator::Exact);
+        let (tr, te) = (rk4.trajectory.unwrap(), exact.trajectory.unwrap());
+        assert_eq!(tr.t_s.len(), te.t_s.len());
+        let mut worst = 0.0_f64;
+        for (side_r, side_e, which) in [
+            (&tr.prototype, &te.prototype, "prototype"),
+            (&tr.model, &te.model, "model"),
+        ] {
+            for ch in 0..5 {
+                let peak = side_r.iter().map(|q| q[ch].abs()).fold(0.0, f64::max);
+                let err = side_r
+                    .iter()
+                    .zip(side_e)
+                    .map(|(a, b)| (a[ch] - b[ch]).abs())
+                    .fold(0.0, f64::max);
+                worst = worst.max(err / peak);
+                assert!(
+                    err <= 1e-12 * peak,
+                    "λ_t = {lambda_t} {which} channel {ch}: {:e} of the peak",
+                    err / peak
+                );
+            }
+        }
+        eprintln!("λ_t = {lambda_t}: exact vs RK4, worst error {worst:e} of the peak");
+    }
+}
