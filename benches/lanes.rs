@@ -1,0 +1,46 @@
+//! Paired runs per lane width and integrator: 16 paper runs (8 of Group 1, 8 of Group 2) per
+//! iteration, so the time per paired run is the median over 16. Setup of the runs (map
+//! folding, matrix exponential, noise filters) is inside the timing, as in a campaign.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use dfsim::campaign::Campaign;
+use dfsim::discretize::Integrator;
+use dfsim::sim::PairSetup;
+use dfsim::sim::lanes::{LaneWidth, run_pairs_with};
+use std::hint::black_box;
+use std::time::Duration;
+
+fn setups(text: &str, n: u64) -> Vec<PairSetup> {
+    let c = Campaign::from_toml(text, "campaign.toml").unwrap();
+    (0..n)
+        .map(|i| c.setup(&c.run(i % c.len())).unwrap())
+        .collect()
+}
+
+fn lanes(c: &mut Criterion) {
+    let paper = setups(include_str!("../campaigns/paper.toml"), 16);
+    // noise.toml's runs 0..16: Group 1, homologous and independent pairing, 8 seeds each.
+    let noise = setups(include_str!("../campaigns/noise.toml"), 16);
+    let mut g = c.benchmark_group("lanes");
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1))
+        .throughput(Throughput::Elements(16));
+    for width in [LaneWidth::Scalar, LaneWidth::Avx2, LaneWidth::Avx512] {
+        if !width.is_available() {
+            continue;
+        }
+        for (integrator, name) in [(Integrator::Rk4, "rk4"), (Integrator::Exact, "exact")] {
+            g.bench_function(format!("paper_{name}_{}", width.as_str()), |b| {
+                b.iter(|| run_pairs_with(black_box(&paper), integrator, width))
+            });
+        }
+        g.bench_function(format!("noise_rk4_{}", width.as_str()), |b| {
+            b.iter(|| run_pairs_with(black_box(&noise), Integrator::Rk4, width))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, lanes);
+criterion_main!(benches);
