@@ -26,7 +26,7 @@
 //! lane kernel applies per step: 30 products instead of 130 for the dense map.
 //! This module computes once per parameter set; it does no I/O and knows nothing of runs.
 
-use crate::plant::{Input, NQ, NX, Plant};
+use crate::plant::{Input, NQ, NX, Plant, idx};
 use crate::real::Real;
 use nalgebra::{DMatrix, SMatrix};
 
@@ -128,16 +128,21 @@ impl LinearMap {
         y.into()
     }
 
-    /// The block form, or `None` when Φ couples blocks (not the ideal plant's structure).
+    /// The block form, or `None` when the map does not have the ideal plant's structure:
+    /// Φ coupling coordinate pairs, or a platform axis driven by another axis's wrench.
     ///
-    /// Off-block entries of both maps are exact zeros: every product that could fill them
-    /// has a zero factor, in RK4's stages as in the Padé products and LU solve.
+    /// Those entries are exact zeros in both maps: every product that could fill them has
+    /// a zero factor, in RK4's stages as in the Padé products and LU solve.
     pub fn blocks(&self) -> Option<StepMap<f64>> {
         for r in 0..NX {
             for c in 0..NX {
                 if r % NQ != c % NQ && self.phi[(r, c)] != 0.0 {
                     return None;
                 }
+            }
+            let b = r % NQ;
+            if b < NW && (0..NW).any(|k| k != b && self.gamma[(r, k)] != 0.0) {
+                return None;
             }
         }
         Some(StepMap {
@@ -149,7 +154,9 @@ impl LinearMap {
                     self.phi[(b + NQ, b + NQ)],
                 ]
             }),
-            gamma: core::array::from_fn(|b| {
+            gamma_platform: core::array::from_fn(|b| [self.gamma[(b, b)], self.gamma[(b + NQ, b)]]),
+            gamma_tm: core::array::from_fn(|i| {
+                let b = idx::X1 + i;
                 [
                     self.gamma[(b, 0)],
                     self.gamma[(b, 1)],
@@ -164,12 +171,59 @@ impl LinearMap {
 }
 
 /// The block-diagonal map x ← Φ x + Γ w, per coordinate/velocity pair, over a lane type.
+///
+/// Pairs 0..3 are the platform axes (x, y, φ), each driven by its own wrench component only
+/// (eq. 5: ẍ = F_x/M, ...); pairs 3 and 4 are the test masses, driven by all three through
+/// the platform's acceleration (eq. 7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepMap<T> {
     /// Φ_b of pair b = (x[b], x[b + NQ]), row-major: [Φ_qq, Φ_qv, Φ_vq, Φ_vv].
     pub phi: [[T; 4]; NQ],
-    /// Γ_b, row-major 2 × 3: [Γ_q,Fx, Γ_q,Fy, Γ_q,Tz, Γ_v,Fx, Γ_v,Fy, Γ_v,Tz].
-    pub gamma: [[T; 6]; NQ],
+    /// Γ of platform pair b for w_b: [Γ_q, Γ_v].
+    pub gamma_platform: [[T; 2]; 3],
+    /// Γ of test-mass pair i, row-major 2 × 3: [Γ_q,Fx, Γ_q,Fy, Γ_q,Tz, Γ_v,Fx, Γ_v,Fy, Γ_v,Tz].
+    pub gamma_tm: [[T; 6]; 2],
+}
+
+impl StepMap<f64> {
+    /// The exact zero-order-hold map over `h_s` (s), block by block: for each pair b,
+    /// exp([A_b B_b; 0 0] h) = [Φ_b Γ_b; 0 I] with the 2 × 2 block A_b and its 2 × 3 inputs
+    /// B_b. Five 5 × 5 exponentials instead of one 13 × 13 ([`LinearMap::exact`], the
+    /// reference); `None` when A couples pairs (not the ideal plant).
+    pub fn exact(plant: &Plant<f64>, h_s: f64) -> Option<Self> {
+        let (a, b) = LinearMap::continuous(plant);
+        let mut phi = SMatrix::<f64, NX, NX>::zeros();
+        let mut gamma = SMatrix::<f64, NX, NW>::zeros();
+        for r in 0..NX {
+            for c in 0..NX {
+                if r % NQ != c % NQ && a[(r, c)] != 0.0 {
+                    return None;
+                }
+            }
+        }
+        for blk in 0..NQ {
+            let rows = [blk, blk + NQ];
+            let mut m = SMatrix::<f64, 5, 5>::zeros();
+            for (i, &r) in rows.iter().enumerate() {
+                for (j, &c) in rows.iter().enumerate() {
+                    m[(i, j)] = a[(r, c)] * h_s;
+                }
+                for k in 0..NW {
+                    m[(i, 2 + k)] = b[(r, k)] * h_s;
+                }
+            }
+            let e = m.exp();
+            for (i, &r) in rows.iter().enumerate() {
+                for (j, &c) in rows.iter().enumerate() {
+                    phi[(r, c)] = e[(i, j)];
+                }
+                for k in 0..NW {
+                    gamma[(r, k)] = e[(i, 2 + k)];
+                }
+            }
+        }
+        LinearMap { phi, gamma }.blocks()
+    }
 }
 
 impl<T: Real> StepMap<T> {
@@ -183,8 +237,11 @@ impl<T: Real> StepMap<T> {
             phi: core::array::from_fn(|b| {
                 core::array::from_fn(|i| T::from_fn(|l| maps[l].phi[b][i]))
             }),
-            gamma: core::array::from_fn(|b| {
-                core::array::from_fn(|i| T::from_fn(|l| maps[l].gamma[b][i]))
+            gamma_platform: core::array::from_fn(|b| {
+                core::array::from_fn(|i| T::from_fn(|l| maps[l].gamma_platform[b][i]))
+            }),
+            gamma_tm: core::array::from_fn(|b| {
+                core::array::from_fn(|i| T::from_fn(|l| maps[l].gamma_tm[b][i]))
             }),
         }
     }
@@ -194,10 +251,18 @@ impl<T: Real> StepMap<T> {
     /// The order of operations is fixed here, so a lane and a scalar run round alike.
     #[inline(always)]
     pub fn apply(&self, x: &mut [T; NX], w: &[T; NW]) {
-        for b in 0..NQ {
+        for b in 0..3 {
             let (q, v) = (x[b], x[b + NQ]);
             let p = &self.phi[b];
-            let g = &self.gamma[b];
+            let g = &self.gamma_platform[b];
+            x[b] = p[0] * q + p[1] * v + g[0] * w[b];
+            x[b + NQ] = p[2] * q + p[3] * v + g[1] * w[b];
+        }
+        for i in 0..2 {
+            let b = idx::X1 + i;
+            let (q, v) = (x[b], x[b + NQ]);
+            let p = &self.phi[b];
+            let g = &self.gamma_tm[i];
             x[b] = p[0] * q + p[1] * v + (g[0] * w[0] + g[1] * w[1] + g[2] * w[2]);
             x[b + NQ] = p[2] * q + p[3] * v + (g[3] * w[0] + g[4] * w[1] + g[5] * w[2]);
         }
@@ -207,7 +272,7 @@ impl<T: Real> StepMap<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plant::{TestMass, idx};
+    use crate::plant::TestMass;
 
     fn plant() -> Plant<f64> {
         let tm = |x: f64, y: f64, ang: f64| TestMass {
@@ -263,10 +328,31 @@ mod tests {
         let b = m.phi[idx::X];
         assert!((b[0] - 1.0).abs() < 1e-15 && (b[1] - h).abs() < 1e-16);
         assert!(b[2].abs() < 1e-18 && (b[3] - 1.0).abs() < 1e-15);
-        let g = m.gamma[idx::X];
+        let g = m.gamma_platform[idx::X];
         assert!((g[0] - h * h / 2.0 / 500.0).abs() < 1e-19);
-        assert!((g[3] - h / 500.0).abs() < 1e-18);
-        assert_eq!((g[1], g[2], g[4], g[5]), (0.0, 0.0, 0.0, 0.0));
+        assert!((g[1] - h / 500.0).abs() < 1e-18);
+    }
+
+    /// The block-wise exponential is the dense one.
+    #[test]
+    fn blockwise_exact_map_matches_the_dense_exponential() {
+        let p = plant();
+        let dense = LinearMap::exact(&p, 0.1).blocks().unwrap();
+        let blocks = StepMap::exact(&p, 0.1).unwrap();
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-15 * a.abs().max(b.abs()).max(1e-300);
+        for b in 0..NQ {
+            for i in 0..4 {
+                assert!(close(dense.phi[b][i], blocks.phi[b][i]), "phi {b} {i}");
+            }
+        }
+        for i in 0..2 {
+            for k in 0..6 {
+                assert!(
+                    close(dense.gamma_tm[i][k], blocks.gamma_tm[i][k]),
+                    "gamma {i} {k}"
+                );
+            }
+        }
     }
 
     /// An unstable test mass (K < 0) alone: e^{Ah} = [cosh ωh, sinh ωh/ω; ω sinh ωh, cosh ωh].
@@ -283,9 +369,12 @@ mod tests {
             (w * h).cosh(),
         ];
         for i in 0..4 {
+            // A few ulp: the Padé approximant against libm's cosh/sinh.
             assert!(
-                (b[i] - expect[i]).abs() <= 1e-16 * expect[i].abs().max(1.0),
-                "{i}"
+                (b[i] - expect[i]).abs() <= 4.0 * f64::EPSILON * expect[i].abs(),
+                "{i}: {} vs {}",
+                b[i],
+                expect[i]
             );
         }
     }

@@ -46,6 +46,12 @@ pub trait Real:
     fn min(self, other: Self) -> Self;
     /// Lane-wise square root.
     fn sqrt(self) -> Self;
+    /// Lane-wise running maximum `if x > self { x } else { self }`, one `maxpd` per lane.
+    ///
+    /// Equal to `self.max(x)` whenever `self` is not NaN, which holds for an accumulator that
+    /// starts at 0 and only ever takes this result (a NaN `x` leaves it unchanged). It exists
+    /// because `max` must fix up a NaN `self` and costs three instructions per lane type.
+    fn max_acc(self, x: Self) -> Self;
     /// Lane-wise `if self > other { a } else { b }`.
     fn select_gt(self, other: Self, a: Self, b: Self) -> Self;
     /// True when every lane is finite.
@@ -89,6 +95,10 @@ impl Real for f64 {
     #[inline(always)]
     fn min(self, other: Self) -> Self {
         f64::min(self, other)
+    }
+    #[inline(always)]
+    fn max_acc(self, x: Self) -> Self {
+        if x > self { x } else { self }
     }
     #[inline(always)]
     fn sqrt(self) -> Self {

@@ -129,6 +129,11 @@ impl Real for F64x4 {
         }
     }
     #[inline(always)]
+    fn max_acc(self, x: Self) -> Self {
+        // SAFETY: as for `add`. maxpd(x, acc) = x > acc ? x : acc, as the scalar form.
+        Self(unsafe { _mm256_max_pd(x.0, self.0) })
+    }
+    #[inline(always)]
     fn sqrt(self) -> Self {
         // SAFETY: as for `add`.
         Self(unsafe { _mm256_sqrt_pd(self.0) })
@@ -234,6 +239,11 @@ impl Real for F64x8 {
             let x_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(self.0, self.0);
             Self(_mm512_mask_blend_pd(x_nan, r, other.0))
         }
+    }
+    #[inline(always)]
+    fn max_acc(self, x: Self) -> Self {
+        // SAFETY: as for `add`. As `F64x4::max_acc`.
+        Self(unsafe { _mm512_max_pd(x.0, self.0) })
     }
     #[inline(always)]
     fn sqrt(self) -> Self {

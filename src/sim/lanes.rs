@@ -181,13 +181,11 @@ fn prepare_side(side: &super::SideSetup, integrator: Integrator) -> Result<SideP
     let s = &side.scenario;
     let (timing, dt_s) = side_timing(s, integrator)?;
     let n_inv = sensor_inverse(&s.plant.test_masses).map_err(|e| e.to_string())?;
-    let dense = match integrator {
-        Integrator::Rk4 => LinearMap::rk4(&s.plant, s.step_s),
-        Integrator::Exact => LinearMap::exact(&s.plant, s.control_period_s),
-    };
-    let map = dense
-        .blocks()
-        .ok_or("the plant's step map couples coordinate pairs; it is not the ideal plant")?;
+    let map = match integrator {
+        Integrator::Rk4 => LinearMap::rk4(&s.plant, s.step_s).blocks(),
+        Integrator::Exact => StepMap::exact(&s.plant, s.control_period_s),
+    }
+    .ok_or("the plant's step map couples coordinate pairs; it is not the ideal plant")?;
     Ok(SidePrep {
         timing,
         dt_s,
@@ -419,8 +417,9 @@ impl<T: Real> Side<T> {
     }
 }
 
-/// Streaming sums of one metric channel, per lane: the operations of
-/// [`crate::metrics::Accumulator`], in its order.
+/// Streaming sums of one metric channel, per lane: the quantities of
+/// [`crate::metrics::Accumulator`]. The running maxima use [`Real::max_acc`], equal to
+/// `f64::max` for accumulators that start at 0.
 #[derive(Clone, Copy)]
 struct LaneSums<T> {
     sum_sq_err: T,
@@ -436,10 +435,24 @@ impl<T: Real> LaneSums<T> {
         let scaled = model * inv_scale;
         let e = scaled - proto;
         self.sum_sq_err += e * e;
-        self.max_abs_err = self.max_abs_err.max(e.abs());
-        self.max_abs_proto = self.max_abs_proto.max(proto.abs());
-        self.max_abs_model = self.max_abs_model.max(model.abs());
-        self.max_abs_scaled = self.max_abs_scaled.max(scaled.abs());
+        self.max_abs_err = self.max_abs_err.max_acc(e.abs());
+        self.max_abs_proto = self.max_abs_proto.max_acc(proto.abs());
+        self.max_abs_model = self.max_abs_model.max_acc(model.abs());
+        self.max_abs_scaled = self.max_abs_scaled.max_acc(scaled.abs());
+    }
+
+    /// A sample held for `count` steps: the same as `count` calls of [`LaneSums::add`] in
+    /// exact arithmetic (the maxima are idempotent, the squares add up to count·e²), with
+    /// one rounding of the product instead of `count` roundings of the sum.
+    #[inline(always)]
+    fn add_held(&mut self, proto: T, model: T, inv_scale: T, count: T) {
+        let scaled = model * inv_scale;
+        let e = scaled - proto;
+        self.sum_sq_err += count * (e * e);
+        self.max_abs_err = self.max_abs_err.max_acc(e.abs());
+        self.max_abs_proto = self.max_abs_proto.max_acc(proto.abs());
+        self.max_abs_model = self.max_abs_model.max_acc(model.abs());
+        self.max_abs_scaled = self.max_abs_scaled.max_acc(scaled.abs());
     }
 
     fn finish(&self, l: usize, n: u64) -> ChannelMetrics {
@@ -461,7 +474,6 @@ struct Ended {
     status: Status,
     message: Option<String>,
     done: u64,
-    n: u64,
     metrics: [ChannelMetrics; 6],
     clipped: [f64; 2],
     wall_time_s: f64,
@@ -472,8 +484,12 @@ pub(crate) struct Group<T: Real> {
     sides: [Side<T>; 2],
     sums: [LaneSums<T>; 6],
     inv_scale: [T; 6],
-    /// Samples added so far (the same for every active lane).
+    /// State samples added so far (the same for every active lane).
     n: u64,
+    /// Thrust samples added so far: steps × thrusters, pooled.
+    n_thrust: u64,
+    bound_v: T,
+    model_bound_v: T,
     active: [bool; MAX_LANES],
     ended: Vec<Option<Ended>>,
     traj: Vec<Option<Trajectory>>,
@@ -534,6 +550,9 @@ impl<T: Real> Group<T> {
             sums: [zero; 6],
             inv_scale: core::array::from_fn(|c| T::from_fn(|l| 1.0 / preps[l].scale[c])),
             n: 0,
+            n_thrust: 0,
+            bound_v: T::from_fn(|l| bound[l]),
+            model_bound_v: T::from_fn(|l| model_bound[l]),
             active,
             ended: (0..lanes).map(|_| None).collect(),
             traj,
@@ -562,7 +581,11 @@ impl<T: Real> Group<T> {
         let spc = self.sides[0].timing.steps_per_control;
         let spectra = self.noise[0].is_some();
         let recording = self.traj.iter().any(Option::is_some);
-        let any_limit = self.time_limit.iter().any(Option::is_some);
+        let spc_m = self.sides[1].timing.steps_per_control;
+        let n_thr = self.sides[0].thrust.len().min(self.sides[1].thrust.len()) as u64;
+        let min_limit = self.time_limit.iter().flatten().min().copied();
+        // The next step at which either side's thrusts change (a control instant).
+        let mut next_change = 0;
         for k in 0..steps {
             let active = self.active;
             self.sides[0].step(k, &active, spectra);
@@ -571,17 +594,30 @@ impl<T: Real> Group<T> {
             for c in 0..5 {
                 self.sums[c].add(p.x[c], m.x[c], self.inv_scale[c]);
             }
-            for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
-                self.sums[5].add(*tp, *tm, self.inv_scale[5]);
-            }
             self.n += 1;
+            // Thrusts are held between control instants, so each held sample is added once
+            // with the number of steps it stays (metrics over every step, in one go).
+            if k == next_change {
+                next_change = (k / spc + 1) * spc;
+                next_change = next_change.min((k / spc_m + 1) * spc_m).min(steps);
+                let held = next_change - k;
+                let count = T::splat(held as f64);
+                for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
+                    self.sums[5].add_held(*tp, *tm, self.inv_scale[5], count);
+                }
+                self.n_thrust += held * n_thr;
+            }
             let done = k + 1;
             if recording {
                 self.record(done, steps);
             }
-            // Health checks once per prototype control period keep them out of the hot path.
-            if (done % spc == 0 || done == steps) && self.check(done, any_limit) {
-                break;
+            // Health checks once per prototype control period keep them out of the hot path;
+            // the lane-wise screen goes to the per-lane check only when a lane may fail.
+            if done % spc == 0 || done == steps {
+                let timed_out = min_limit.is_some_and(|l| self.started.elapsed() > l);
+                if (timed_out || self.suspicious()) && self.check(done, timed_out) {
+                    break;
+                }
             }
         }
         for l in 0..T::LANES {
@@ -589,6 +625,25 @@ impl<T: Real> Group<T> {
                 self.end(l, Status::Ok, None, steps);
             }
         }
+    }
+
+    /// False when no lane can fail [`Group::check`]: every state finite and within its
+    /// bound. Conservative: a lane already masked keeps it true, which only costs time.
+    #[inline(always)]
+    fn suspicious(&self) -> bool {
+        let zero = T::zero();
+        let inf = T::splat(f64::INFINITY);
+        // Σ x·0 is 0 when every state is finite and NaN otherwise.
+        let mut fin = zero;
+        for side in &self.sides {
+            for v in side.x {
+                fin += v * zero;
+            }
+        }
+        let big = |s: &Side<T>| (0..5).fold(zero, |a, c| a.max_acc(s.x[c].abs()));
+        let bad = big(&self.sides[0]).select_gt(self.bound_v, inf, fin)
+            + big(&self.sides[1]).select_gt(self.model_bound_v, inf, zero);
+        !bad.all_finite()
     }
 
     fn record(&mut self, done: u64, steps: u64) {
@@ -608,14 +663,14 @@ impl<T: Real> Group<T> {
     }
 
     /// Finishes every lane that failed a check; true when no lane is left.
-    fn check(&mut self, done: u64, any_limit: bool) -> bool {
+    fn check(&mut self, done: u64, timed_out: bool) -> bool {
         let mut xs = [[[0.0; MAX_LANES]; NX]; 2];
         for (s, side) in self.sides.iter().enumerate() {
             for (j, v) in side.x.iter().enumerate() {
                 v.write_lanes(&mut xs[s][j]);
             }
         }
-        let elapsed = any_limit.then(|| self.started.elapsed());
+        let elapsed = timed_out.then(|| self.started.elapsed());
         for l in 0..T::LANES {
             if !self.active[l] {
                 continue;
@@ -660,8 +715,10 @@ impl<T: Real> Group<T> {
             status,
             message,
             done,
-            n: self.n,
-            metrics: core::array::from_fn(|c| self.sums[c].finish(l, self.n)),
+            metrics: core::array::from_fn(|c| {
+                let n = if c == 5 { self.n_thrust } else { self.n };
+                self.sums[c].finish(l, n)
+            }),
             clipped: [self.sides[0].clipped.lane(l), self.sides[1].clipped.lane(l)],
             wall_time_s: self.started.elapsed().as_secs_f64() / T::LANES as f64,
         });
@@ -674,7 +731,6 @@ impl<T: Real> Group<T> {
         (0..T::LANES)
             .map(|l| {
                 let e = self.ended[l].take().expect("every lane ends in run()");
-                debug_assert!(e.n == e.done);
                 let noise = self.noise[l].as_ref().map(|(config, fs)| {
                     let s = self.scale[l];
                     noise_metrics(
