@@ -8,6 +8,7 @@ pub mod controller;
 pub mod dataset;
 pub mod dimensions;
 pub mod discretize;
+pub mod golden;
 pub mod metrics;
 pub mod noise;
 pub mod output;
