@@ -795,6 +795,9 @@ impl dfsim::real::Real for Lanes2 {
     fn lane(self, i: usize) -> f64 {
         self.0[i]
     }
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        Lanes2(core::array::from_fn(f))
+    }
 }
 
 #[test]

@@ -51,7 +51,10 @@ pub trait Real:
     /// Equal to `self.max(x)` whenever `self` is not NaN, which holds for an accumulator that
     /// starts at 0 and only ever takes this result (a NaN `x` leaves it unchanged). It exists
     /// because `max` must fix up a NaN `self` and costs three instructions per lane type.
-    fn max_acc(self, x: Self) -> Self;
+    #[inline(always)]
+    fn max_acc(self, x: Self) -> Self {
+        x.select_gt(self, x, self)
+    }
     /// Lane-wise `if self > other { a } else { b }`.
     fn select_gt(self, other: Self, a: Self, b: Self) -> Self;
     /// True when every lane is finite.
@@ -64,7 +67,12 @@ pub trait Real:
     /// value.
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
     /// Writes lane `i` into `out[i]`; `out` must hold at least `LANES` values.
-    fn write_lanes(self, out: &mut [f64]);
+    #[inline(always)]
+    fn write_lanes(self, out: &mut [f64]) {
+        for (i, o) in out[..Self::LANES].iter_mut().enumerate() {
+            *o = self.lane(i);
+        }
+    }
 
     /// Zero in every lane.
     #[inline(always)]

@@ -104,6 +104,46 @@ pub fn run_one(campaign: &Campaign, run: RunSpec) -> RunRecord {
     }
 }
 
+/// Runs per parallel task: two AVX-512 groups of 8, so lanes fill and tasks stay small.
+const LANE_BLOCK: usize = 16;
+
+/// Computes consecutive runs together on the lane kernel ([`super::lanes::run_pairs`]).
+///
+/// A run's result does not depend on which runs share its lanes, so this gives exactly
+/// [`run_one`]'s records.
+pub fn run_block(campaign: &Campaign, ids: &[u64]) -> Vec<RunRecord> {
+    let runs: Vec<RunSpec> = ids.iter().map(|&id| campaign.run(id)).collect();
+    let setups: Vec<_> = runs.iter().map(|r| campaign.setup(r)).collect();
+    let ok: Vec<super::PairSetup> = setups
+        .iter()
+        .filter_map(|s| s.as_ref().ok().cloned())
+        .collect();
+    let mut results = super::lanes::run_pairs(&ok, crate::discretize::Integrator::Rk4).into_iter();
+    runs.into_iter()
+        .zip(setups)
+        .map(|(run, setup)| {
+            let params = campaign.params(&run);
+            let (result, testbed, pi) = match setup {
+                Ok(setup) => {
+                    let pi = crate::audit::pi_max_rel_error(&setup);
+                    let r = results.next().expect("one result per valid setup");
+                    (r, setup.testbed, pi)
+                }
+                Err(e) => (PairResult::invalid(e.to_string()), None, f64::NAN),
+            };
+            RunRecord {
+                run,
+                lambda: params.lambda,
+                noise_seed: params.noise_seed,
+                noise_pairing: params.noise_pairing,
+                testbed,
+                pi_max_rel_error: pi,
+                result,
+            }
+        })
+        .collect()
+}
+
 /// Runs the given run_ids (ascending) of `campaign` on the current rayon pool.
 ///
 /// `progress` is called from the caller's thread after each chunk with the number of runs
@@ -123,8 +163,8 @@ pub fn run_campaign(
             break;
         }
         let records: Vec<RunRecord> = chunk
-            .par_iter()
-            .map(|&id| run_one(campaign, campaign.run(id)))
+            .par_chunks(LANE_BLOCK)
+            .flat_map_iter(|ids| run_block(campaign, ids))
             .collect();
         sink.accept(&records).map_err(SinkFailed)?;
         let mut failed = false;

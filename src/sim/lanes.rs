@@ -795,8 +795,18 @@ fn dispatch(width: LaneWidth, preps: Vec<Prep>) -> Vec<PairResult> {
     }
 }
 
+/// True when the model side runs on the physical testbed, which is nonlinear and so has no
+/// step map: such runs go to [`super::run_pair_staged`] (RK4 stage by stage) whatever the
+/// integrator.
+pub fn is_physical(setup: &PairSetup) -> bool {
+    setup.testbed.as_ref().is_some_and(|t| t.physical)
+}
+
 /// Runs one paired run alone on the scalar path (`T = f64`, one lane).
 pub fn run_pair_with(setup: &PairSetup, integrator: Integrator) -> PairResult {
+    if is_physical(setup) {
+        return super::run_pair_staged(setup);
+    }
     match prepare(setup, integrator) {
         Ok(p) => run_group::<f64>(vec![p]).pop().expect("one lane"),
         Err(invalid) => invalid,
@@ -827,6 +837,10 @@ pub fn run_pairs_with(
     let mut out: Vec<Option<PairResult>> = (0..setups.len()).map(|_| None).collect();
     let mut groups: Vec<([u64; 13], Vec<(usize, Prep)>)> = Vec::new();
     for (i, s) in setups.iter().enumerate() {
+        if is_physical(s) {
+            out[i] = Some(super::run_pair_staged(s));
+            continue;
+        }
         match prepare(s, integrator) {
             Err(invalid) => out[i] = Some(invalid),
             Ok(p) => {
