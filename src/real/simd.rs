@@ -15,6 +15,12 @@
 //! that [`crate::sim::lanes`] enters after `is_x86_feature_detected!`. Inlined there, each
 //! method becomes one or two vector instructions.
 
+#![allow(
+    clippy::incompatible_msrv,
+    reason = "the AVX-512 intrinsics are stable since Rust 1.89; the declared rust-version \
+              (1.85) is already below what the crate needs (let chains, 1.88)"
+)]
+
 use super::Real;
 use core::arch::x86_64::*;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};

@@ -199,27 +199,27 @@ fn prepare_side(side: &super::SideSetup, integrator: Integrator) -> Result<SideP
 }
 
 /// Prepares one run, or the result that says why it cannot start (as [`super::run_pair`]).
-fn prepare(setup: &PairSetup, integrator: Integrator) -> Result<Prep, PairResult> {
+fn prepare(setup: &PairSetup, integrator: Integrator) -> Result<Prep, Box<PairResult>> {
     let (mut p, mut m) = match (
         prepare_side(&setup.prototype, integrator),
         prepare_side(&setup.model, integrator),
     ) {
         (Ok(p), Ok(m)) => (p, m),
-        (Err(e), _) => return Err(PairResult::invalid(format!("prototype: {e}"))),
-        (_, Err(e)) => return Err(PairResult::invalid(format!("model: {e}"))),
+        (Err(e), _) => return Err(Box::new(PairResult::invalid(format!("prototype: {e}")))),
+        (_, Err(e)) => return Err(Box::new(PairResult::invalid(format!("model: {e}")))),
     };
     if p.timing.steps != m.timing.steps {
-        return Err(PairResult::invalid(format!(
+        return Err(Box::new(PairResult::invalid(format!(
             "the model runs {} steps and the prototype {}: the model's duration and step must be \
              λ_t times the prototype's for samples to be homologous",
             m.timing.steps, p.timing.steps
-        )));
+        ))));
     }
     let f = &setup.factors;
     let fs = 1.0 / setup.prototype.scenario.control_period_s;
     if let Some(n) = &setup.noise {
         attach_noise(n, f, fs, &mut p, &mut m)
-            .map_err(|e| PairResult::invalid(format!("noise: {e}")))?;
+            .map_err(|e| Box::new(PairResult::invalid(format!("noise: {e}"))))?;
     }
     Ok(Prep {
         sides: [p, m],
@@ -409,10 +409,9 @@ impl<T: Real> Side<T> {
             }
         }
         let on = k >= self.timing.pulse_start_step && k < self.timing.pulse_end_step;
-        let mut w = [T::zero(); NW];
-        for a in 0..NW {
-            w[a] = self.control_wrench[a] + if on { self.pulse[a] } else { T::zero() };
-        }
+        let w: [T; NW] = core::array::from_fn(|a| {
+            self.control_wrench[a] + if on { self.pulse[a] } else { T::zero() }
+        });
         self.map.apply(&mut self.x, &w);
     }
 }
@@ -809,7 +808,7 @@ pub fn run_pair_with(setup: &PairSetup, integrator: Integrator) -> PairResult {
     }
     match prepare(setup, integrator) {
         Ok(p) => run_group::<f64>(vec![p]).pop().expect("one lane"),
-        Err(invalid) => invalid,
+        Err(invalid) => *invalid,
     }
 }
 
@@ -817,6 +816,9 @@ pub fn run_pair_with(setup: &PairSetup, integrator: Integrator) -> PairResult {
 pub fn run_pairs(setups: &[PairSetup], integrator: Integrator) -> Vec<PairResult> {
     run_pairs_with(setups, integrator, LaneWidth::detect()).expect("detected width is available")
 }
+
+/// Runs sharing one [`Prep::key`], with their input positions.
+type KeyedGroup = ([u64; 13], Vec<(usize, Prep)>);
 
 /// Runs every setup at `width`, or `None` when this CPU lacks it; results in input order.
 ///
@@ -835,14 +837,14 @@ pub fn run_pairs_with(
     }
     let lanes = width.lanes();
     let mut out: Vec<Option<PairResult>> = (0..setups.len()).map(|_| None).collect();
-    let mut groups: Vec<([u64; 13], Vec<(usize, Prep)>)> = Vec::new();
+    let mut groups: Vec<KeyedGroup> = Vec::new();
     for (i, s) in setups.iter().enumerate() {
         if is_physical(s) {
             out[i] = Some(super::run_pair_staged(s));
             continue;
         }
         match prepare(s, integrator) {
-            Err(invalid) => out[i] = Some(invalid),
+            Err(invalid) => out[i] = Some(*invalid),
             Ok(p) => {
                 let key = p.key();
                 match groups.iter_mut().find(|(k, _)| *k == key) {
@@ -860,11 +862,7 @@ pub fn run_pairs_with(
             let mut preps: Vec<Prep> = chunk.into_iter().map(|(_, p)| p).collect();
             while preps.len() < lanes {
                 // Preparing is deterministic, so a fresh copy runs the same, independently.
-                preps.push(
-                    prepare(&setups[ids[0]], integrator)
-                        .ok()
-                        .expect("prepared once"),
-                );
+                preps.push(prepare(&setups[ids[0]], integrator).expect("prepared once"));
             }
             for (i, r) in ids.iter().zip(dispatch(width, preps)) {
                 out[*i] = Some(r);
@@ -885,7 +883,7 @@ pub struct SteppingProbe {
 
 impl SteppingProbe {
     /// Sets the run up (this allocates), or says why it cannot start.
-    pub fn new(setup: &PairSetup, integrator: Integrator) -> Result<Self, PairResult> {
+    pub fn new(setup: &PairSetup, integrator: Integrator) -> Result<Self, Box<PairResult>> {
         let p = prepare(setup, integrator)?;
         Ok(Self {
             group: Group::new(vec![p]),
