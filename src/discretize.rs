@@ -19,7 +19,7 @@
 //! ```
 //! with nalgebra's scaling-and-squaring Padé exponential.
 //!
-//! Both maps are block diagonal in the coordinate/velocity pairs b = (x[b], x[b + NQ]): the
+//! Both maps are block diagonal in the coordinate/velocity pairs b = (`x[b]`, `x[b + NQ]`): the
 //! platform axes are double integrators driven by their own wrench component, and each test
 //! mass is an oscillator driven by the platform's acceleration, never by its position.
 //! [`StepMap`] stores only those 2×2 blocks (and their 2×3 input columns), which is what the
@@ -177,7 +177,7 @@ impl LinearMap {
 /// the platform's acceleration (eq. 7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepMap<T> {
-    /// Φ_b of pair b = (x[b], x[b + NQ]), row-major: [Φ_qq, Φ_qv, Φ_vq, Φ_vv].
+    /// Φ_b of pair b = (`x[b]`, `x[b + NQ]`), row-major: [Φ_qq, Φ_qv, Φ_vq, Φ_vv].
     pub phi: [[T; 4]; NQ],
     /// Γ of platform pair b for w_b: [Γ_q, Γ_v].
     pub gamma_platform: [[T; 2]; 3],

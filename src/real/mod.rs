@@ -10,7 +10,7 @@
 //! Rust never contracts `a * b + c` into an FMA on its own (there is no fast-math), so this
 //! holds even inside `#[target_feature(enable = "avx512f")]` code; `tests/lanes.rs` checks it.
 //!
-//! The SIMD lane types live in [`simd`] and are crate-private: their operations are only
+//! The SIMD lane types live in `real::simd` and are crate-private: their operations are only
 //! sound on a CPU with the instruction set they use, so only code that has checked
 //! `is_x86_feature_detected!` may create them ([`crate::sim::lanes`] does).
 

@@ -2,8 +2,8 @@
 //!
 //! A lane is one paired run; a lane value ([`Real`]) holds the same quantity of `T::LANES`
 //! runs, each with its own parameters (plant, gains, allocator, scale factors), noise
-//! streams and status. The kernel ([`Group`]) is written once over `T`: `T = f64` is the
-//! scalar path, and the SIMD types of [`crate::real::simd`] run 4 (AVX2) or 8 (AVX-512)
+//! streams and status. The kernel (`Group`) is written once over `T`: `T = f64` is the
+//! scalar path, and the SIMD types of `real::simd` run 4 (AVX2) or 8 (AVX-512)
 //! runs per instruction. Every lane performs the operations of the scalar path in the same
 //! order, so lane k's result is bit for bit the result of that run computed alone
 //! (`tests/lanes.rs`).
