@@ -7,6 +7,7 @@ pub mod campaign;
 pub mod controller;
 pub mod dataset;
 pub mod dimensions;
+pub mod discretize;
 pub mod golden;
 pub mod merge;
 pub mod metrics;

@@ -197,3 +197,31 @@ fn saturation_is_recorded_and_scales_with_the_laws() {
         assert!(r.metrics[5].peak_model <= p.max_thrust_n.unwrap() * (1.0 + 1e-12));
     }
 }
+
+/// `[sim] integrator = "exact"` through the campaign file: the zero-order-hold
+/// discretisation keeps both groups at round-off similarity. (Its agreement with RK4 at the
+/// control instants, to 1e-12 of the peak, is `tests/lanes.rs`.)
+#[test]
+fn the_exact_integrator_is_selectable_and_keeps_similarity() {
+    let text = PAPER.replace("step_s = 0.01", "step_s = 0.01\nintegrator = \"exact\"");
+    let exact = Campaign::from_toml(&text, "paper-exact.toml").unwrap();
+    for id in 0..2 {
+        let a = dfsim::sim::batch::run_block(&exact, &[id], None)
+            .remove(0)
+            .result;
+        assert_eq!(a.status, Status::Ok, "{:?}", a.message);
+        // Metrics at the control instants: 1000 samples of 100 s at Ts' = 0.1 s.
+        for (ch, m) in Channel::ALL.iter().zip(&a.metrics) {
+            assert!(
+                m.nrmse <= 1e-9,
+                "run {id} nrmse_{} = {:e}",
+                ch.name(),
+                m.nrmse
+            );
+            assert!(m.peak_prototype > 0.0);
+        }
+    }
+    let bad = PAPER.replace("step_s = 0.01", "step_s = 0.01\nintegrator = \"euler\"");
+    let e = Campaign::from_toml(&bad, "bad.toml").unwrap_err();
+    assert!(e.message.contains("'rk4' or 'exact'"), "{e}");
+}

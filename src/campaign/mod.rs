@@ -107,6 +107,8 @@ pub struct Campaign {
     pub run_time_limit: Option<Duration>,
     /// Record trajectories, and how often.
     pub recording: Option<Recording>,
+    /// How the ideal plant is advanced (`[sim] integrator`).
+    pub integrator: crate::discretize::Integrator,
     /// Noise sources and spectral metrics, when the campaign declares `[noise]`.
     pub noise: Option<Arc<NoiseConfig>>,
     base: Params,
@@ -897,6 +899,19 @@ impl Campaign {
             None => 1,
         };
         // The overrides are part of the source: a run set differs with them.
+        let integrator = match &spec.sim.integrator {
+            None => crate::discretize::Integrator::Rk4,
+            Some(name) => match name.get_ref().as_str() {
+                "rk4" => crate::discretize::Integrator::Rk4,
+                "exact" => crate::discretize::Integrator::Exact,
+                other => {
+                    return Err(loc.error(
+                        span(name),
+                        format!("[sim] integrator is 'rk4' or 'exact', not '{other}'"),
+                    ));
+                }
+            },
+        };
         let mut hasher = Sha256::new();
         hasher.update(text.as_bytes());
         for (p, v) in overrides {
@@ -914,6 +929,7 @@ impl Campaign {
             source_hash,
             run_time_limit,
             recording: output.trajectories.then_some(Recording { every }),
+            integrator,
             noise,
             base,
             axes,

@@ -268,6 +268,12 @@ pub struct SimSpec {
     #[serde(default)]
     #[schemars(with = "Option<f64>")]
     pub divergence_bound: Option<Spanned<f64>>,
+    /// `rk4` (default: classical RK4 at `step_s`, metrics at every step) or `exact`
+    /// (zero-order-hold discretisation over each control period, metrics at the control
+    /// instants; the ideal model only).
+    #[serde(default)]
+    #[schemars(with = "Option<String>")]
+    pub integrator: Option<Spanned<String>>,
 }
 
 /// `[model]`: explicit model-side values. Each one breaks the similarity the laws would

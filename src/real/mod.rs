@@ -7,6 +7,15 @@
 //!
 //! Policy: no fused multiply-add anywhere in the generic code, so that a lane type and the
 //! scalar path perform the same IEEE operations in the same order and agree bit for bit.
+//! Rust never contracts `a * b + c` into an FMA on its own (there is no fast-math), so this
+//! holds even inside `#[target_feature(enable = "avx512f")]` code; `tests/lanes.rs` checks it.
+//!
+//! The SIMD lane types live in `real::simd` and are crate-private: their operations are only
+//! sound on a CPU with the instruction set they use, so only code that has checked
+//! `is_x86_feature_detected!` may create them ([`crate::sim::lanes`] does).
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod simd;
 
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -37,6 +46,15 @@ pub trait Real:
     fn min(self, other: Self) -> Self;
     /// Lane-wise square root.
     fn sqrt(self) -> Self;
+    /// Lane-wise running maximum `if x > self { x } else { self }`, one `maxpd` per lane.
+    ///
+    /// Equal to `self.max(x)` whenever `self` is not NaN, which holds for an accumulator that
+    /// starts at 0 and only ever takes this result (a NaN `x` leaves it unchanged). It exists
+    /// because `max` must fix up a NaN `self` and costs three instructions per lane type.
+    #[inline(always)]
+    fn max_acc(self, x: Self) -> Self {
+        x.select_gt(self, x, self)
+    }
     /// Lane-wise `if self > other { a } else { b }`.
     fn select_gt(self, other: Self, a: Self, b: Self) -> Self;
     /// True when every lane is finite.
@@ -45,6 +63,16 @@ pub trait Real:
     fn lane(self, i: usize) -> f64;
     /// Number of lanes.
     const LANES: usize;
+    /// Lane `i` set to `f(i)`, for `i` in `0..LANES`: how per-run parameters become one lane
+    /// value.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// Writes lane `i` into `out[i]`; `out` must hold at least `LANES` values.
+    #[inline(always)]
+    fn write_lanes(self, out: &mut [f64]) {
+        for (i, o) in out[..Self::LANES].iter_mut().enumerate() {
+            *o = self.lane(i);
+        }
+    }
 
     /// Zero in every lane.
     #[inline(always)]
@@ -77,6 +105,10 @@ impl Real for f64 {
         f64::min(self, other)
     }
     #[inline(always)]
+    fn max_acc(self, x: Self) -> Self {
+        if x > self { x } else { self }
+    }
+    #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
     }
@@ -91,6 +123,14 @@ impl Real for f64 {
     #[inline(always)]
     fn lane(self, _i: usize) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        f(0)
+    }
+    #[inline(always)]
+    fn write_lanes(self, out: &mut [f64]) {
+        out[0] = self;
     }
 }
 

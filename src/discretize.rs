@@ -1,0 +1,381 @@
+//! Discrete-time maps of the ideal plant with the input held: the folded RK4 step and the
+//! exact zero-order-hold discretisation.
+//!
+//! The ideal plant of eqs. (5)/(7) and (14)/(16) is linear, ẋ = A x + B w, with w the
+//! platform wrench (F_x, F_y, T_z) (the test-mass forces f_i are zero in displacement mode,
+//! the only mode the paired loop runs). Over a step of length h with w held, both
+//! integrators are therefore the affine map
+//! ```text
+//! x ← Φ x + Γ w
+//! RK4:   Φ = I + hA + (hA)²/2 + (hA)³/6 + (hA)⁴/24,   Γ = h (I + hA/2 + (hA)²/6 + (hA)³/24) B
+//! exact: Φ = e^{A h},                                 Γ = ∫₀^h e^{A s} ds B
+//! ```
+//! [`LinearMap::rk4`] obtains the RK4 map by applying [`Plant::rk4_step`] itself to the unit
+//! vectors (the step is linear in (x, w), so its columns are the map), which folds the same
+//! integrator once per parameter set; only the rounding differs from stage-by-stage RK4.
+//! [`LinearMap::exact`] exponentiates the augmented matrix, the standard identity
+//! ```text
+//! exp( [A B; 0 0] h ) = [Φ Γ; 0 I]
+//! ```
+//! with nalgebra's scaling-and-squaring Padé exponential.
+//!
+//! Both maps are block diagonal in the coordinate/velocity pairs b = (`x[b]`, `x[b + NQ]`): the
+//! platform axes are double integrators driven by their own wrench component, and each test
+//! mass is an oscillator driven by the platform's acceleration, never by its position.
+//! [`StepMap`] stores only those 2×2 blocks (and their 2×3 input columns), which is what the
+//! lane kernel applies per step: 30 products instead of 130 for the dense map.
+//! This module computes once per parameter set; it does no I/O and knows nothing of runs.
+
+use crate::plant::{Input, NQ, NX, Plant, idx};
+use crate::real::Real;
+use nalgebra::{DMatrix, SMatrix};
+
+/// Number of held inputs: the platform wrench (F_x, F_y, T_z).
+pub const NW: usize = 3;
+
+/// How the plant is advanced between samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Integrator {
+    /// Classical RK4 at the scenario's step, folded into one linear map per parameter set;
+    /// metrics at every step.
+    #[default]
+    Rk4,
+    /// Exact zero-order-hold discretisation over one control period; metrics at the
+    /// control instants. Needs the duration and the pulse edges on control instants.
+    Exact,
+}
+
+impl Integrator {
+    /// The name used in configuration (`"rk4"`, `"exact"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Integrator::Rk4 => "rk4",
+            Integrator::Exact => "exact",
+        }
+    }
+}
+
+/// The dense affine map x ← Φ x + Γ w of one held step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearMap {
+    /// Φ (10 × 10).
+    pub phi: SMatrix<f64, NX, NX>,
+    /// Γ (10 × 3), columns (F_x, F_y, T_z).
+    pub gamma: SMatrix<f64, NX, NW>,
+}
+
+/// Unit wrench input along `k`.
+fn unit_input(k: usize) -> Input<f64> {
+    let mut u = Input::zero();
+    u.wrench[k] = 1.0;
+    u
+}
+
+impl LinearMap {
+    /// A and B of ẋ = A x + B w, read off [`Plant::derivative`] on the unit vectors.
+    pub fn continuous(plant: &Plant<f64>) -> (SMatrix<f64, NX, NX>, SMatrix<f64, NX, NW>) {
+        let mut a = SMatrix::<f64, NX, NX>::zeros();
+        let mut b = SMatrix::<f64, NX, NW>::zeros();
+        let mut dx = [0.0; NX];
+        for j in 0..NX {
+            let mut e = [0.0; NX];
+            e[j] = 1.0;
+            plant.derivative(&e, &Input::zero(), &mut dx);
+            a.set_column(j, &SMatrix::from(dx));
+        }
+        for k in 0..NW {
+            plant.derivative(&[0.0; NX], &unit_input(k), &mut dx);
+            b.set_column(k, &SMatrix::from(dx));
+        }
+        (a, b)
+    }
+
+    /// The RK4 step of length `h_s` (s) as a map: columns are `rk4_step` of unit vectors.
+    pub fn rk4(plant: &Plant<f64>, h_s: f64) -> Self {
+        let mut phi = SMatrix::<f64, NX, NX>::zeros();
+        let mut gamma = SMatrix::<f64, NX, NW>::zeros();
+        for j in 0..NX {
+            let mut x = [0.0; NX];
+            x[j] = 1.0;
+            plant.rk4_step(&mut x, &Input::zero(), h_s);
+            phi.set_column(j, &SMatrix::from(x));
+        }
+        for k in 0..NW {
+            let mut x = [0.0; NX];
+            plant.rk4_step(&mut x, &unit_input(k), h_s);
+            gamma.set_column(k, &SMatrix::from(x));
+        }
+        Self { phi, gamma }
+    }
+
+    /// The exact zero-order-hold map over `h_s` (s): exp([A B; 0 0] h) = [Φ Γ; 0 I].
+    pub fn exact(plant: &Plant<f64>, h_s: f64) -> Self {
+        let (a, b) = Self::continuous(plant);
+        let n = NX + NW;
+        let mut m = DMatrix::<f64>::zeros(n, n);
+        m.view_mut((0, 0), (NX, NX)).copy_from(&(a * h_s));
+        m.view_mut((0, NX), (NX, NW)).copy_from(&(b * h_s));
+        let e = m.exp();
+        Self {
+            phi: e.fixed_view::<NX, NX>(0, 0).into_owned(),
+            gamma: e.fixed_view::<NX, NW>(0, NX).into_owned(),
+        }
+    }
+
+    /// Applies the map once: Φ x + Γ w (dense, for tests and reference).
+    pub fn apply(&self, x: &[f64; NX], w: &[f64; NW]) -> [f64; NX] {
+        let y = self.phi * SMatrix::from(*x) + self.gamma * SMatrix::from(*w);
+        y.into()
+    }
+
+    /// The block form, or `None` when the map does not have the ideal plant's structure:
+    /// Φ coupling coordinate pairs, or a platform axis driven by another axis's wrench.
+    ///
+    /// Those entries are exact zeros in both maps: every product that could fill them has
+    /// a zero factor, in RK4's stages as in the Padé products and LU solve.
+    pub fn blocks(&self) -> Option<StepMap<f64>> {
+        for r in 0..NX {
+            for c in 0..NX {
+                if r % NQ != c % NQ && self.phi[(r, c)] != 0.0 {
+                    return None;
+                }
+            }
+            let b = r % NQ;
+            if b < NW && (0..NW).any(|k| k != b && self.gamma[(r, k)] != 0.0) {
+                return None;
+            }
+        }
+        Some(StepMap {
+            phi: core::array::from_fn(|b| {
+                [
+                    self.phi[(b, b)],
+                    self.phi[(b, b + NQ)],
+                    self.phi[(b + NQ, b)],
+                    self.phi[(b + NQ, b + NQ)],
+                ]
+            }),
+            gamma_platform: core::array::from_fn(|b| [self.gamma[(b, b)], self.gamma[(b + NQ, b)]]),
+            gamma_tm: core::array::from_fn(|i| {
+                let b = idx::X1 + i;
+                [
+                    self.gamma[(b, 0)],
+                    self.gamma[(b, 1)],
+                    self.gamma[(b, 2)],
+                    self.gamma[(b + NQ, 0)],
+                    self.gamma[(b + NQ, 1)],
+                    self.gamma[(b + NQ, 2)],
+                ]
+            }),
+        })
+    }
+}
+
+/// The block-diagonal map x ← Φ x + Γ w, per coordinate/velocity pair, over a lane type.
+///
+/// Pairs 0..3 are the platform axes (x, y, φ), each driven by its own wrench component only
+/// (eq. 5: ẍ = F_x/M, ...); pairs 3 and 4 are the test masses, driven by all three through
+/// the platform's acceleration (eq. 7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepMap<T> {
+    /// Φ_b of pair b = (`x[b]`, `x[b + NQ]`), row-major: [Φ_qq, Φ_qv, Φ_vq, Φ_vv].
+    pub phi: [[T; 4]; NQ],
+    /// Γ of platform pair b for w_b: [Γ_q, Γ_v].
+    pub gamma_platform: [[T; 2]; 3],
+    /// Γ of test-mass pair i, row-major 2 × 3: [Γ_q,Fx, Γ_q,Fy, Γ_q,Tz, Γ_v,Fx, Γ_v,Fy, Γ_v,Tz].
+    pub gamma_tm: [[T; 6]; 2],
+}
+
+impl StepMap<f64> {
+    /// The exact zero-order-hold map over `h_s` (s), block by block: for each pair b,
+    /// exp([A_b B_b; 0 0] h) = [Φ_b Γ_b; 0 I] with the 2 × 2 block A_b and its 2 × 3 inputs
+    /// B_b. Five 5 × 5 exponentials instead of one 13 × 13 ([`LinearMap::exact`], the
+    /// reference); `None` when A couples pairs (not the ideal plant).
+    pub fn exact(plant: &Plant<f64>, h_s: f64) -> Option<Self> {
+        let (a, b) = LinearMap::continuous(plant);
+        let mut phi = SMatrix::<f64, NX, NX>::zeros();
+        let mut gamma = SMatrix::<f64, NX, NW>::zeros();
+        for r in 0..NX {
+            for c in 0..NX {
+                if r % NQ != c % NQ && a[(r, c)] != 0.0 {
+                    return None;
+                }
+            }
+        }
+        for blk in 0..NQ {
+            let rows = [blk, blk + NQ];
+            let mut m = SMatrix::<f64, 5, 5>::zeros();
+            for (i, &r) in rows.iter().enumerate() {
+                for (j, &c) in rows.iter().enumerate() {
+                    m[(i, j)] = a[(r, c)] * h_s;
+                }
+                for k in 0..NW {
+                    m[(i, 2 + k)] = b[(r, k)] * h_s;
+                }
+            }
+            let e = m.exp();
+            for (i, &r) in rows.iter().enumerate() {
+                for (j, &c) in rows.iter().enumerate() {
+                    phi[(r, c)] = e[(i, j)];
+                }
+                for k in 0..NW {
+                    gamma[(r, k)] = e[(i, 2 + k)];
+                }
+            }
+        }
+        LinearMap { phi, gamma }.blocks()
+    }
+}
+
+impl<T: Real> StepMap<T> {
+    /// Lane `l` holds `maps[l]`: each run in a lane keeps its own parameters.
+    ///
+    /// # Panics
+    /// If `maps.len()` is not `T::LANES`.
+    pub fn from_lanes(maps: &[StepMap<f64>]) -> Self {
+        assert_eq!(maps.len(), T::LANES, "one map per lane");
+        Self {
+            phi: core::array::from_fn(|b| {
+                core::array::from_fn(|i| T::from_fn(|l| maps[l].phi[b][i]))
+            }),
+            gamma_platform: core::array::from_fn(|b| {
+                core::array::from_fn(|i| T::from_fn(|l| maps[l].gamma_platform[b][i]))
+            }),
+            gamma_tm: core::array::from_fn(|b| {
+                core::array::from_fn(|i| T::from_fn(|l| maps[l].gamma_tm[b][i]))
+            }),
+        }
+    }
+
+    /// One held step: per pair b, (q, v) ← Φ_b (q, v) + Γ_b w.
+    ///
+    /// The order of operations is fixed here, so a lane and a scalar run round alike.
+    #[inline(always)]
+    pub fn apply(&self, x: &mut [T; NX], w: &[T; NW]) {
+        for b in 0..3 {
+            let (q, v) = (x[b], x[b + NQ]);
+            let p = &self.phi[b];
+            let g = &self.gamma_platform[b];
+            x[b] = p[0] * q + p[1] * v + g[0] * w[b];
+            x[b + NQ] = p[2] * q + p[3] * v + g[1] * w[b];
+        }
+        for i in 0..2 {
+            let b = idx::X1 + i;
+            let (q, v) = (x[b], x[b + NQ]);
+            let p = &self.phi[b];
+            let g = &self.gamma_tm[i];
+            x[b] = p[0] * q + p[1] * v + (g[0] * w[0] + g[1] * w[1] + g[2] * w[2]);
+            x[b + NQ] = p[2] * q + p[3] * v + (g[3] * w[0] + g[4] * w[1] + g[5] * w[2]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::TestMass;
+
+    fn plant() -> Plant<f64> {
+        let tm = |x: f64, y: f64, ang: f64| TestMass {
+            stiffness_per_s2: -1.5e-4,
+            mass_kg: 1.45,
+            x_m: x,
+            y_m: y,
+            cos_axis: ang.cos(),
+            sin_axis: ang.sin(),
+        };
+        Plant {
+            mass_kg: 500.0,
+            inertia_kg_m2: 640.0,
+            test_masses: [tm(0.8, 0.2, 0.5), tm(0.8, -0.2, -0.5)],
+        }
+    }
+
+    /// The folded map is the RK4 step: it agrees with stage-by-stage RK4 to round-off.
+    #[test]
+    fn folded_rk4_is_the_rk4_step() {
+        let p = plant();
+        let map = LinearMap::rk4(&p, 0.01);
+        let blocks = map.blocks().expect("ideal plant is block diagonal");
+        let x0 = [
+            1e-6, -2e-6, 3e-7, 4e-6, -5e-6, 1e-7, 2e-7, -3e-8, 4e-7, 5e-7,
+        ];
+        let w = [1e-4, -2e-4, 3e-4];
+        let mut staged = x0;
+        p.rk4_step(
+            &mut staged,
+            &Input {
+                wrench: w,
+                tm_force_n: [0.0; 2],
+            },
+            0.01,
+        );
+        let mut folded = x0;
+        blocks.apply(&mut folded, &w);
+        let dense = map.apply(&x0, &w);
+        for j in 0..NX {
+            let tol = 1e-15 * staged[j].abs().max(1e-7);
+            assert!((folded[j] - staged[j]).abs() <= tol, "{j}");
+            assert!((dense[j] - staged[j]).abs() <= tol, "{j}");
+        }
+    }
+
+    /// The platform axes are double integrators: e^{Ah} = [1 h; 0 1], Γ = (h²/2, h)/M.
+    #[test]
+    fn exact_map_of_a_double_integrator_is_closed_form() {
+        let p = plant();
+        let h = 0.1;
+        let m = LinearMap::exact(&p, h).blocks().unwrap();
+        let b = m.phi[idx::X];
+        assert!((b[0] - 1.0).abs() < 1e-15 && (b[1] - h).abs() < 1e-16);
+        assert!(b[2].abs() < 1e-18 && (b[3] - 1.0).abs() < 1e-15);
+        let g = m.gamma_platform[idx::X];
+        assert!((g[0] - h * h / 2.0 / 500.0).abs() < 1e-19);
+        assert!((g[1] - h / 500.0).abs() < 1e-18);
+    }
+
+    /// The block-wise exponential is the dense one.
+    #[test]
+    fn blockwise_exact_map_matches_the_dense_exponential() {
+        let p = plant();
+        let dense = LinearMap::exact(&p, 0.1).blocks().unwrap();
+        let blocks = StepMap::exact(&p, 0.1).unwrap();
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-15 * a.abs().max(b.abs()).max(1e-300);
+        for b in 0..NQ {
+            for i in 0..4 {
+                assert!(close(dense.phi[b][i], blocks.phi[b][i]), "phi {b} {i}");
+            }
+        }
+        for i in 0..2 {
+            for k in 0..6 {
+                assert!(
+                    close(dense.gamma_tm[i][k], blocks.gamma_tm[i][k]),
+                    "gamma {i} {k}"
+                );
+            }
+        }
+    }
+
+    /// An unstable test mass (K < 0) alone: e^{Ah} = [cosh ωh, sinh ωh/ω; ω sinh ωh, cosh ωh].
+    #[test]
+    fn exact_map_of_the_test_mass_is_hyperbolic() {
+        let p = plant();
+        let h = 0.1;
+        let w = 1.5e-4_f64.sqrt();
+        let b = LinearMap::exact(&p, h).blocks().unwrap().phi[idx::X1];
+        let expect = [
+            (w * h).cosh(),
+            (w * h).sinh() / w,
+            w * (w * h).sinh(),
+            (w * h).cosh(),
+        ];
+        for i in 0..4 {
+            // A few ulp: the Padé approximant against libm's cosh/sinh.
+            assert!(
+                (b[i] - expect[i]).abs() <= 4.0 * f64::EPSILON * expect[i].abs(),
+                "{i}: {} vs {}",
+                b[i],
+                expect[i]
+            );
+        }
+    }
+}
