@@ -32,7 +32,7 @@ use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
 use crate::discretize::{Integrator, LinearMap, NW, StepMap};
 use crate::metrics::{ChannelMetrics, noise_metrics};
-use crate::noise::{Channel as NoiseChannel, NoisePair, NoiseScaling, NoiseSource, SourceId};
+use crate::noise::NoiseSource;
 use crate::plant::{NX, idx};
 use crate::real::Real;
 use crate::scenario::{Scenario, Timing};
@@ -239,8 +239,7 @@ fn prepare(setup: &PairSetup, integrator: Integrator) -> Result<Prep, Box<PairRe
     })
 }
 
-/// Both sides' noise sources, each from (campaign seed, noise seed, source id) and scaled by
-/// its quantity's λ: thrusts by λ_F, x_i by λ_x1, φ by 1 (as `run_pair`).
+/// Both sides' noise sources ([`super::noise_sources`]), attached to the lane preparations.
 fn attach_noise(
     n: &super::NoiseSetup,
     f: &crate::scaling::Factors,
@@ -248,39 +247,9 @@ fn attach_noise(
     p: &mut SidePrep,
     m: &mut SidePrep,
 ) -> Result<(), crate::noise::NoiseError> {
-    let pair = |spec, lambda_q, source| {
-        NoisePair::new(
-            spec,
-            fs,
-            NoiseScaling::new(lambda_q, f.time())?,
-            n.pairing,
-            n.campaign_seed,
-            n.noise_seed,
-            source,
-        )
-    };
-    let decl = &n.config.decl;
-    if let Some(spec) = &decl.thrust {
-        for j in 0..p.allocator.thruster_count() {
-            let np = pair(spec, f.force(), SourceId::Thrust(j as u16))?;
-            p.thrust_noise.push(np.prototype);
-            m.thrust_noise.push(np.model);
-        }
-    }
-    for (i, (spec, ch, lambda)) in [
-        (&decl.x1, NoiseChannel::X1, f.tm_length()),
-        (&decl.x2, NoiseChannel::X2, f.tm_length()),
-        (&decl.phi, NoiseChannel::Phi, f.angle()),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        if let Some(spec) = spec {
-            let np = pair(spec, lambda, SourceId::Sensor(ch))?;
-            p.sensor_noise[i] = Some(np.prototype);
-            m.sensor_noise[i] = Some(np.model);
-        }
-    }
+    let (np, nm) = super::noise_sources(n, f, fs, p.allocator.thruster_count())?;
+    (p.thrust_noise, p.sensor_noise) = (np.thrust, np.sensor);
+    (m.thrust_noise, m.sensor_noise) = (nm.thrust, nm.sensor);
     Ok(())
 }
 

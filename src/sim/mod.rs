@@ -462,16 +462,21 @@ pub fn run_pair_staged(setup: &PairSetup) -> PairResult {
     }
 }
 
-/// Builds both sides' noise sources for one run, each from (campaign seed, noise seed,
-/// source id) and scaled by its quantity's λ: thrusts by λ_F, x_i by λ_x1, φ by 1.
-fn attach_noise(
+/// One side's noise sources: one per thruster, and the sensors (x1, x2, φ).
+pub(crate) struct SideNoise {
+    pub(crate) thrust: Vec<NoiseSource>,
+    pub(crate) sensor: [Option<NoiseSource>; 3],
+}
+
+/// Both sides' noise sources for one run (prototype, model), each from (campaign seed,
+/// noise seed, source id) and scaled by its quantity's λ: thrusts by λ_F, x_i by λ_x1,
+/// φ by 1. `fs` is the prototype's noise rate, 1/Ts'.
+pub(crate) fn noise_sources(
     n: &NoiseSetup,
     f: &Factors,
-    prototype: &Scenario,
-    p: &mut Runner,
-    m: &mut Runner,
-) -> Result<(), crate::noise::NoiseError> {
-    let fs = 1.0 / prototype.control_period_s;
+    fs: f64,
+    thrusters: usize,
+) -> Result<(SideNoise, SideNoise), crate::noise::NoiseError> {
     let pair = |spec, lambda_q, source| {
         NoisePair::new(
             spec,
@@ -483,12 +488,17 @@ fn attach_noise(
             source,
         )
     };
+    let empty = || SideNoise {
+        thrust: Vec::new(),
+        sensor: [None, None, None],
+    };
+    let (mut p, mut m) = (empty(), empty());
     let decl = &n.config.decl;
     if let Some(spec) = &decl.thrust {
-        for j in 0..p.thrust.len() {
+        for j in 0..thrusters {
             let np = pair(spec, f.force(), SourceId::Thrust(j as u16))?;
-            p.thrust_noise.push(np.prototype);
-            m.thrust_noise.push(np.model);
+            p.thrust.push(np.prototype);
+            m.thrust.push(np.model);
         }
     }
     for (i, (spec, ch, lambda)) in [
@@ -501,10 +511,25 @@ fn attach_noise(
     {
         if let Some(spec) = spec {
             let np = pair(spec, lambda, SourceId::Sensor(ch))?;
-            p.sensor_noise[i] = Some(np.prototype);
-            m.sensor_noise[i] = Some(np.model);
+            p.sensor[i] = Some(np.prototype);
+            m.sensor[i] = Some(np.model);
         }
     }
+    Ok((p, m))
+}
+
+/// Attaches one run's noise sources to both runners and turns on the control-instant
+/// samples the spectral metrics need.
+fn attach_noise(
+    n: &NoiseSetup,
+    f: &Factors,
+    prototype: &Scenario,
+    p: &mut Runner,
+    m: &mut Runner,
+) -> Result<(), crate::noise::NoiseError> {
+    let (np, nm) = noise_sources(n, f, 1.0 / prototype.control_period_s, p.thrust.len())?;
+    (p.thrust_noise, p.sensor_noise) = (np.thrust, np.sensor);
+    (m.thrust_noise, m.sensor_noise) = (nm.thrust, nm.sensor);
     let n_ctrl = p.timing.steps.div_ceil(p.timing.steps_per_control) as usize;
     for r in [p, m] {
         r.record_samples = true;
