@@ -255,9 +255,7 @@ fn load_with(path: &Path, set: &[(String, String)]) -> Result<Campaign> {
 
 /// An error that means the input or the environment is unusable (exit status 2).
 fn load(path: &Path) -> Result<Campaign> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read campaign file {}", path.display()))?;
-    Ok(Campaign::from_toml(&text, &path.display().to_string())?)
+    load_with(path, &[])
 }
 
 fn utc_now() -> String {
@@ -770,9 +768,7 @@ fn plan(
     out: Option<&Path>,
 ) -> Result<ExitCode> {
     use dfsim::campaign::plan;
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read campaign file {}", path.display()))?;
-    let c = Campaign::from_toml_with_overrides(&text, &path.display().to_string(), set)?;
+    let c = load_with(path, set)?;
     match (format, out) {
         ("csv", None) => {
             let mut w = std::io::BufWriter::new(std::io::stdout().lock());
