@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
-PART = re.compile(r"^part-\d{5,}\.parquet$")
+PART = re.compile(r"^part-\d{5,}(-\d{5,})?\.parquet$")
 ID = "run_id"
 
 
