@@ -272,22 +272,9 @@ impl<T: Real> StepMap<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plant::TestMass;
 
     fn plant() -> Plant<f64> {
-        let tm = |x: f64, y: f64, ang: f64| TestMass {
-            stiffness_per_s2: -1.5e-4,
-            mass_kg: 1.45,
-            x_m: x,
-            y_m: y,
-            cos_axis: ang.cos(),
-            sin_axis: ang.sin(),
-        };
-        Plant {
-            mass_kg: 500.0,
-            inertia_kg_m2: 640.0,
-            test_masses: [tm(0.8, 0.2, 0.5), tm(0.8, -0.2, -0.5)],
-        }
+        crate::plant::reference::paper_prototype()
     }
 
     /// The folded map is the RK4 step: it agrees with stage-by-stage RK4 to round-off.

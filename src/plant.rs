@@ -177,24 +177,39 @@ pub fn design_condition_50(p: &Pendulum) -> f64 {
     p.mass_kg * p.com_distance_m * p.monitor_distance_m / p.shaft_inertia_kg_m2
 }
 
+/// Reference plants with known parameters, shared by tests and benches.
+pub mod reference {
+    use super::{Plant, TestMass};
+
+    /// The paper's prototype (Tables 3 and 4: M' = 500 kg, I'_z = 640 kg·m², m' = 1.45 kg,
+    /// K' = −1.5e-4 s⁻²) with the test-mass layout of `campaigns/paper.toml`: (0.8, ±0.2) m,
+    /// sensitive axes at ±30°.
+    pub fn paper_prototype() -> Plant<f64> {
+        let tm = |x: f64, y: f64, deg: f64| {
+            let a = deg.to_radians();
+            TestMass {
+                stiffness_per_s2: -1.5e-4,
+                mass_kg: 1.45,
+                x_m: x,
+                y_m: y,
+                cos_axis: a.cos(),
+                sin_axis: a.sin(),
+            }
+        };
+        Plant {
+            mass_kg: 500.0,
+            inertia_kg_m2: 640.0,
+            test_masses: [tm(0.8, 0.2, 30.0), tm(0.8, -0.2, -30.0)],
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn plant() -> Plant<f64> {
-        let tm = |x: f64, y: f64, ang: f64| TestMass {
-            stiffness_per_s2: -1.5e-4,
-            mass_kg: 1.45,
-            x_m: x,
-            y_m: y,
-            cos_axis: ang.cos(),
-            sin_axis: ang.sin(),
-        };
-        Plant {
-            mass_kg: 500.0,
-            inertia_kg_m2: 640.0,
-            test_masses: [tm(0.6, 0.35, 0.5), tm(0.6, -0.35, -0.5)],
-        }
+        reference::paper_prototype()
     }
 
     /// A free test mass (K = 0) stays inertially at rest while the satellite accelerates, so
