@@ -289,9 +289,37 @@ impl<T: Real> NoiseGenerator<T> {
         }
     }
 
+    /// One generator advancing a scalar generator per lane: lane `l` computes exactly what
+    /// `lanes[l]` would (the same operations in the same order), from its state.
+    ///
+    /// # Panics
+    /// If `lanes` does not hold `T::LANES` generators with the same number of sections.
+    pub fn from_lanes(lanes: &[NoiseGenerator<f64>]) -> Self {
+        assert_eq!(lanes.len(), T::LANES, "one generator per lane");
+        let n = lanes[0].coef.len();
+        assert!(
+            lanes.iter().all(|g| g.coef.len() == n),
+            "lanes of one noise source must have the same number of sections"
+        );
+        NoiseGenerator {
+            coef: (0..n)
+                .map(|j| core::array::from_fn(|c| T::from_fn(|l| lanes[l].coef[j][c])))
+                .collect(),
+            state: (0..n)
+                .map(|j| core::array::from_fn(|c| T::from_fn(|l| lanes[l].state[j][c])))
+                .collect(),
+            gain: T::from_fn(|l| lanes[l].gain),
+        }
+    }
+
+    /// The number of sections of the cascade.
+    pub fn sections(&self) -> usize {
+        self.coef.len()
+    }
+
     /// Advances one sample: `white` is a draw of N(0, 1), the result is in the source's
     /// units.
-    #[inline]
+    #[inline(always)] // so that a lane type inherits the caller's instruction set
     pub fn next(&mut self, white: T) -> T {
         let mut x = white;
         for (c, s) in self.coef.iter().zip(self.state.iter_mut()) {

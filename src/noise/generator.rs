@@ -254,6 +254,17 @@ impl NoiseSource {
         }
     }
 
+    /// The stream and the generator, for code that advances lanes of sources with one
+    /// [`NoiseGenerator`] of a vector type and draws each lane with [`standard_normal`].
+    pub fn into_parts(self) -> (ChaCha8Rng, NoiseGenerator<f64>) {
+        (self.rng, self.generator)
+    }
+
+    /// The number of sections of the shaping filter.
+    pub fn sections(&self) -> usize {
+        self.generator.sections()
+    }
+
     /// The white standard deviation `σ = A·√(fs/2)` feeding the filter.
     pub fn sigma(&self) -> f64 {
         self.sigma

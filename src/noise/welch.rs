@@ -45,38 +45,95 @@ pub fn welch_asd(x: &[f64], fs: f64, segment_len: usize) -> (Vec<f64>, Vec<f64>)
         "welch_asd: {} samples do not fill one segment of {n}",
         x.len()
     );
-    let window: Vec<f64> = (0..n)
-        .map(|i| {
-            let s = (core::f64::consts::PI * i as f64 / n as f64).sin();
-            s * s // Hann: ½(1 − cos(2πi/N)) = sin²(πi/N)
-        })
-        .collect();
-    let u: f64 = window.iter().map(|w| w * w).sum();
-    let fft = FftPlanner::<f64>::new().plan_fft_forward(n);
-    let mut buf = vec![Complex::new(0.0, 0.0); n];
-    let mut scratch = vec![Complex::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-    let mut acc = vec![0.0; n / 2 + 1];
-    let k = welch_averages(x.len(), n);
-    for seg in 0..k {
-        let chunk = &x[seg * (n / 2)..seg * (n / 2) + n];
-        let mean = chunk.iter().sum::<f64>() / n as f64;
-        for ((b, &v), &w) in buf.iter_mut().zip(chunk).zip(&window) {
-            *b = Complex::new((v - mean) * w, 0.0);
+    PLANS.with(|plans| {
+        let mut plans = plans.borrow_mut();
+        if let Some(i) = plans.iter().position(|p| p.window.len() == n) {
+            // Most recently used last: a campaign asks for one length over and over.
+            let plan = plans.remove(i);
+            plans.push(plan);
+        } else {
+            if plans.len() == PLAN_CACHE {
+                plans.remove(0);
+            }
+            plans.push(Plan::new(n));
         }
-        fft.process_with_scratch(&mut buf, &mut scratch);
-        for (a, b) in acc.iter_mut().zip(&buf) {
-            *a += b.norm_sqr();
+        plans.last_mut().expect("a plan was just pushed").asd(x, fs)
+    })
+}
+
+/// Plans kept per thread: the segment lengths in use at once (reports use a few).
+const PLAN_CACHE: usize = 4;
+
+thread_local! {
+    /// Window, FFT plan and buffers per segment length, so that every run of a campaign
+    /// does not plan its ten transforms afresh (planning computes the twiddles with
+    /// sin/cos and cost more than the transforms). A plan is a pure function of the
+    /// length, so caching changes no result.
+    static PLANS: core::cell::RefCell<Vec<Plan>> = const { core::cell::RefCell::new(Vec::new()) };
+}
+
+/// What [`welch_asd`] needs for one segment length.
+struct Plan {
+    window: Vec<f64>,
+    /// U = Σ w².
+    u: f64,
+    fft: std::sync::Arc<dyn rustfft::Fft<f64>>,
+    buf: Vec<Complex<f64>>,
+    scratch: Vec<Complex<f64>>,
+}
+
+impl Plan {
+    fn new(n: usize) -> Self {
+        let window: Vec<f64> = (0..n)
+            .map(|i| {
+                let s = (core::f64::consts::PI * i as f64 / n as f64).sin();
+                s * s // Hann: ½(1 − cos(2πi/N)) = sin²(πi/N)
+            })
+            .collect();
+        let u: f64 = window.iter().map(|w| w * w).sum();
+        let fft = FftPlanner::<f64>::new().plan_fft_forward(n);
+        let scratch = vec![Complex::new(0.0, 0.0); fft.get_inplace_scratch_len()];
+        Plan {
+            window,
+            u,
+            fft,
+            buf: vec![Complex::new(0.0, 0.0); n],
+            scratch,
         }
     }
-    let scale = 1.0 / (fs * u * k as f64);
-    let asd = acc
-        .iter()
-        .enumerate()
-        .map(|(m, a)| {
-            let one_sided = if m == 0 || m == n / 2 { 1.0 } else { 2.0 };
-            (one_sided * a * scale).sqrt()
-        })
-        .collect();
-    let freqs = (0..=n / 2).map(|m| m as f64 * fs / n as f64).collect();
-    (freqs, asd)
+
+    fn asd(&mut self, x: &[f64], fs: f64) -> (Vec<f64>, Vec<f64>) {
+        let n = self.window.len();
+        let Plan {
+            window,
+            u,
+            fft,
+            buf,
+            scratch,
+        } = self;
+        let mut acc = vec![0.0; n / 2 + 1];
+        let k = welch_averages(x.len(), n);
+        for seg in 0..k {
+            let chunk = &x[seg * (n / 2)..seg * (n / 2) + n];
+            let mean = chunk.iter().sum::<f64>() / n as f64;
+            for ((b, &v), &w) in buf.iter_mut().zip(chunk).zip(window.iter()) {
+                *b = Complex::new((v - mean) * w, 0.0);
+            }
+            fft.process_with_scratch(buf, scratch);
+            for (a, b) in acc.iter_mut().zip(buf.iter()) {
+                *a += b.norm_sqr();
+            }
+        }
+        let scale = 1.0 / (fs * *u * k as f64);
+        let asd = acc
+            .iter()
+            .enumerate()
+            .map(|(m, a)| {
+                let one_sided = if m == 0 || m == n / 2 { 1.0 } else { 2.0 };
+                (one_sided * a * scale).sqrt()
+            })
+            .collect();
+        let freqs = (0..=n / 2).map(|m| m as f64 * fs / n as f64).collect();
+        (freqs, asd)
+    }
 }

@@ -66,6 +66,12 @@ pub trait Real:
     /// Lane `i` set to `f(i)`, for `i` in `0..LANES`: how per-run parameters become one lane
     /// value.
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// Lane `i` set to `src[i]`; `src` must hold at least `LANES` values. One vector load
+    /// where `from_fn` may assemble the lanes one by one.
+    #[inline(always)]
+    fn read_lanes(src: &[f64]) -> Self {
+        Self::from_fn(|i| src[i])
+    }
     /// Writes lane `i` into `out[i]`; `out` must hold at least `LANES` values.
     #[inline(always)]
     fn write_lanes(self, out: &mut [f64]) {

@@ -174,6 +174,12 @@ impl Real for F64x4 {
         Self(unsafe { _mm256_loadu_pd(v.as_ptr()) })
     }
     #[inline(always)]
+    fn read_lanes(src: &[f64]) -> Self {
+        assert!(src.len() >= 4, "F64x4::read_lanes needs 4 lanes");
+        // SAFETY: as for `add`; `src` holds at least four values (checked above).
+        Self(unsafe { _mm256_loadu_pd(src.as_ptr()) })
+    }
+    #[inline(always)]
     fn write_lanes(self, out: &mut [f64]) {
         assert!(out.len() >= 4, "F64x4::write_lanes needs room for 4 lanes");
         // SAFETY: as for `add`; `out` has room for four values (checked above).
@@ -283,6 +289,12 @@ impl Real for F64x8 {
         let v: [f64; 8] = core::array::from_fn(f);
         // SAFETY: as for `add`; `v` holds eight values.
         Self(unsafe { _mm512_loadu_pd(v.as_ptr()) })
+    }
+    #[inline(always)]
+    fn read_lanes(src: &[f64]) -> Self {
+        assert!(src.len() >= 8, "F64x8::read_lanes needs 8 lanes");
+        // SAFETY: as for `add`; `src` holds at least eight values (checked above).
+        Self(unsafe { _mm512_loadu_pd(src.as_ptr()) })
     }
     #[inline(always)]
     fn write_lanes(self, out: &mut [f64]) {

@@ -32,10 +32,11 @@ use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
 use crate::discretize::{Integrator, LinearMap, NW, StepMap};
 use crate::metrics::{ChannelMetrics, noise_metrics};
-use crate::noise::NoiseSource;
+use crate::noise::{NoiseGenerator, NoiseSource, Pairing, standard_normal};
 use crate::plant::{NX, idx};
 use crate::real::Real;
 use crate::scenario::{Scenario, Timing};
+use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -106,6 +107,10 @@ struct SidePrep {
     pulse: [f64; 3],
     thrust_noise: Vec<NoiseSource>,
     sensor_noise: [Option<NoiseSource>; 3],
+    /// The model side under homologous pairing with the prototype's control instants: its
+    /// sources read the prototype's streams, so it replays the prototype's draws instead of
+    /// drawing them a second time (the same numbers, half the draws).
+    replays_prototype: bool,
 }
 
 /// One run prepared in `f64`.
@@ -122,7 +127,7 @@ struct Prep {
 
 impl Prep {
     /// What lanes of one group must share: the branch structure of the loop.
-    fn key(&self) -> [u64; 13] {
+    fn key(&self) -> [u64; 15] {
         let side = |s: &SidePrep, out: &mut [u64]| {
             out[0] = s.timing.steps;
             out[1] = s.timing.steps_per_control;
@@ -136,10 +141,22 @@ impl Prep {
                     .map(|(i, n)| u64::from(n.is_some()) << i)
                     .sum::<u64>();
         };
-        let mut k = [0; 13];
+        let mut k = [0; 15];
         side(&self.sides[0], &mut k[0..6]);
         side(&self.sides[1], &mut k[6..12]);
         k[12] = u64::from(self.noise.is_some());
+        // A source's lanes share one filter cascade, so its section count is structure too
+        // (the model's filter is the prototype's).
+        let p = &self.sides[0];
+        k[13] = p
+            .thrust_noise
+            .iter()
+            .map(|n| n.sections() as u64)
+            .max()
+            .unwrap_or(0);
+        k[14] = p.sensor_noise.iter().enumerate().fold(0, |a, (i, n)| {
+            a | n.as_ref().map_or(0, |n| n.sections() as u64 + 1) << (16 * i)
+        });
         k
     }
 }
@@ -195,6 +212,7 @@ fn prepare_side(side: &super::SideSetup, integrator: Integrator) -> Result<SideP
         pulse: s.disturbance.wrench,
         thrust_noise: Vec::new(),
         sensor_noise: [None, None, None],
+        replays_prototype: false,
     })
 }
 
@@ -250,7 +268,61 @@ fn attach_noise(
     let (np, nm) = super::noise_sources(n, f, fs, p.allocator.thruster_count())?;
     (p.thrust_noise, p.sensor_noise) = (np.thrust, np.sensor);
     (m.thrust_noise, m.sensor_noise) = (nm.thrust, nm.sensor);
+    m.replays_prototype = n.pairing == Pairing::Homologous
+        && p.timing.steps_per_control == m.timing.steps_per_control;
     Ok(())
+}
+
+/// One noise source across the lanes: each lane's own stream, drawn lane by lane (the
+/// normal draws are scalar), and one shaping cascade in lane arithmetic.
+///
+/// A control instant first draws every source ([`LaneSource::draw`]) and then shapes them
+/// ([`LaneSource::shape`]): the lanes of a draw are stored one by one and loaded as one
+/// vector, and loading them right after the stores would stall on store forwarding.
+struct LaneSource<T: Real> {
+    /// Per lane: its stream, or `None` when the lane replays the prototype's draws
+    /// ([`SidePrep::replays_prototype`]).
+    streams: Vec<Option<ChaCha8Rng>>,
+    generator: NoiseGenerator<T>,
+    /// This control instant's N(0, 1) draws, per lane; the model side may replay them.
+    white: [f64; MAX_LANES],
+}
+
+impl<T: Real> LaneSource<T> {
+    /// Gathers one source of `T::LANES` runs.
+    fn from_lanes(sources: Vec<NoiseSource>, replays: &[bool]) -> Self {
+        let (streams, generators): (Vec<_>, Vec<_>) = sources
+            .into_iter()
+            .zip(replays)
+            .map(|(src, &replay)| {
+                let (rng, generator) = src.into_parts();
+                ((!replay).then_some(rng), generator)
+            })
+            .unzip();
+        Self {
+            streams,
+            generator: NoiseGenerator::from_lanes(&generators),
+            white: [0.0; MAX_LANES],
+        }
+    }
+
+    /// Draws this instant's N(0, 1) values: lane `l` from its stream, or lane `l` of
+    /// `replay` (the prototype's draws of the same source and instant).
+    #[inline(always)]
+    fn draw(&mut self, replay: Option<&[f64; MAX_LANES]>) {
+        for (l, (w, stream)) in self.white.iter_mut().zip(&mut self.streams).enumerate() {
+            *w = match stream {
+                Some(rng) => standard_normal(rng),
+                None => replay.expect("a replaying lane is given the prototype's draws")[l],
+            };
+        }
+    }
+
+    /// The shaped sample of the last draw, in the source's units.
+    #[inline(always)]
+    fn shape(&mut self) -> T {
+        self.generator.next(T::read_lanes(&self.white))
+    }
 }
 
 /// One side of a group in the loop.
@@ -267,10 +339,10 @@ struct Side<T: Real> {
     clipped: T,
     /// Columns of A per thruster, to add the thrust noise's wrench.
     wrench_cols: Vec<[T; 3]>,
-    /// `[thruster][lane]`, or empty.
-    thrust_noise: Vec<Vec<NoiseSource>>,
-    /// `[channel][lane]` for (x1, x2, φ); empty where the channel has no noise.
-    sensor_noise: [Vec<NoiseSource>; 3],
+    /// One per thruster, or empty.
+    thrust_noise: Vec<LaneSource<T>>,
+    /// (x1, x2, φ); `None` where the channel has no noise.
+    sensor_noise: [Option<LaneSource<T>>; 3],
     /// `[lane]`: (x, y, φ, x1, x2) at each control instant, when spectra are wanted.
     samples: Vec<Vec<[f64; 5]>>,
 }
@@ -281,6 +353,9 @@ impl<T: Real> Side<T> {
         let n_thr = preps[0].sides[s].allocator.thruster_count();
         let mut thrust_noise: Vec<Vec<NoiseSource>> = (0..n_thr).map(|_| Vec::new()).collect();
         let mut sensor_noise: [Vec<NoiseSource>; 3] = Default::default();
+        let replays: Vec<bool> = (0..lanes)
+            .map(|l| preps[l].sides[s].replays_prototype)
+            .collect();
         for prep in preps.iter_mut().take(lanes) {
             let side = &mut prep.sides[s];
             for (j, src) in side.thrust_noise.drain(..).enumerate() {
@@ -304,6 +379,12 @@ impl<T: Real> Side<T> {
         let with_spectra = preps[0].noise.is_some();
         let n_ctrl = timing.steps.div_ceil(timing.steps_per_control) as usize;
         thrust_noise.retain(|v| !v.is_empty());
+        let thrust_noise = thrust_noise
+            .into_iter()
+            .map(|v| LaneSource::from_lanes(v, &replays))
+            .collect();
+        let sensor_noise =
+            sensor_noise.map(|v| (!v.is_empty()).then(|| LaneSource::from_lanes(v, &replays)));
         Self {
             timing,
             map: StepMap::from_lanes(&maps),
@@ -340,9 +421,16 @@ impl<T: Real> Side<T> {
         out
     }
 
-    /// Steps from k to k+1 (plant updates, see [`SidePrep::timing`]).
+    /// Steps from k to k+1 (plant updates, see [`SidePrep::timing`]). `replay` is the
+    /// prototype side, whose draws of this instant replaying lanes reuse.
     #[inline(always)]
-    fn step(&mut self, k: u64, active: &[bool; MAX_LANES], spectra: bool) {
+    fn step(
+        &mut self,
+        k: u64,
+        active: &[bool; MAX_LANES],
+        spectra: bool,
+        replay: Option<&Side<T>>,
+    ) {
         if k % self.timing.steps_per_control == 0 {
             if spectra {
                 let c = self.coords_lanes();
@@ -352,10 +440,23 @@ impl<T: Real> Side<T> {
                     }
                 }
             }
+            // Every draw of the instant first, then the shaping (see [`LaneSource`]).
+            for (i, src) in self.sensor_noise.iter_mut().enumerate() {
+                if let Some(src) = src {
+                    src.draw(
+                        replay
+                            .and_then(|p| p.sensor_noise[i].as_ref())
+                            .map(|p| &p.white),
+                    );
+                }
+            }
+            for (j, src) in self.thrust_noise.iter_mut().enumerate() {
+                src.draw(replay.map(|p| &p.thrust_noise[j].white));
+            }
             let mut measured = [self.x[idx::X1], self.x[idx::X2], self.x[idx::PHI]];
-            for (m, srcs) in measured.iter_mut().zip(&mut self.sensor_noise) {
-                if !srcs.is_empty() {
-                    *m += T::from_fn(|l| srcs[l].next_sample());
+            for (m, src) in measured.iter_mut().zip(&mut self.sensor_noise) {
+                if let Some(src) = src {
+                    *m += src.shape();
                 }
             }
             let u = self.ctrl.update(&mut self.pid, measured);
@@ -364,13 +465,13 @@ impl<T: Real> Side<T> {
             self.clipped += out.clipped;
             // Thruster noise perturbs each delivered thrust, held with it until the next
             // instant; its wrench adds to the commanded one through A.
-            for ((t, srcs), col) in self
+            for ((t, src), col) in self
                 .thrust
                 .iter_mut()
                 .zip(&mut self.thrust_noise)
                 .zip(&self.wrench_cols)
             {
-                let n = T::from_fn(|l| srcs[l].next_sample());
+                let n = src.shape();
                 *t += n;
                 for (w, c) in self.control_wrench.iter_mut().zip(col) {
                     *w += *c * n;
@@ -556,8 +657,9 @@ impl<T: Real> Group<T> {
         let mut next_change = 0;
         for k in 0..steps {
             let active = self.active;
-            self.sides[0].step(k, &active, spectra);
-            self.sides[1].step(k, &active, spectra);
+            let [p, m] = &mut self.sides;
+            p.step(k, &active, spectra, None);
+            m.step(k, &active, spectra, Some(p));
             let [p, m] = &self.sides;
             for c in 0..5 {
                 self.sums[c].add(p.x[c], m.x[c], self.inv_scale[c]);
@@ -787,7 +889,7 @@ pub fn run_pairs(setups: &[PairSetup], integrator: Integrator) -> Vec<PairResult
 }
 
 /// Runs sharing one [`Prep::key`], with their input positions.
-type KeyedGroup = ([u64; 13], Vec<(usize, Prep)>);
+type KeyedGroup = ([u64; 15], Vec<(usize, Prep)>);
 
 /// Runs every setup at `width`, or `None` when this CPU lacks it; results in input order.
 ///
@@ -868,5 +970,49 @@ impl SteppingProbe {
     /// The result.
     pub fn finish(self) -> PairResult {
         self.group.finish().pop().expect("one lane")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::campaign::Campaign;
+
+    /// Replaying the prototype's draws on the model side (homologous pairing) is drawing the
+    /// same stream a second time: the result is the same to the bit, for every channel and
+    /// every noise metric.
+    #[test]
+    fn replaying_the_prototypes_draws_is_drawing_them_again() {
+        let c = Campaign::from_toml(include_str!("../../campaigns/noise.toml"), "noise.toml")
+            .expect("the shipped campaign loads");
+        let mut checked = 0;
+        for id in 0..c.len() {
+            let setup = c.setup(&c.run(id)).expect("setup");
+            let pairing = setup.noise.as_ref().expect("noise campaign").pairing;
+            let replaying = prepare(&setup, Integrator::Rk4).expect("prepares");
+            assert_eq!(
+                replaying.sides[1].replays_prototype,
+                pairing == Pairing::Homologous
+            );
+            if pairing != Pairing::Homologous {
+                continue;
+            }
+            let mut drawing = prepare(&setup, Integrator::Rk4).expect("prepares");
+            drawing.sides[1].replays_prototype = false;
+            let a = run_group::<f64>(vec![replaying]).pop().expect("one lane");
+            let b = run_group::<f64>(vec![drawing]).pop().expect("one lane");
+            assert_eq!(a.status, Status::Ok);
+            for (x, y) in a.metrics.iter().zip(&b.metrics) {
+                assert_eq!(x.nrmse.to_bits(), y.nrmse.to_bits());
+                assert_eq!(x.max_err.to_bits(), y.max_err.to_bits());
+                assert_eq!(x.peak_model.to_bits(), y.peak_model.to_bits());
+            }
+            assert_eq!(format!("{:?}", a.noise), format!("{:?}", b.noise));
+            checked += 1;
+            if checked == 3 {
+                break;
+            }
+        }
+        assert_eq!(checked, 3, "noise.toml has homologous runs");
     }
 }
