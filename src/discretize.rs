@@ -246,6 +246,39 @@ impl<T: Real> StepMap<T> {
         }
     }
 
+    /// The input term Γ w of one held step, in the order [`StepMap::apply`] adds it: per
+    /// platform pair `Γ_b w_b`, per test-mass pair `(g0 w0 + g1 w1) + g2 w2`.
+    #[inline(always)]
+    pub fn input_term(&self, w: &[T; NW]) -> [T; NX] {
+        let mut gw = [T::zero(); NX];
+        for b in 0..3 {
+            let g = &self.gamma_platform[b];
+            gw[b] = g[0] * w[b];
+            gw[b + NQ] = g[1] * w[b];
+        }
+        for i in 0..2 {
+            let b = idx::X1 + i;
+            let g = &self.gamma_tm[i];
+            gw[b] = g[0] * w[0] + g[1] * w[1] + g[2] * w[2];
+            gw[b + NQ] = g[3] * w[0] + g[4] * w[1] + g[5] * w[2];
+        }
+        gw
+    }
+
+    /// One held step from its input term `gw` ([`StepMap::input_term`]): per pair b,
+    /// (q, v) ← Φ_b (q, v) + gw_b. The same operations in the same order as
+    /// [`StepMap::apply`], so the two agree to the bit; the loop calls this one and
+    /// recomputes `gw` only when the input changes.
+    #[inline(always)]
+    pub fn apply_held(&self, x: &mut [T; NX], gw: &[T; NX]) {
+        for b in 0..NQ {
+            let (q, v) = (x[b], x[b + NQ]);
+            let p = &self.phi[b];
+            x[b] = p[0] * q + p[1] * v + gw[b];
+            x[b + NQ] = p[2] * q + p[3] * v + gw[b + NQ];
+        }
+    }
+
     /// One held step: per pair b, (q, v) ← Φ_b (q, v) + Γ_b w.
     ///
     /// The order of operations is fixed here, so a lane and a scalar run round alike.

@@ -337,6 +337,10 @@ struct Side<T: Real> {
     control_wrench: [T; 3],
     pulse: [T; 3],
     clipped: T,
+    /// Steps until the next control instant (0: this step is one).
+    to_control: u64,
+    /// The input term Γ w of the held step map, recomputed only when w changes.
+    input_term: [T; NX],
     /// Columns of A per thruster, to add the thrust noise's wrench.
     wrench_cols: Vec<[T; 3]>,
     /// One per thruster, or empty.
@@ -396,6 +400,8 @@ impl<T: Real> Side<T> {
             control_wrench: [T::zero(); 3],
             pulse,
             clipped: T::zero(),
+            to_control: 0,
+            input_term: [T::zero(); NX],
             wrench_cols,
             thrust_noise,
             sensor_noise,
@@ -431,7 +437,9 @@ impl<T: Real> Side<T> {
         spectra: bool,
         replay: Option<&Side<T>>,
     ) {
-        if k % self.timing.steps_per_control == 0 {
+        let control = self.to_control == 0;
+        if control {
+            self.to_control = self.timing.steps_per_control;
             if spectra {
                 let c = self.coords_lanes();
                 for (l, s) in self.samples.iter_mut().enumerate() {
@@ -478,11 +486,21 @@ impl<T: Real> Side<T> {
                 }
             }
         }
-        let on = k >= self.timing.pulse_start_step && k < self.timing.pulse_end_step;
-        let w: [T; NW] = core::array::from_fn(|a| {
-            self.control_wrench[a] + if on { self.pulse[a] } else { T::zero() }
-        });
-        self.map.apply(&mut self.x, &w);
+        self.to_control -= 1;
+        // The input is held between control instants and pulse edges, and so is Γ w.
+        if control || k == self.timing.pulse_start_step || k == self.timing.pulse_end_step {
+            let on = k >= self.timing.pulse_start_step && k < self.timing.pulse_end_step;
+            let w: [T; NW] = core::array::from_fn(|a| {
+                self.control_wrench[a] + if on { self.pulse[a] } else { T::zero() }
+            });
+            if self.timing.steps_per_control == 1 {
+                // Every step is a control instant (the exact map): nothing is held.
+                self.map.apply(&mut self.x, &w);
+                return;
+            }
+            self.input_term = self.map.input_term(&w);
+        }
+        self.map.apply_held(&mut self.x, &self.input_term);
     }
 }
 
@@ -495,7 +513,6 @@ struct LaneSums<T> {
     max_abs_err: T,
     max_abs_proto: T,
     max_abs_model: T,
-    max_abs_scaled: T,
 }
 
 impl<T: Real> LaneSums<T> {
@@ -507,7 +524,6 @@ impl<T: Real> LaneSums<T> {
         self.max_abs_err = self.max_abs_err.max_acc(e.abs());
         self.max_abs_proto = self.max_abs_proto.max_acc(proto.abs());
         self.max_abs_model = self.max_abs_model.max_acc(model.abs());
-        self.max_abs_scaled = self.max_abs_scaled.max_acc(scaled.abs());
     }
 
     /// A sample held for `count` steps: the same as `count` calls of [`LaneSums::add`] in
@@ -521,17 +537,21 @@ impl<T: Real> LaneSums<T> {
         self.max_abs_err = self.max_abs_err.max_acc(e.abs());
         self.max_abs_proto = self.max_abs_proto.max_acc(proto.abs());
         self.max_abs_model = self.max_abs_model.max_acc(model.abs());
-        self.max_abs_scaled = self.max_abs_scaled.max_acc(scaled.abs());
     }
 
-    fn finish(&self, l: usize, n: u64) -> ChannelMetrics {
+    ///
+    /// The scaled peak max |m·s| is max |m| times s: rounding is monotone, so for s > 0 the
+    /// largest rounded product is the rounded product of the largest |m|, to the bit, and
+    /// the loop need not track it.
+    fn finish(&self, l: usize, n: u64, inv_scale: f64) -> ChannelMetrics {
+        let max_abs_model = self.max_abs_model.lane(l);
         ChannelMetrics::from_sums(
             [
                 self.sum_sq_err.lane(l),
                 self.max_abs_err.lane(l),
                 self.max_abs_proto.lane(l),
-                self.max_abs_model.lane(l),
-                self.max_abs_scaled.lane(l),
+                max_abs_model,
+                max_abs_model * inv_scale,
             ],
             n,
         )
@@ -584,7 +604,6 @@ impl<T: Real> Group<T> {
             max_abs_err: T::zero(),
             max_abs_proto: T::zero(),
             max_abs_model: T::zero(),
-            max_abs_scaled: T::zero(),
         };
         let steps = sides[0].timing.steps;
         let traj = preps
@@ -655,6 +674,8 @@ impl<T: Real> Group<T> {
         let min_limit = self.time_limit.iter().flatten().min().copied();
         // The next step at which either side's thrusts change (a control instant).
         let mut next_change = 0;
+        // Steps left until the next health check (one per prototype control period).
+        let mut to_check = spc;
         for k in 0..steps {
             let active = self.active;
             let [p, m] = &mut self.sides;
@@ -683,7 +704,9 @@ impl<T: Real> Group<T> {
             }
             // Health checks once per prototype control period keep them out of the hot path;
             // the lane-wise screen goes to the per-lane check only when a lane may fail.
-            if done % spc == 0 || done == steps {
+            to_check -= 1;
+            if to_check == 0 || done == steps {
+                to_check = spc;
                 let timed_out = min_limit.is_some_and(|l| self.started.elapsed() > l);
                 if (timed_out || self.suspicious()) && self.check(done, timed_out) {
                     break;
@@ -787,7 +810,7 @@ impl<T: Real> Group<T> {
             done,
             metrics: core::array::from_fn(|c| {
                 let n = if c == 5 { self.n_thrust } else { self.n };
-                self.sums[c].finish(l, n)
+                self.sums[c].finish(l, n, self.inv_scale[c].lane(l))
             }),
             clipped: [self.sides[0].clipped.lane(l), self.sides[1].clipped.lane(l)],
             wall_time_s: self.started.elapsed().as_secs_f64() / T::LANES as f64,
