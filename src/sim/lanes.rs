@@ -733,9 +733,16 @@ impl<T: Real> Group<T> {
                 fin += v * zero;
             }
         }
-        let big = |s: &Side<T>| (0..5).fold(zero, |a, c| a.max_acc(s.x[c].abs()));
-        let bad = big(&self.sides[0]).select_gt(self.bound_v, inf, fin)
-            + big(&self.sides[1]).select_gt(self.model_bound_v, inf, zero);
+        // Plain loops, not closures: a closure is compiled without the kernel's instruction
+        // set, and every lane operation in it would be an outlined call.
+        let mut big = [zero; 2];
+        for (b, side) in big.iter_mut().zip(&self.sides) {
+            for c in 0..5 {
+                *b = b.max_acc(side.x[c].abs());
+            }
+        }
+        let bad = big[0].select_gt(self.bound_v, inf, fin)
+            + big[1].select_gt(self.model_bound_v, inf, zero);
         !bad.all_finite()
     }
 
