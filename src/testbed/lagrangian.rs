@@ -59,18 +59,101 @@
 //! f_2 d_2), with (F_x, F_y) rotated by R(φ) first when given in the body frame.
 //!
 //! Equations of motion (eq. 24): M(q) q̈ = Q − h(q, q̇) − ∂U/∂q.
+//!
+//! # Solving for q̈
+//! Order q = (a, θ) with a = (x, y, φ). θ1 and θ2 do not couple directly (the pendulums
+//! interact only through the platform), so M(q) has the block form
+//! ```text
+//! M = [ A   C ]     A = M_aa (3×3),  D = diag(J_1, J_2),
+//!     [ Cᵀ  D ]     C = [c_1 c_2],   c_i = m e c (U_x, U_y, α)   (the M_aθ column of pendulum i)
+//! ```
+//! Row θ_i of M q̈ = r gives θ̈_i = (r_θi − c_i·ä)/J_i; substituted into the rows of a:
+//! ```text
+//! S ä = r_a − Σ c_i r_θi / J_i,   S = A − Σ c_i c_iᵀ / J_i   (Schur complement of D)
+//! ```
+//! M = Lᵀ diag(S, D) L with L = [[I, 0], [D⁻¹Cᵀ, I]], so M is positive definite if and only if
+//! D and S are, and S is solved by a 3×3 LDLᵀ without pivoting:
+//! ```text
+//! d_1 = S_xx               l_yx = S_yx / d_1        l_φx = S_φx / d_1
+//! d_2 = S_yy − l_yx S_yx   w = S_φy − l_φx S_yx     l_φy = w / d_2
+//! d_3 = S_φφ − l_φx S_φx − l_φy w
+//! ```
+//! then L z = r', ẑ = z / d, Lᵀ ä = ẑ, and θ̈_i as above. This is the Cholesky factorisation
+//! of M with θ1 and θ2 eliminated first: a symmetric ordering, as backward stable as the
+//! natural one. J_i = J_mi + m e² > 0 for every testbed [`PhysicalTestbed::new`] accepts, so
+//! only d_1, d_2, d_3 can fail; should one not be > 0 (or be NaN), M(q) did not factor and the
+//! accelerations are NaN.
 
-use super::{ForceFrame, PhysicalTestbed, idx};
+use super::{ForceFrame, PhysicalPendulum, PhysicalTestbed, idx};
 use crate::plant::{Input, NQ, NX};
 use nalgebra::{Matrix5, Vector5};
+
+/// Constants of one pendulum that the equations of motion use, computed once per testbed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Coeffs {
+    /// m.
+    m: f64,
+    /// e.
+    e: f64,
+    /// m e.
+    me: f64,
+    /// J_t (transverse, about the centre of mass).
+    jt: f64,
+    /// J_a (axial).
+    ja: f64,
+    /// J_i = J_t + m e², the θθ entry (eq. 30).
+    j: f64,
+    /// 1 / J_i.
+    inv_j: f64,
+    /// m e² + J_t − J_a, the coefficient of s c in D = ∂I_zi/∂θ.
+    dj: f64,
+    /// u = (cos φ_i, sin φ_i), the body tilt direction.
+    u: [f64; 2],
+    /// p = (x_pi, y_pi).
+    p: [f64; 2],
+    /// α = (S p)·u.
+    alpha: f64,
+    /// β = p·u.
+    beta: f64,
+    /// k, shaft stiffness.
+    k: f64,
+    /// m g e.
+    mge: f64,
+    /// d, force arm.
+    arm: f64,
+}
+
+impl Coeffs {
+    pub(super) fn new(p: &PhysicalPendulum, g: f64) -> Self {
+        let (si, ci) = p.tilt_angle_rad.sin_cos();
+        let (m, e) = (p.mass_kg, p.com_distance_m);
+        let (jt, ja) = p.com_inertia();
+        let me = m * e;
+        let j = jt + m * e * e;
+        Self {
+            m,
+            e,
+            me,
+            jt,
+            ja,
+            j,
+            inv_j: 1.0 / j,
+            dj: me * e + jt - ja,
+            u: [ci, si],
+            p: [p.shaft_x_m, p.shaft_y_m],
+            alpha: p.shaft_x_m * si - p.shaft_y_m * ci,
+            beta: p.shaft_x_m * ci + p.shaft_y_m * si,
+            k: p.shaft_stiffness_n_m_per_rad,
+            mge: m * g * e,
+            arm: p.force_arm_m,
+        }
+    }
+}
 
 /// Configuration-dependent quantities of one pendulum, computed once per evaluation.
 #[derive(Debug, Clone, Copy)]
 struct Kin {
-    m: f64,
-    e: f64,
-    jt: f64,
-    ja: f64,
+    /// sin θ, cos θ.
     s: f64,
     c: f64,
     /// B = R b, inertial offset of the centre of mass from (x, y).
@@ -79,62 +162,197 @@ struct Kin {
     u: [f64; 2],
     /// |b|².
     b2: f64,
-    /// α = (S p)·u.
-    alpha: f64,
-    /// β = p·u.
-    beta: f64,
+}
+
+/// The kinematics of a configuration: sin φ, cos φ and both pendulums.
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    sp: f64,
+    cp: f64,
+    pend: [Kin; 2],
+}
+
+/// M(q) by blocks (see "Solving for q̈"): A over (x, y, φ), the columns c_i and D.
+#[derive(Debug, Clone, Copy)]
+struct MassBlocks {
+    /// M_xx = M_yy.
+    a_xx: f64,
+    /// M_xφ, M_yφ, M_φφ (M_xy = 0).
+    a_xphi: f64,
+    a_yphi: f64,
+    a_phiphi: f64,
+    /// c_i = (M_xθi, M_yθi, M_φθi).
+    c: [[f64; 3]; 2],
+    /// J_i and 1/J_i.
+    j: [f64; 2],
+    inv_j: [f64; 2],
+}
+
+/// Solves M q̈ = r by the Schur complement of the pendulum block (see "Solving for q̈"), or
+/// returns NaN when a pivot is not positive.
+#[inline(always)]
+fn solve_blocks(mb: &MassBlocks, r: &[f64; NQ]) -> [f64; NQ] {
+    let [c1, c2] = mb.c;
+    let (r1, r2) = (r[idx::THETA1], r[idx::THETA2]);
+    // t_i = c_i / J_i.
+    let t1 = [
+        c1[0] * mb.inv_j[0],
+        c1[1] * mb.inv_j[0],
+        c1[2] * mb.inv_j[0],
+    ];
+    let t2 = [
+        c2[0] * mb.inv_j[1],
+        c2[1] * mb.inv_j[1],
+        c2[2] * mb.inv_j[1],
+    ];
+    // S = A − Σ c_i t_iᵀ (lower triangle).
+    let s00 = mb.a_xx - c1[0] * t1[0] - c2[0] * t2[0];
+    let s10 = -(c1[1] * t1[0]) - c2[1] * t2[0];
+    let s11 = mb.a_xx - c1[1] * t1[1] - c2[1] * t2[1];
+    let s20 = mb.a_xphi - c1[2] * t1[0] - c2[2] * t2[0];
+    let s21 = mb.a_yphi - c1[2] * t1[1] - c2[2] * t2[1];
+    let s22 = mb.a_phiphi - c1[2] * t1[2] - c2[2] * t2[2];
+    // r' = r_a − Σ t_i r_θi.
+    let z0 = r[0] - t1[0] * r1 - t2[0] * r2;
+    let z1 = r[1] - t1[1] * r1 - t2[1] * r2;
+    let z2 = r[2] - t1[2] * r1 - t2[2] * r2;
+    // S = L diag(d) Lᵀ.
+    let d1 = s00;
+    let inv_d1 = 1.0 / d1;
+    let l10 = s10 * inv_d1;
+    let l20 = s20 * inv_d1;
+    let d2 = s11 - l10 * s10;
+    let inv_d2 = 1.0 / d2;
+    let w = s21 - l20 * s10;
+    let l21 = w * inv_d2;
+    let d3 = s22 - l20 * s20 - l21 * w;
+    if !(d1 > 0.0 && d2 > 0.0 && d3 > 0.0) {
+        return [f64::NAN; NQ];
+    }
+    // L z = r', then Lᵀ ä = z / d.
+    let z1 = z1 - l10 * z0;
+    let z2 = z2 - l20 * z0 - l21 * z1;
+    let a2 = z2 / d3;
+    let a1 = z1 * inv_d2 - l21 * a2;
+    let a0 = z0 * inv_d1 - l10 * a1 - l20 * a2;
+    let th1 = (r1 - c1[0] * a0 - c1[1] * a1 - c1[2] * a2) * mb.inv_j[0];
+    let th2 = (r2 - c2[0] * a0 - c2[1] * a1 - c2[2] * a2) * mb.inv_j[1];
+    [a0, a1, a2, th1, th2]
 }
 
 impl PhysicalTestbed {
-    fn kinematics(&self, q: &[f64; NQ]) -> [Kin; 2] {
+    #[inline(always)]
+    fn frame(&self, q: &[f64; NQ]) -> Frame {
         let (sp, cp) = q[idx::PHI].sin_cos();
         let rot = |v: [f64; 2]| [cp * v[0] - sp * v[1], sp * v[0] + cp * v[1]];
-        let mut out = [None; 2];
-        for (i, p) in self.pendulums.iter().enumerate() {
+        let kin = |i: usize| {
+            let k = &self.coeffs[i];
             let (s, c) = q[idx::THETA1 + i].sin_cos();
-            let (si, ci) = p.tilt_angle_rad.sin_cos();
-            let e = p.com_distance_m;
-            let body = [p.shaft_x_m + e * s * ci, p.shaft_y_m + e * s * si];
-            let (jt, ja) = p.com_inertia();
-            out[i] = Some(Kin {
-                m: p.mass_kg,
-                e,
-                jt,
-                ja,
+            let es = k.e * s;
+            let body = [k.p[0] + es * k.u[0], k.p[1] + es * k.u[1]];
+            Kin {
                 s,
                 c,
                 b: rot(body),
-                u: rot([ci, si]),
+                u: rot(k.u),
                 b2: body[0] * body[0] + body[1] * body[1],
-                alpha: p.shaft_x_m * si - p.shaft_y_m * ci,
-                beta: p.shaft_x_m * ci + p.shaft_y_m * si,
-            });
+            }
+        };
+        Frame {
+            sp,
+            cp,
+            pend: [kin(0), kin(1)],
         }
-        out.map(|k| k.expect("both pendulums filled"))
+    }
+
+    #[inline(always)]
+    fn mass_blocks(&self, f: &Frame) -> MassBlocks {
+        let pl = &self.platform;
+        let mut mb = MassBlocks {
+            a_xx: pl.mass_kg,
+            a_xphi: 0.0,
+            a_yphi: 0.0,
+            a_phiphi: pl.inertia_kg_m2,
+            c: [[0.0; 3]; 2],
+            j: [0.0; 2],
+            inv_j: [0.0; 2],
+        };
+        for (i, (k, kn)) in self.coeffs.iter().zip(&f.pend).enumerate() {
+            mb.a_xx += k.m;
+            mb.a_xphi -= k.m * kn.b[1];
+            mb.a_yphi += k.m * kn.b[0];
+            // eq. (20), corrected: I_zi = m|b|² + J_t s² + J_a c².
+            mb.a_phiphi += k.m * kn.b2 + k.jt * kn.s * kn.s + k.ja * kn.c * kn.c;
+            let mec = k.me * kn.c;
+            mb.c[i] = [mec * kn.u[0], mec * kn.u[1], mec * k.alpha];
+            // eq. (30): J_i = J_mi + m e².
+            mb.j[i] = k.j;
+            mb.inv_j[i] = k.inv_j;
+        }
+        mb
+    }
+
+    #[inline(always)]
+    fn bias_at(&self, f: &Frame, qd: &[f64; NQ]) -> [f64; NQ] {
+        let wphi = qd[idx::PHI];
+        let mut h = [0.0; NQ];
+        for (i, (k, kn)) in self.coeffs.iter().zip(&f.pend).enumerate() {
+            let wth = qd[idx::THETA1 + i];
+            let (mes, mec) = (k.me * kn.s, k.me * kn.c);
+            h[0] += -k.m * wphi * wphi * kn.b[0]
+                - 2.0 * mec * kn.u[1] * wphi * wth
+                - mes * kn.u[0] * wth * wth;
+            h[1] += -k.m * wphi * wphi * kn.b[1] + 2.0 * mec * kn.u[0] * wphi * wth
+                - mes * kn.u[1] * wth * wth;
+            // D = ∂I_zi/∂θ, so D θ̇ = İ_zi (eq. 27 is its small-angle form).
+            let d = 2.0 * k.me * kn.c * k.beta + 2.0 * k.dj * kn.s * kn.c;
+            h[2] += d * wphi * wth - mes * k.alpha * wth * wth;
+            h[idx::THETA1 + i] = -0.5 * d * wphi * wphi;
+        }
+        h
+    }
+
+    #[inline(always)]
+    fn potential_gradient_at(&self, f: &Frame, q: &[f64; NQ]) -> [f64; NQ] {
+        let mut g = [0.0; NQ];
+        for (i, (k, kn)) in self.coeffs.iter().zip(&f.pend).enumerate() {
+            g[idx::THETA1 + i] = k.k * q[idx::THETA1 + i] - k.mge * kn.s;
+        }
+        g
+    }
+
+    #[inline(always)]
+    fn generalized_force_at(&self, f: &Frame, qd: &[f64; NQ], u: &Input<f64>) -> [f64; NQ] {
+        let [fx, fy, tz] = u.wrench;
+        let (fx, fy) = match self.force_frame {
+            ForceFrame::Inertial => (fx, fy),
+            ForceFrame::Body => (f.cp * fx - f.sp * fy, f.sp * fx + f.cp * fy),
+        };
+        let b = &self.platform.damping;
+        [
+            fx - b[0] * qd[idx::X],
+            fy - b[1] * qd[idx::Y],
+            tz - b[2] * qd[idx::PHI],
+            u.tm_force_n[0] * self.coeffs[0].arm,
+            u.tm_force_n[1] * self.coeffs[1].arm,
+        ]
     }
 
     /// M(q), the 5×5 symmetric positive definite mass matrix in (x, y, φ, θ1, θ2).
     pub fn mass_matrix(&self, q: &[f64; NQ]) -> Matrix5<f64> {
-        let kin = self.kinematics(q);
+        let mb = self.mass_blocks(&self.frame(q));
         let mut mm = Matrix5::zeros();
-        let pl = &self.platform;
-        mm[(0, 0)] = pl.mass_kg;
-        mm[(1, 1)] = pl.mass_kg;
-        mm[(2, 2)] = pl.inertia_kg_m2;
-        for (i, k) in kin.iter().enumerate() {
+        mm[(0, 0)] = mb.a_xx;
+        mm[(1, 1)] = mb.a_xx;
+        mm[(0, 2)] = mb.a_xphi;
+        mm[(1, 2)] = mb.a_yphi;
+        mm[(2, 2)] = mb.a_phiphi;
+        for i in 0..2 {
             let t = idx::THETA1 + i;
-            mm[(0, 0)] += k.m;
-            mm[(1, 1)] += k.m;
-            mm[(0, 2)] -= k.m * k.b[1];
-            mm[(1, 2)] += k.m * k.b[0];
-            // eq. (20), corrected: I_zi = m|b|² + J_t s² + J_a c².
-            mm[(2, 2)] += k.m * k.b2 + k.jt * k.s * k.s + k.ja * k.c * k.c;
-            let mec = k.m * k.e * k.c;
-            mm[(0, t)] = mec * k.u[0];
-            mm[(1, t)] = mec * k.u[1];
-            mm[(2, t)] = mec * k.alpha;
-            // eq. (30): J_i = J_mi + m e².
-            mm[(t, t)] = k.jt + k.m * k.e * k.e;
+            for a in 0..3 {
+                mm[(a, t)] = mb.c[i][a];
+            }
+            mm[(t, t)] = mb.j[i];
         }
         for r in 0..NQ {
             for c in 0..r {
@@ -146,45 +364,22 @@ impl PhysicalTestbed {
 
     /// h(q, q̇) = Ṁ q̇ − ∂T/∂q: the Coriolis and centrifugal terms (eqs. 26 and 31, exact).
     pub fn bias(&self, q: &[f64; NQ], qd: &[f64; NQ]) -> Vector5<f64> {
-        let kin = self.kinematics(q);
-        let wphi = qd[idx::PHI];
-        let mut h = Vector5::zeros();
-        for (i, k) in kin.iter().enumerate() {
-            let wth = qd[idx::THETA1 + i];
-            let (me, mes, mec) = (k.m * k.e, k.m * k.e * k.s, k.m * k.e * k.c);
-            h[0] += -k.m * wphi * wphi * k.b[0]
-                - 2.0 * mec * k.u[1] * wphi * wth
-                - mes * k.u[0] * wth * wth;
-            h[1] += -k.m * wphi * wphi * k.b[1] + 2.0 * mec * k.u[0] * wphi * wth
-                - mes * k.u[1] * wth * wth;
-            // D = ∂I_zi/∂θ, so D θ̇ = İ_zi (eq. 27 is its small-angle form).
-            let d = 2.0 * me * k.c * k.beta + 2.0 * (me * k.e + k.jt - k.ja) * k.s * k.c;
-            h[2] += d * wphi * wth - mes * k.alpha * wth * wth;
-            h[idx::THETA1 + i] = -0.5 * d * wphi * wphi;
-        }
-        h
+        self.bias_at(&self.frame(q), qd).into()
     }
 
     /// ∂U/∂q with the full sin θ (eq. 25).
     pub fn potential_gradient(&self, q: &[f64; NQ]) -> Vector5<f64> {
-        let mut g = Vector5::zeros();
-        for (i, p) in self.pendulums.iter().enumerate() {
-            let th = q[idx::THETA1 + i];
-            g[idx::THETA1 + i] = p.shaft_stiffness_n_m_per_rad * th
-                - p.mass_kg * self.g * p.com_distance_m * th.sin();
-        }
-        g
+        self.potential_gradient_at(&self.frame(q), q).into()
     }
 
     /// U(q) = Σ ½ k_i θ_i² + m_i g e_i (cos θ_i − 1) (eq. 22), zero at rest.
     pub fn potential_energy(&self, q: &[f64; NQ]) -> f64 {
-        self.pendulums
+        self.coeffs
             .iter()
             .enumerate()
-            .map(|(i, p)| {
+            .map(|(i, k)| {
                 let th = q[idx::THETA1 + i];
-                0.5 * p.shaft_stiffness_n_m_per_rad * th * th
-                    + p.mass_kg * self.g * p.com_distance_m * (th.cos() - 1.0)
+                0.5 * k.k * th * th + k.mge * (th.cos() - 1.0)
             })
             .sum()
     }
@@ -197,33 +392,25 @@ impl PhysicalTestbed {
 
     /// Q(q, q̇, u): inputs and air-bearing damping as generalised forces (eqs. 26 and 28).
     pub fn generalized_force(&self, q: &[f64; NQ], qd: &[f64; NQ], u: &Input<f64>) -> Vector5<f64> {
-        let [fx, fy, tz] = u.wrench;
-        let (fx, fy) = match self.force_frame {
-            ForceFrame::Inertial => (fx, fy),
-            ForceFrame::Body => {
-                let (s, c) = q[idx::PHI].sin_cos();
-                (c * fx - s * fy, s * fx + c * fy)
-            }
-        };
-        let b = &self.platform.damping;
-        Vector5::new(
-            fx - b[0] * qd[idx::X],
-            fy - b[1] * qd[idx::Y],
-            tz - b[2] * qd[idx::PHI],
-            u.tm_force_n[0] * self.pendulums[0].force_arm_m,
-            u.tm_force_n[1] * self.pendulums[1].force_arm_m,
-        )
+        self.generalized_force_at(&self.frame(q), qd, u).into()
     }
 
     /// q̈ from M(q) q̈ = Q − h − ∂U/∂q (eq. 24), NaN if M(q) does not factor.
+    ///
+    /// One evaluation of the kinematics (three sin/cos pairs) serves M, h, ∂U/∂q and Q, and
+    /// M is solved by blocks (see "Solving for q̈" in this module).
+    #[inline]
     pub fn accelerations(&self, x: &[f64; NX], u: &Input<f64>) -> [f64; NQ] {
-        let (q, qd) = super::split(x);
-        let rhs =
-            self.generalized_force(&q, &qd, u) - self.bias(&q, &qd) - self.potential_gradient(&q);
-        match self.mass_matrix(&q).cholesky() {
-            Some(ch) => ch.solve(&rhs).into(),
-            None => [f64::NAN; NQ],
+        let (q, qd) = super::split_ref(x);
+        let f = self.frame(q);
+        let qf = self.generalized_force_at(&f, qd, u);
+        let h = self.bias_at(&f, qd);
+        let g = self.potential_gradient_at(&f, q);
+        let mut rhs = [0.0; NQ];
+        for j in 0..NQ {
+            rhs[j] = qf[j] - h[j] - g[j];
         }
+        solve_blocks(&self.mass_blocks(&f), &rhs)
     }
 }
 
@@ -471,6 +658,141 @@ pub(crate) mod tests {
                 let rate = (mm * qdd)[a] + h[a];
                 assert!(rate.abs() <= 1e-14 * scale, "dP/dt[{a}] = {rate}");
             }
+        }
+    }
+
+    /// xorshift64*: a reproducible stream of uniforms in [lo, hi) without a dependency.
+    struct Stream(u64);
+
+    impl Stream {
+        fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            let bits = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
+            lo + (hi - lo) * (bits as f64 / (1u64 << 53) as f64)
+        }
+    }
+
+    /// A random testbed: pendulums from light to as heavy as half the platform, asymmetric
+    /// shafts, inertias and tilt planes.
+    fn random_testbed(r: &mut Stream) -> PhysicalTestbed {
+        let mut pend = || {
+            let jt = r.uniform(1e-4, 0.05);
+            PhysicalPendulum {
+                mass_kg: r.uniform(0.05, 10.0),
+                com_distance_m: r.uniform(0.02, 0.3),
+                shape: BarShape::Explicit {
+                    transverse_kg_m2: jt,
+                    axial_kg_m2: r.uniform(0.0, jt),
+                },
+                shaft_stiffness_n_m_per_rad: r.uniform(0.0, 10.0),
+                monitor_distance_m: r.uniform(0.05, 0.3),
+                force_arm_m: r.uniform(0.05, 0.3),
+                tilt_angle_rad: r.uniform(-3.2, 3.2),
+                shaft_x_m: r.uniform(-0.5, 0.5),
+                shaft_y_m: r.uniform(-0.5, 0.5),
+            }
+        };
+        let pendulums = [pend(), pend()];
+        PhysicalTestbed::new(
+            Platform {
+                mass_kg: r.uniform(20.0, 100.0),
+                inertia_kg_m2: r.uniform(0.5, 10.0),
+                damping: [
+                    r.uniform(0.0, 0.1),
+                    r.uniform(0.0, 0.1),
+                    r.uniform(0.0, 0.1),
+                ],
+            },
+            pendulums,
+            9.81,
+        )
+        .unwrap()
+    }
+
+    /// The block solve agrees with nalgebra's Cholesky of the full M(q) to round-off.
+    ///
+    /// Tolerance: both are Cholesky factorisations of the same SPD matrix in two symmetric
+    /// orderings (θ1, θ2 first here, natural order in nalgebra), each backward stable: the
+    /// computed x̂ solves (M + ΔM) x̂ = r with ‖ΔM‖₂ ≤ c_n ε ‖M‖₂ (Higham, Accuracy and
+    /// Stability of Numerical Algorithms, Thm 10.4; c_n is O(n²) as a bound, O(n) in practice),
+    /// so ‖x̂ − x‖₂ ≤ c_n ε κ₂(M) ‖x‖₂ to first order, and the two solutions differ by at most
+    /// twice that. With c_n = 2n (a few ulps per entry of M, n = 5) the test allows
+    /// 4 n ε κ₂(M) ‖x‖₂ = 20 ε κ₂(M) ‖x‖₂, κ₂ from M's eigenvalues. The same holds for
+    /// `accelerations`, whose M and right-hand side are the very values the public
+    /// `mass_matrix`, `generalized_force`, `bias` and `potential_gradient` return.
+    #[test]
+    fn block_solve_agrees_with_cholesky_to_round_off() {
+        let mut r = Stream(0x9e37_79b9_7f4a_7c15);
+        let n = NQ as f64;
+        let mut worst: f64 = 0.0;
+        let mut check = |tb: &PhysicalTestbed, r: &mut Stream| {
+            let mut x = [0.0; NX];
+            for (j, v) in x.iter_mut().enumerate() {
+                *v = match j {
+                    idx::PHI => r.uniform(-3.2, 3.2),
+                    idx::THETA1 | idx::THETA2 => r.uniform(-1.5, 1.5),
+                    _ => r.uniform(-2.0, 2.0),
+                };
+            }
+            let u = Input {
+                wrench: [
+                    r.uniform(-1.0, 1.0),
+                    r.uniform(-1.0, 1.0),
+                    r.uniform(-1.0, 1.0),
+                ],
+                tm_force_n: [r.uniform(-1.0, 1.0), r.uniform(-1.0, 1.0)],
+            };
+            let (q, qd) = crate::testbed::split_ref(&x);
+            let mm = tb.mass_matrix(q);
+            let eig = mm.symmetric_eigenvalues();
+            let kappa = eig.max() / eig.min();
+            let chol = mm.cholesky().expect("M(q) is SPD");
+            // A random right-hand side, and the one `accelerations` solves.
+            let rand_rhs = Vector5::from_fn(|_, _| r.uniform(-10.0, 10.0));
+            let eom_rhs =
+                tb.generalized_force(q, qd, &u) - tb.bias(q, qd) - tb.potential_gradient(q);
+            let mb = tb.mass_blocks(&tb.frame(q));
+            let fast_rand = Vector5::from(solve_blocks(&mb, &rand_rhs.into()));
+            let fast_eom = Vector5::from(tb.accelerations(&x, &u));
+            for (fast, rhs) in [(fast_rand, rand_rhs), (fast_eom, eom_rhs)] {
+                let want = chol.solve(&rhs);
+                let err = (fast - want).norm();
+                let tol = 4.0 * n * f64::EPSILON * kappa * want.norm();
+                assert!(
+                    err <= tol,
+                    "κ = {kappa:.3e}: block {fast:?} vs Cholesky {want:?}, |Δ| = {err:e} > {tol:e}"
+                );
+                worst = worst.max(err / (f64::EPSILON * kappa * want.norm()));
+            }
+        };
+        let heavy = heavy_testbed();
+        for _ in 0..200 {
+            check(&heavy, &mut r);
+        }
+        for _ in 0..200 {
+            let tb = random_testbed(&mut r);
+            for _ in 0..5 {
+                check(&tb, &mut r);
+            }
+        }
+        eprintln!("block solve vs Cholesky: worst |Δ| / (ε κ₂ |x|) = {worst:.3}");
+    }
+
+    /// A pivot that is not positive gives NaN accelerations, as a failed Cholesky did.
+    #[test]
+    fn a_non_positive_pivot_gives_nan() {
+        let tb = heavy_testbed();
+        let mut mb = tb.mass_blocks(&tb.frame(&[0.0; NQ]));
+        let rhs = [1.0; NQ];
+        assert!(solve_blocks(&mb, &rhs).iter().all(|a| a.is_finite()));
+        for bad in [0.0, -1.0, f64::NAN] {
+            mb.a_phiphi = bad;
+            assert!(
+                solve_blocks(&mb, &rhs).iter().all(|a| a.is_nan()),
+                "M_φφ = {bad}"
+            );
         }
     }
 }

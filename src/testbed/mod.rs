@@ -238,6 +238,8 @@ pub struct PhysicalTestbed {
     g: f64,
     force_frame: ForceFrame,
     monitor: Monitor,
+    /// Per-pendulum constants of the equations of motion, derived from `pendulums` and `g`.
+    coeffs: [lagrangian::Coeffs; 2],
 }
 
 impl PhysicalTestbed {
@@ -293,6 +295,7 @@ impl PhysicalTestbed {
             g: g_m_per_s2,
             force_frame: ForceFrame::Inertial,
             monitor: Monitor::Arc,
+            coeffs: pendulums.map(|p| lagrangian::Coeffs::new(&p, g_m_per_s2)),
         })
     }
 
@@ -374,11 +377,13 @@ impl PhysicalTestbed {
         }
     }
 
-    /// State derivative: q̇, then q̈ from M(q) q̈ = Q − h(q, q̇) − ∂U/∂q by Cholesky.
+    /// State derivative: q̇, then q̈ from M(q) q̈ = Q − h(q, q̇) − ∂U/∂q by a Cholesky
+    /// factorisation that eliminates θ1, θ2 first (the Schur complement of the pendulum block).
     ///
     /// Allocation-free. Should M(q) ever fail to factor (it is positive definite for any
     /// parameters [`PhysicalTestbed::new`] accepts), the accelerations are NaN, so that the
     /// run ends with a non-finite status rather than a panic.
+    #[inline]
     pub fn derivative(&self, x: &[f64; NX], u: &Input<f64>, dx: &mut [f64; NX]) {
         let qdd = self.accelerations(x, u);
         dx[..NQ].copy_from_slice(&x[NQ..]);
@@ -413,24 +418,25 @@ impl PhysicalTestbed {
     /// Total mechanical energy T + U (J), with U = 0 at rest (eq. 22). Conserved without
     /// forces and damping; its rate is the power of the inputs otherwise.
     pub fn energy(&self, x: &[f64; NX]) -> f64 {
-        let (q, qd) = split(x);
-        self.kinetic_energy(&q, &qd) + self.potential_energy(&q)
+        let (q, qd) = split_ref(x);
+        self.kinetic_energy(q, qd) + self.potential_energy(q)
     }
 
     /// Total linear momentum (P_x, P_y) of platform and pendulums (kg·m/s), ∂T/∂(ẋ, ẏ).
     /// Its rate is the external horizontal force: (F_x − b_x ẋ, F_y − b_y ẏ).
     pub fn momentum(&self, x: &[f64; NX]) -> [f64; 2] {
-        let (q, qd) = split(x);
-        let p = self.mass_matrix(&q) * nalgebra::Vector5::from(qd);
+        let (q, qd) = split_ref(x);
+        let p = self.mass_matrix(q) * nalgebra::Vector5::from(*qd);
         [p[0], p[1]]
     }
 }
 
-/// (q, q̇) of a state.
-fn split(x: &[f64; NX]) -> ([f64; NQ], [f64; NQ]) {
-    let mut q = [0.0; NQ];
-    let mut qd = [0.0; NQ];
-    q.copy_from_slice(&x[..NQ]);
-    qd.copy_from_slice(&x[NQ..]);
-    (q, qd)
+/// (q, q̇) of a state, borrowed.
+#[inline(always)]
+fn split_ref(x: &[f64; NX]) -> (&[f64; NQ], &[f64; NQ]) {
+    let (q, qd) = x.split_at(NQ);
+    (
+        q.try_into().expect("NX = 2 NQ"),
+        qd.try_into().expect("NX = 2 NQ"),
+    )
 }
