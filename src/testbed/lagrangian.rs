@@ -84,47 +84,55 @@
 //! only d_1, d_2, d_3 can fail; should one not be > 0 (or be NaN), M(q) did not factor and the
 //! accelerations are NaN.
 
-use super::{ForceFrame, PhysicalPendulum, PhysicalTestbed, idx};
+//!
+//! # Lanes
+//! The right-hand side is written over [`Real`] (`Model::accelerations`), with sin/cos from
+//! `trig` and the NaN of a failed pivot chosen by selects, so that several testbeds
+//! could be advanced in lock-step and agree bit for bit with the scalar path, which runs the
+//! same code at `T = f64`.
+
+use super::{ForceFrame, PhysicalPendulum, PhysicalTestbed, Platform, idx, trig};
 use crate::plant::{Input, NQ, NX};
+use crate::real::Real;
 use nalgebra::{Matrix5, Vector5};
 
 /// Constants of one pendulum that the equations of motion use, computed once per testbed.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Coeffs {
+pub(crate) struct Coeffs<T> {
     /// m.
-    m: f64,
+    m: T,
     /// e.
-    e: f64,
+    e: T,
     /// m e.
-    me: f64,
+    me: T,
     /// J_t (transverse, about the centre of mass).
-    jt: f64,
+    jt: T,
     /// J_a (axial).
-    ja: f64,
+    ja: T,
     /// J_i = J_t + m e², the θθ entry (eq. 30).
-    j: f64,
+    j: T,
     /// 1 / J_i.
-    inv_j: f64,
+    inv_j: T,
     /// m e² + J_t − J_a, the coefficient of s c in D = ∂I_zi/∂θ.
-    dj: f64,
+    dj: T,
     /// u = (cos φ_i, sin φ_i), the body tilt direction.
-    u: [f64; 2],
+    u: [T; 2],
     /// p = (x_pi, y_pi).
-    p: [f64; 2],
+    p: [T; 2],
     /// α = (S p)·u.
-    alpha: f64,
+    alpha: T,
     /// β = p·u.
-    beta: f64,
+    beta: T,
     /// k, shaft stiffness.
-    k: f64,
+    k: T,
     /// m g e.
-    mge: f64,
+    mge: T,
     /// d, force arm.
-    arm: f64,
+    arm: T,
 }
 
-impl Coeffs {
-    pub(super) fn new(p: &PhysicalPendulum, g: f64) -> Self {
+impl Coeffs<f64> {
+    fn new(p: &PhysicalPendulum, g: f64) -> Self {
         let (si, ci) = p.tilt_angle_rad.sin_cos();
         let (m, e) = (p.mass_kg, p.com_distance_m);
         let (jt, ja) = p.com_inertia();
@@ -150,48 +158,134 @@ impl Coeffs {
     }
 }
 
+impl<T: Real> Coeffs<T> {
+    /// Lane i from `of(i)`.
+    fn gather(of: impl Fn(usize) -> Coeffs<f64>) -> Self {
+        let lanes: Vec<Coeffs<f64>> = (0..T::LANES).map(of).collect();
+        let g = |f: fn(&Coeffs<f64>) -> f64| T::from_fn(|i| f(&lanes[i]));
+        Self {
+            m: g(|c| c.m),
+            e: g(|c| c.e),
+            me: g(|c| c.me),
+            jt: g(|c| c.jt),
+            ja: g(|c| c.ja),
+            j: g(|c| c.j),
+            inv_j: g(|c| c.inv_j),
+            dj: g(|c| c.dj),
+            u: [g(|c| c.u[0]), g(|c| c.u[1])],
+            p: [g(|c| c.p[0]), g(|c| c.p[1])],
+            alpha: g(|c| c.alpha),
+            beta: g(|c| c.beta),
+            k: g(|c| c.k),
+            mge: g(|c| c.mge),
+            arm: g(|c| c.arm),
+        }
+    }
+}
+
+/// Everything the right-hand side needs of a testbed, over [`Real`]: one testbed at
+/// `T = f64`, or one testbed per lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Model<T> {
+    /// M, platform mass.
+    mass: T,
+    /// I_z, platform yaw inertia.
+    inertia: T,
+    /// (b_x, b_y, b_φ).
+    damping: [T; 3],
+    /// (F_x, F_y) along the body axes (rotated by R(φ)) rather than the inertial ones; the
+    /// same in every lane.
+    body_forces: bool,
+    pend: [Coeffs<T>; 2],
+}
+
+impl Model<f64> {
+    pub(super) fn new(
+        platform: &Platform,
+        pendulums: &[PhysicalPendulum; 2],
+        g: f64,
+        frame: ForceFrame,
+    ) -> Self {
+        Self {
+            mass: platform.mass_kg,
+            inertia: platform.inertia_kg_m2,
+            damping: platform.damping,
+            body_forces: frame == ForceFrame::Body,
+            pend: pendulums.map(|p| Coeffs::new(&p, g)),
+        }
+    }
+}
+
+impl<T: Real> Model<T> {
+    /// Testbed i in lane i, or `None` if the testbeds read (F_x, F_y) in different frames.
+    /// `testbeds` must hold at least `T::LANES` testbeds.
+    #[allow(dead_code)] // the lock-step loop that will call it is not written yet
+    pub(crate) fn gather(testbeds: &[&PhysicalTestbed]) -> Option<Self> {
+        let m = |i: usize| testbeds[i].model;
+        let body_forces = m(0).body_forces;
+        if (0..T::LANES).any(|i| m(i).body_forces != body_forces) {
+            return None;
+        }
+        let g = |f: fn(&Model<f64>) -> f64| T::from_fn(|i| f(&m(i)));
+        Some(Self {
+            mass: g(|m| m.mass),
+            inertia: g(|m| m.inertia),
+            damping: [
+                g(|m| m.damping[0]),
+                g(|m| m.damping[1]),
+                g(|m| m.damping[2]),
+            ],
+            body_forces,
+            pend: [
+                Coeffs::gather(|i| m(i).pend[0]),
+                Coeffs::gather(|i| m(i).pend[1]),
+            ],
+        })
+    }
+}
+
 /// Configuration-dependent quantities of one pendulum, computed once per evaluation.
 #[derive(Debug, Clone, Copy)]
-struct Kin {
+struct Kin<T> {
     /// sin θ, cos θ.
-    s: f64,
-    c: f64,
+    s: T,
+    c: T,
     /// B = R b, inertial offset of the centre of mass from (x, y).
-    b: [f64; 2],
+    b: [T; 2],
     /// U = R u, inertial tilt direction.
-    u: [f64; 2],
+    u: [T; 2],
     /// |b|².
-    b2: f64,
+    b2: T,
 }
 
 /// The kinematics of a configuration: sin φ, cos φ and both pendulums.
 #[derive(Debug, Clone, Copy)]
-struct Frame {
-    sp: f64,
-    cp: f64,
-    pend: [Kin; 2],
+struct Frame<T> {
+    sp: T,
+    cp: T,
+    pend: [Kin<T>; 2],
 }
 
 /// M(q) by blocks (see "Solving for q̈"): A over (x, y, φ), the columns c_i and D.
 #[derive(Debug, Clone, Copy)]
-struct MassBlocks {
+struct MassBlocks<T> {
     /// M_xx = M_yy.
-    a_xx: f64,
+    a_xx: T,
     /// M_xφ, M_yφ, M_φφ (M_xy = 0).
-    a_xphi: f64,
-    a_yphi: f64,
-    a_phiphi: f64,
+    a_xphi: T,
+    a_yphi: T,
+    a_phiphi: T,
     /// c_i = (M_xθi, M_yθi, M_φθi).
-    c: [[f64; 3]; 2],
+    c: [[T; 3]; 2],
     /// J_i and 1/J_i.
-    j: [f64; 2],
-    inv_j: [f64; 2],
+    j: [T; 2],
+    inv_j: [T; 2],
 }
 
 /// Solves M q̈ = r by the Schur complement of the pendulum block (see "Solving for q̈"), or
 /// returns NaN when a pivot is not positive.
 #[inline(always)]
-fn solve_blocks(mb: &MassBlocks, r: &[f64; NQ]) -> [f64; NQ] {
+fn solve_blocks<T: Real>(mb: &MassBlocks<T>, r: &[T; NQ]) -> [T; NQ] {
     let [c1, c2] = mb.c;
     let (r1, r2) = (r[idx::THETA1], r[idx::THETA2]);
     // t_i = c_i / J_i.
@@ -218,17 +312,14 @@ fn solve_blocks(mb: &MassBlocks, r: &[f64; NQ]) -> [f64; NQ] {
     let z2 = r[2] - t1[2] * r1 - t2[2] * r2;
     // S = L diag(d) Lᵀ.
     let d1 = s00;
-    let inv_d1 = 1.0 / d1;
+    let inv_d1 = T::one() / d1;
     let l10 = s10 * inv_d1;
     let l20 = s20 * inv_d1;
     let d2 = s11 - l10 * s10;
-    let inv_d2 = 1.0 / d2;
+    let inv_d2 = T::one() / d2;
     let w = s21 - l20 * s10;
     let l21 = w * inv_d2;
     let d3 = s22 - l20 * s20 - l21 * w;
-    if !(d1 > 0.0 && d2 > 0.0 && d3 > 0.0) {
-        return [f64::NAN; NQ];
-    }
     // L z = r', then Lᵀ ä = z / d.
     let z1 = z1 - l10 * z0;
     let z2 = z2 - l20 * z0 - l21 * z1;
@@ -237,17 +328,26 @@ fn solve_blocks(mb: &MassBlocks, r: &[f64; NQ]) -> [f64; NQ] {
     let a0 = z0 * inv_d1 - l10 * a1 - l20 * a2;
     let th1 = (r1 - c1[0] * a0 - c1[1] * a1 - c1[2] * a2) * mb.inv_j[0];
     let th2 = (r2 - c2[0] * a0 - c2[1] * a1 - c2[2] * a2) * mb.inv_j[1];
-    [a0, a1, a2, th1, th2]
+    // NaN unless every pivot is > 0 (a NaN pivot fails the comparison too).
+    let (zero, nan) = (T::zero(), T::splat(f64::NAN));
+    let ok = |v: T| {
+        d1.select_gt(
+            zero,
+            d2.select_gt(zero, d3.select_gt(zero, v, nan), nan),
+            nan,
+        )
+    };
+    [ok(a0), ok(a1), ok(a2), ok(th1), ok(th2)]
 }
 
-impl PhysicalTestbed {
+impl<T: Real> Model<T> {
     #[inline(always)]
-    fn frame(&self, q: &[f64; NQ]) -> Frame {
-        let (sp, cp) = q[idx::PHI].sin_cos();
-        let rot = |v: [f64; 2]| [cp * v[0] - sp * v[1], sp * v[0] + cp * v[1]];
+    fn frame(&self, q: &[T; NQ]) -> Frame<T> {
+        let (sp, cp) = trig::sin_cos(q[idx::PHI]);
+        let rot = |v: [T; 2]| [cp * v[0] - sp * v[1], sp * v[0] + cp * v[1]];
         let kin = |i: usize| {
-            let k = &self.coeffs[i];
-            let (s, c) = q[idx::THETA1 + i].sin_cos();
+            let k = &self.pend[i];
+            let (s, c) = trig::sin_cos(q[idx::THETA1 + i]);
             let es = k.e * s;
             let body = [k.p[0] + es * k.u[0], k.p[1] + es * k.u[1]];
             Kin {
@@ -266,18 +366,17 @@ impl PhysicalTestbed {
     }
 
     #[inline(always)]
-    fn mass_blocks(&self, f: &Frame) -> MassBlocks {
-        let pl = &self.platform;
+    fn mass_blocks(&self, f: &Frame<T>) -> MassBlocks<T> {
         let mut mb = MassBlocks {
-            a_xx: pl.mass_kg,
-            a_xphi: 0.0,
-            a_yphi: 0.0,
-            a_phiphi: pl.inertia_kg_m2,
-            c: [[0.0; 3]; 2],
-            j: [0.0; 2],
-            inv_j: [0.0; 2],
+            a_xx: self.mass,
+            a_xphi: T::zero(),
+            a_yphi: T::zero(),
+            a_phiphi: self.inertia,
+            c: [[T::zero(); 3]; 2],
+            j: [T::zero(); 2],
+            inv_j: [T::zero(); 2],
         };
-        for (i, (k, kn)) in self.coeffs.iter().zip(&f.pend).enumerate() {
+        for (i, (k, kn)) in self.pend.iter().zip(&f.pend).enumerate() {
             mb.a_xx += k.m;
             mb.a_xphi -= k.m * kn.b[1];
             mb.a_yphi += k.m * kn.b[0];
@@ -293,54 +392,78 @@ impl PhysicalTestbed {
     }
 
     #[inline(always)]
-    fn bias_at(&self, f: &Frame, qd: &[f64; NQ]) -> [f64; NQ] {
+    fn bias_at(&self, f: &Frame<T>, qd: &[T; NQ]) -> [T; NQ] {
+        let two = T::splat(2.0);
         let wphi = qd[idx::PHI];
-        let mut h = [0.0; NQ];
-        for (i, (k, kn)) in self.coeffs.iter().zip(&f.pend).enumerate() {
+        let mut h = [T::zero(); NQ];
+        for (i, (k, kn)) in self.pend.iter().zip(&f.pend).enumerate() {
             let wth = qd[idx::THETA1 + i];
             let (mes, mec) = (k.me * kn.s, k.me * kn.c);
             h[0] += -k.m * wphi * wphi * kn.b[0]
-                - 2.0 * mec * kn.u[1] * wphi * wth
+                - two * mec * kn.u[1] * wphi * wth
                 - mes * kn.u[0] * wth * wth;
-            h[1] += -k.m * wphi * wphi * kn.b[1] + 2.0 * mec * kn.u[0] * wphi * wth
+            h[1] += -k.m * wphi * wphi * kn.b[1] + two * mec * kn.u[0] * wphi * wth
                 - mes * kn.u[1] * wth * wth;
             // D = ∂I_zi/∂θ, so D θ̇ = İ_zi (eq. 27 is its small-angle form).
-            let d = 2.0 * k.me * kn.c * k.beta + 2.0 * k.dj * kn.s * kn.c;
+            let d = two * k.me * kn.c * k.beta + two * k.dj * kn.s * kn.c;
             h[2] += d * wphi * wth - mes * k.alpha * wth * wth;
-            h[idx::THETA1 + i] = -0.5 * d * wphi * wphi;
+            h[idx::THETA1 + i] = T::splat(-0.5) * d * wphi * wphi;
         }
         h
     }
 
     #[inline(always)]
-    fn potential_gradient_at(&self, f: &Frame, q: &[f64; NQ]) -> [f64; NQ] {
-        let mut g = [0.0; NQ];
-        for (i, (k, kn)) in self.coeffs.iter().zip(&f.pend).enumerate() {
+    fn potential_gradient_at(&self, f: &Frame<T>, q: &[T; NQ]) -> [T; NQ] {
+        let mut g = [T::zero(); NQ];
+        for (i, (k, kn)) in self.pend.iter().zip(&f.pend).enumerate() {
             g[idx::THETA1 + i] = k.k * q[idx::THETA1 + i] - k.mge * kn.s;
         }
         g
     }
 
     #[inline(always)]
-    fn generalized_force_at(&self, f: &Frame, qd: &[f64; NQ], u: &Input<f64>) -> [f64; NQ] {
+    fn generalized_force_at(&self, f: &Frame<T>, qd: &[T; NQ], u: &Input<T>) -> [T; NQ] {
         let [fx, fy, tz] = u.wrench;
-        let (fx, fy) = match self.force_frame {
-            ForceFrame::Inertial => (fx, fy),
-            ForceFrame::Body => (f.cp * fx - f.sp * fy, f.sp * fx + f.cp * fy),
+        let (fx, fy) = if self.body_forces {
+            (f.cp * fx - f.sp * fy, f.sp * fx + f.cp * fy)
+        } else {
+            (fx, fy)
         };
-        let b = &self.platform.damping;
+        let b = &self.damping;
         [
             fx - b[0] * qd[idx::X],
             fy - b[1] * qd[idx::Y],
             tz - b[2] * qd[idx::PHI],
-            u.tm_force_n[0] * self.coeffs[0].arm,
-            u.tm_force_n[1] * self.coeffs[1].arm,
+            u.tm_force_n[0] * self.pend[0].arm,
+            u.tm_force_n[1] * self.pend[1].arm,
         ]
     }
 
+    /// q̈ from M(q) q̈ = Q − h − ∂U/∂q (eq. 24), NaN in a lane whose M(q) does not factor.
+    ///
+    /// One evaluation of the kinematics (three sin/cos pairs) serves M, h, ∂U/∂q and Q, and
+    /// M is solved by blocks (see "Solving for q̈" in this module).
+    #[inline(always)]
+    pub(crate) fn accelerations(&self, x: &[T; NX], u: &Input<T>) -> [T; NQ] {
+        let (q, qd) = x.split_at(NQ);
+        let q: &[T; NQ] = q.try_into().expect("NX = 2 NQ");
+        let qd: &[T; NQ] = qd.try_into().expect("NX = 2 NQ");
+        let f = self.frame(q);
+        let qf = self.generalized_force_at(&f, qd, u);
+        let h = self.bias_at(&f, qd);
+        let g = self.potential_gradient_at(&f, q);
+        let mut rhs = [T::zero(); NQ];
+        for j in 0..NQ {
+            rhs[j] = qf[j] - h[j] - g[j];
+        }
+        solve_blocks(&self.mass_blocks(&f), &rhs)
+    }
+}
+
+impl PhysicalTestbed {
     /// M(q), the 5×5 symmetric positive definite mass matrix in (x, y, φ, θ1, θ2).
     pub fn mass_matrix(&self, q: &[f64; NQ]) -> Matrix5<f64> {
-        let mb = self.mass_blocks(&self.frame(q));
+        let mb = self.model.mass_blocks(&self.model.frame(q));
         let mut mm = Matrix5::zeros();
         mm[(0, 0)] = mb.a_xx;
         mm[(1, 1)] = mb.a_xx;
@@ -364,22 +487,25 @@ impl PhysicalTestbed {
 
     /// h(q, q̇) = Ṁ q̇ − ∂T/∂q: the Coriolis and centrifugal terms (eqs. 26 and 31, exact).
     pub fn bias(&self, q: &[f64; NQ], qd: &[f64; NQ]) -> Vector5<f64> {
-        self.bias_at(&self.frame(q), qd).into()
+        self.model.bias_at(&self.model.frame(q), qd).into()
     }
 
     /// ∂U/∂q with the full sin θ (eq. 25).
     pub fn potential_gradient(&self, q: &[f64; NQ]) -> Vector5<f64> {
-        self.potential_gradient_at(&self.frame(q), q).into()
+        self.model
+            .potential_gradient_at(&self.model.frame(q), q)
+            .into()
     }
 
     /// U(q) = Σ ½ k_i θ_i² + m_i g e_i (cos θ_i − 1) (eq. 22), zero at rest.
     pub fn potential_energy(&self, q: &[f64; NQ]) -> f64 {
-        self.coeffs
+        self.model
+            .pend
             .iter()
             .enumerate()
             .map(|(i, k)| {
                 let th = q[idx::THETA1 + i];
-                0.5 * k.k * th * th + k.mge * (th.cos() - 1.0)
+                0.5 * k.k * th * th + k.mge * (trig::sin_cos(th).1 - 1.0)
             })
             .sum()
     }
@@ -392,31 +518,25 @@ impl PhysicalTestbed {
 
     /// Q(q, q̇, u): inputs and air-bearing damping as generalised forces (eqs. 26 and 28).
     pub fn generalized_force(&self, q: &[f64; NQ], qd: &[f64; NQ], u: &Input<f64>) -> Vector5<f64> {
-        self.generalized_force_at(&self.frame(q), qd, u).into()
+        self.model
+            .generalized_force_at(&self.model.frame(q), qd, u)
+            .into()
     }
 
     /// q̈ from M(q) q̈ = Q − h − ∂U/∂q (eq. 24), NaN if M(q) does not factor.
     ///
     /// One evaluation of the kinematics (three sin/cos pairs) serves M, h, ∂U/∂q and Q, and
-    /// M is solved by blocks (see "Solving for q̈" in this module).
+    /// M is solved by blocks (see "Solving for q̈" in this module). The same code as a lane
+    /// of testbeds would run (`Model::accelerations` at `T = f64`).
     #[inline]
     pub fn accelerations(&self, x: &[f64; NX], u: &Input<f64>) -> [f64; NQ] {
-        let (q, qd) = super::split_ref(x);
-        let f = self.frame(q);
-        let qf = self.generalized_force_at(&f, qd, u);
-        let h = self.bias_at(&f, qd);
-        let g = self.potential_gradient_at(&f, q);
-        let mut rhs = [0.0; NQ];
-        for j in 0..NQ {
-            rhs[j] = qf[j] - h[j] - g[j];
-        }
-        solve_blocks(&self.mass_blocks(&f), &rhs)
+        self.model.accelerations(x, u)
     }
 }
 
 #[cfg(test)]
 pub(crate) mod tests {
-    use super::super::{BarShape, Platform};
+    use super::super::BarShape;
     use super::*;
     use crate::testbed::PhysicalPendulum;
 
@@ -753,7 +873,7 @@ pub(crate) mod tests {
             let rand_rhs = Vector5::from_fn(|_, _| r.uniform(-10.0, 10.0));
             let eom_rhs =
                 tb.generalized_force(q, qd, &u) - tb.bias(q, qd) - tb.potential_gradient(q);
-            let mb = tb.mass_blocks(&tb.frame(q));
+            let mb = tb.model.mass_blocks(&tb.model.frame(q));
             let fast_rand = Vector5::from(solve_blocks(&mb, &rand_rhs.into()));
             let fast_eom = Vector5::from(tb.accelerations(&x, &u));
             for (fast, rhs) in [(fast_rand, rand_rhs), (fast_eom, eom_rhs)] {
@@ -784,7 +904,7 @@ pub(crate) mod tests {
     #[test]
     fn a_non_positive_pivot_gives_nan() {
         let tb = heavy_testbed();
-        let mut mb = tb.mass_blocks(&tb.frame(&[0.0; NQ]));
+        let mut mb = tb.model.mass_blocks(&tb.model.frame(&[0.0; NQ]));
         let rhs = [1.0; NQ];
         assert!(solve_blocks(&mb, &rhs).iter().all(|a| a.is_finite()));
         for bad in [0.0, -1.0, f64::NAN] {
@@ -794,5 +914,107 @@ pub(crate) mod tests {
                 "M_φφ = {bad}"
             );
         }
+    }
+
+    /// `T::LANES` random testbeds in lock-step: every lane's accelerations equal the scalar
+    /// path's bit for bit, including a lane whose state is NaN (which stays in its lane).
+    #[inline(always)]
+    fn lanes_match_scalar<T: Real>(frame: ForceFrame, seed: u64) {
+        let mut r = Stream(seed);
+        let tbs: Vec<PhysicalTestbed> = (0..T::LANES)
+            .map(|_| random_testbed(&mut r).with_force_frame(frame))
+            .collect();
+        let refs: Vec<&PhysicalTestbed> = tbs.iter().collect();
+        let model = Model::<T>::gather(&refs).expect("one force frame");
+        for round in 0..50 {
+            let xs: Vec<[f64; NX]> = (0..T::LANES)
+                .map(|lane| {
+                    let mut x = [0.0; NX];
+                    for v in x.iter_mut() {
+                        *v = r.uniform(-3.0, 3.0);
+                    }
+                    if round == 7 && lane == T::LANES - 1 {
+                        x[idx::THETA1] = f64::NAN;
+                    }
+                    x
+                })
+                .collect();
+            let us: Vec<[f64; 5]> = (0..T::LANES)
+                .map(|_| core::array::from_fn(|_| r.uniform(-1.0, 1.0)))
+                .collect();
+            let x: [T; NX] = core::array::from_fn(|j| T::from_fn(|l| xs[l][j]));
+            let u = Input {
+                wrench: core::array::from_fn(|j| T::from_fn(|l| us[l][j])),
+                tm_force_n: core::array::from_fn(|j| T::from_fn(|l| us[l][3 + j])),
+            };
+            let got = model.accelerations(&x, &u);
+            for lane in 0..T::LANES {
+                let ul = &us[lane];
+                let want = tbs[lane].accelerations(
+                    &xs[lane],
+                    &Input {
+                        wrench: [ul[0], ul[1], ul[2]],
+                        tm_force_n: [ul[3], ul[4]],
+                    },
+                );
+                for j in 0..NQ {
+                    let g = got[j].lane(lane);
+                    assert!(
+                        g.to_bits() == want[j].to_bits() || (g.is_nan() && want[j].is_nan()),
+                        "{} lanes, lane {lane}, q̈[{j}]: {g:e} vs scalar {:e}",
+                        T::LANES,
+                        want[j]
+                    );
+                }
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn lanes_match_scalar_avx2(frame: ForceFrame) {
+        lanes_match_scalar::<crate::real::simd::F64x4>(frame, 11);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn lanes_match_scalar_avx512(frame: ForceFrame) {
+        lanes_match_scalar::<crate::real::simd::F64x8>(frame, 13);
+    }
+
+    #[test]
+    fn a_lane_of_testbeds_matches_the_scalar_path_bit_for_bit() {
+        for frame in [ForceFrame::Inertial, ForceFrame::Body] {
+            lanes_match_scalar::<f64>(frame, 7);
+            #[cfg(target_arch = "x86_64")]
+            if is_x86_feature_detected!("avx2") {
+                // SAFETY: AVX2 was detected just above.
+                unsafe { lanes_match_scalar_avx2(frame) };
+            }
+            #[cfg(target_arch = "x86_64")]
+            if is_x86_feature_detected!("avx512f") {
+                // SAFETY: AVX-512F was detected just above.
+                unsafe { lanes_match_scalar_avx512(frame) };
+            }
+        }
+        let a = heavy_testbed();
+        let b = heavy_testbed().with_force_frame(ForceFrame::Body);
+        assert!(Model::<f64>::gather(&[&a]).is_some());
+        #[cfg(target_arch = "x86_64")]
+        if is_x86_feature_detected!("avx2") {
+            let mixed = [&a, &b, &a, &a];
+            // SAFETY: AVX2 was detected just above; gather only builds F64x4 values.
+            let some = unsafe { gather_avx2(&mixed) };
+            assert!(
+                !some,
+                "testbeds with different force frames cannot share a lane"
+            );
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn gather_avx2(tbs: &[&PhysicalTestbed]) -> bool {
+        Model::<crate::real::simd::F64x4>::gather(tbs).is_some()
     }
 }

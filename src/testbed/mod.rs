@@ -30,13 +30,15 @@
 //! The state is `[x, y, φ, θ1, θ2, ẋ, ẏ, φ̇, θ̇1, θ̇2]`: the ordering of [`crate::plant`] with θ_i
 //! in place of x_i ([`idx`]). The measured x_i is L_i θ_i by default ([`Monitor::Arc`]).
 //!
-//! The model is `f64` only. It needs sin/cos and a Cholesky factorisation every step, which
-//! [`Real`](crate::real::Real) does not offer lane-wise, and it exists to check the ideal
-//! model rather than to run campaign lanes in lock-step.
+//! The simulation runs on `f64`. The right-hand side itself is written over
+//! [`Real`](crate::real::Real), with its own branch-free sin/cos (`trig`) and a block solve of
+//! M(q) (see `lagrangian`'s "Solving for q̈"), so that several testbeds could later be
+//! advanced in lock-step, bit for bit like the scalar path; no loop does so yet.
 
 mod design;
 mod lagrangian;
 mod linear;
+mod trig;
 
 pub use design::{DesignError, DesignReport, DesignTarget, PendulumDesign, PendulumGeometry};
 pub use linear::{AccelerationForm, Linearization};
@@ -238,8 +240,8 @@ pub struct PhysicalTestbed {
     g: f64,
     force_frame: ForceFrame,
     monitor: Monitor,
-    /// Per-pendulum constants of the equations of motion, derived from `pendulums` and `g`.
-    coeffs: [lagrangian::Coeffs; 2],
+    /// The constants of the equations of motion, derived from the fields above.
+    model: lagrangian::Model<f64>,
 }
 
 impl PhysicalTestbed {
@@ -295,13 +297,14 @@ impl PhysicalTestbed {
             g: g_m_per_s2,
             force_frame: ForceFrame::Inertial,
             monitor: Monitor::Arc,
-            coeffs: pendulums.map(|p| lagrangian::Coeffs::new(&p, g_m_per_s2)),
+            model: lagrangian::Model::new(&platform, &pendulums, g_m_per_s2, ForceFrame::Inertial),
         })
     }
 
     /// The same testbed with (F_x, F_y) read in `frame`.
     pub fn with_force_frame(mut self, frame: ForceFrame) -> Self {
         self.force_frame = frame;
+        self.model = lagrangian::Model::new(&self.platform, &self.pendulums, self.g, frame);
         self
     }
 
@@ -338,8 +341,8 @@ impl PhysicalTestbed {
             let (l, th) = (self.pendulums[i].monitor_distance_m, x[idx::THETA1 + i]);
             match self.monitor {
                 Monitor::Arc => l * th,
-                Monitor::Horizontal => l * th.sin(),
-                Monitor::Chord => 2.0 * l * (0.5 * th).sin(),
+                Monitor::Horizontal => l * trig::sin_cos(th).0,
+                Monitor::Chord => 2.0 * l * trig::sin_cos(0.5 * th).0,
             }
         };
         [read(0), read(1), x[idx::PHI]]
