@@ -344,24 +344,27 @@ impl<T: Real> Model<T> {
     #[inline(always)]
     fn frame(&self, q: &[T; NQ]) -> Frame<T> {
         let (sp, cp) = trig::sin_cos(q[idx::PHI]);
-        let rot = |v: [T; 2]| [cp * v[0] - sp * v[1], sp * v[0] + cp * v[1]];
-        let kin = |i: usize| {
-            let k = &self.pend[i];
-            let (s, c) = trig::sin_cos(q[idx::THETA1 + i]);
-            let es = k.e * s;
-            let body = [k.p[0] + es * k.u[0], k.p[1] + es * k.u[1]];
-            Kin {
-                s,
-                c,
-                b: rot(body),
-                u: rot(k.u),
-                b2: body[0] * body[0] + body[1] * body[1],
-            }
-        };
         Frame {
             sp,
             cp,
-            pend: [kin(0), kin(1)],
+            pend: [self.kin(0, q, sp, cp), self.kin(1, q, sp, cp)],
+        }
+    }
+
+    /// Pendulum i's kinematics, given sin φ and cos φ.
+    #[inline(always)]
+    fn kin(&self, i: usize, q: &[T; NQ], sp: T, cp: T) -> Kin<T> {
+        let rot = |v: [T; 2]| [cp * v[0] - sp * v[1], sp * v[0] + cp * v[1]];
+        let k = &self.pend[i];
+        let (s, c) = trig::sin_cos(q[idx::THETA1 + i]);
+        let es = k.e * s;
+        let body = [k.p[0] + es * k.u[0], k.p[1] + es * k.u[1]];
+        Kin {
+            s,
+            c,
+            b: rot(body),
+            u: rot(k.u),
+            b2: body[0] * body[0] + body[1] * body[1],
         }
     }
 
