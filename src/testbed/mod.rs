@@ -30,13 +30,15 @@
 //! The state is `[x, y, φ, θ1, θ2, ẋ, ẏ, φ̇, θ̇1, θ̇2]`: the ordering of [`crate::plant`] with θ_i
 //! in place of x_i ([`idx`]). The measured x_i is L_i θ_i by default ([`Monitor::Arc`]).
 //!
-//! The model is `f64` only. It needs sin/cos and a Cholesky factorisation every step, which
-//! [`Real`](crate::real::Real) does not offer lane-wise, and it exists to check the ideal
-//! model rather than to run campaign lanes in lock-step.
+//! The simulation runs on `f64`. The right-hand side itself is written over
+//! [`Real`](crate::real::Real), with its own branch-free sin/cos (`trig`) and a block solve of
+//! M(q) (see `lagrangian`'s "Solving for q̈"), so that several testbeds could later be
+//! advanced in lock-step, bit for bit like the scalar path; no loop does so yet.
 
 mod design;
 mod lagrangian;
 mod linear;
+mod trig;
 
 pub use design::{DesignError, DesignReport, DesignTarget, PendulumDesign, PendulumGeometry};
 pub use linear::{AccelerationForm, Linearization};
@@ -238,6 +240,8 @@ pub struct PhysicalTestbed {
     g: f64,
     force_frame: ForceFrame,
     monitor: Monitor,
+    /// The constants of the equations of motion, derived from the fields above.
+    model: lagrangian::Model<f64>,
 }
 
 impl PhysicalTestbed {
@@ -293,12 +297,14 @@ impl PhysicalTestbed {
             g: g_m_per_s2,
             force_frame: ForceFrame::Inertial,
             monitor: Monitor::Arc,
+            model: lagrangian::Model::new(&platform, &pendulums, g_m_per_s2, ForceFrame::Inertial),
         })
     }
 
     /// The same testbed with (F_x, F_y) read in `frame`.
     pub fn with_force_frame(mut self, frame: ForceFrame) -> Self {
         self.force_frame = frame;
+        self.model = lagrangian::Model::new(&self.platform, &self.pendulums, self.g, frame);
         self
     }
 
@@ -335,8 +341,8 @@ impl PhysicalTestbed {
             let (l, th) = (self.pendulums[i].monitor_distance_m, x[idx::THETA1 + i]);
             match self.monitor {
                 Monitor::Arc => l * th,
-                Monitor::Horizontal => l * th.sin(),
-                Monitor::Chord => 2.0 * l * (0.5 * th).sin(),
+                Monitor::Horizontal => l * trig::sin_cos(th).0,
+                Monitor::Chord => 2.0 * l * trig::sin_cos(0.5 * th).0,
             }
         };
         [read(0), read(1), x[idx::PHI]]
@@ -374,11 +380,13 @@ impl PhysicalTestbed {
         }
     }
 
-    /// State derivative: q̇, then q̈ from M(q) q̈ = Q − h(q, q̇) − ∂U/∂q by Cholesky.
+    /// State derivative: q̇, then q̈ from M(q) q̈ = Q − h(q, q̇) − ∂U/∂q by a Cholesky
+    /// factorisation that eliminates θ1, θ2 first (the Schur complement of the pendulum block).
     ///
     /// Allocation-free. Should M(q) ever fail to factor (it is positive definite for any
     /// parameters [`PhysicalTestbed::new`] accepts), the accelerations are NaN, so that the
     /// run ends with a non-finite status rather than a panic.
+    #[inline]
     pub fn derivative(&self, x: &[f64; NX], u: &Input<f64>, dx: &mut [f64; NX]) {
         let qdd = self.accelerations(x, u);
         dx[..NQ].copy_from_slice(&x[NQ..]);
@@ -413,24 +421,25 @@ impl PhysicalTestbed {
     /// Total mechanical energy T + U (J), with U = 0 at rest (eq. 22). Conserved without
     /// forces and damping; its rate is the power of the inputs otherwise.
     pub fn energy(&self, x: &[f64; NX]) -> f64 {
-        let (q, qd) = split(x);
-        self.kinetic_energy(&q, &qd) + self.potential_energy(&q)
+        let (q, qd) = split_ref(x);
+        self.kinetic_energy(q, qd) + self.potential_energy(q)
     }
 
     /// Total linear momentum (P_x, P_y) of platform and pendulums (kg·m/s), ∂T/∂(ẋ, ẏ).
     /// Its rate is the external horizontal force: (F_x − b_x ẋ, F_y − b_y ẏ).
     pub fn momentum(&self, x: &[f64; NX]) -> [f64; 2] {
-        let (q, qd) = split(x);
-        let p = self.mass_matrix(&q) * nalgebra::Vector5::from(qd);
+        let (q, qd) = split_ref(x);
+        let p = self.mass_matrix(q) * nalgebra::Vector5::from(*qd);
         [p[0], p[1]]
     }
 }
 
-/// (q, q̇) of a state.
-fn split(x: &[f64; NX]) -> ([f64; NQ], [f64; NQ]) {
-    let mut q = [0.0; NQ];
-    let mut qd = [0.0; NQ];
-    q.copy_from_slice(&x[..NQ]);
-    qd.copy_from_slice(&x[NQ..]);
-    (q, qd)
+/// (q, q̇) of a state, borrowed.
+#[inline(always)]
+fn split_ref(x: &[f64; NX]) -> (&[f64; NQ], &[f64; NQ]) {
+    let (q, qd) = x.split_at(NQ);
+    (
+        q.try_into().expect("NX = 2 NQ"),
+        qd.try_into().expect("NX = 2 NQ"),
+    )
 }
