@@ -1,6 +1,7 @@
-//! Paired runs per lane width and integrator: 16 paper runs (8 of Group 1, 8 of Group 2) per
-//! iteration, so the time per paired run is the median over 16. Setup of the runs (map
-//! folding, matrix exponential, noise filters) is inside the timing, as in a campaign.
+//! Paired runs per lane width and integrator: 16 paper runs (8 of Group 1, 8 of Group 2), 16
+//! noisy runs or 16 runs of the physical testbed per iteration, so the time per paired run
+//! is the median over 16. Setup of the runs (map folding, matrix exponential, noise
+//! filters) is inside the timing, as in a campaign.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use dfsim::campaign::Campaign;
@@ -21,6 +22,17 @@ fn lanes(c: &mut Criterion) {
     let paper = setups(include_str!("../campaigns/paper.toml"), 16);
     // noise.toml's runs 0..16: Group 1, homologous and independent pairing, 8 seeds each.
     let noise = setups(include_str!("../campaigns/noise.toml"), 16);
+    // testbed.toml's physical runs: 16 of the 90, across stiffness error, damping and mass.
+    let physical = {
+        let c =
+            Campaign::from_toml(include_str!("../campaigns/testbed.toml"), "testbed.toml").unwrap();
+        let all: Vec<PairSetup> = (0..c.len())
+            .map(|i| c.setup(&c.run(i)).unwrap())
+            .filter(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
+            .collect();
+        let stride = all.len() / 16;
+        all.into_iter().step_by(stride).take(16).collect::<Vec<_>>()
+    };
     let mut g = c.benchmark_group("lanes");
     g.sample_size(20)
         .measurement_time(Duration::from_secs(4))
@@ -37,6 +49,9 @@ fn lanes(c: &mut Criterion) {
         }
         g.bench_function(format!("noise_rk4_{}", width.as_str()), |b| {
             b.iter(|| run_pairs_with(black_box(&noise), Integrator::Rk4, width))
+        });
+        g.bench_function(format!("physical_rk4_{}", width.as_str()), |b| {
+            b.iter(|| run_pairs_with(black_box(&physical), Integrator::Rk4, width))
         });
     }
     g.finish();

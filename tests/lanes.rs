@@ -280,3 +280,63 @@ fn run_pair_is_the_scalar_lane_path() {
         );
     }
 }
+
+/// The physical testbed (`testbed.toml`, every fidelity, stiffness error, damping and
+/// pendulum mass, with a lane whose testbed differs in each of them): lanes of testbeds
+/// are bit for bit the testbed run alone, at every width.
+#[test]
+fn physical_testbed_lanes_are_bit_identical() {
+    let c = campaign(include_str!("../campaigns/testbed.toml"));
+    let setups: Vec<PairSetup> = (0..c.len())
+        .step_by(7)
+        .map(|id| c.setup(&c.run(id)).expect("valid"))
+        .collect();
+    assert!(
+        setups
+            .iter()
+            .any(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
+    );
+    check_bit_identity(&setups, Integrator::Rk4);
+    // The physical model has no exact map: it runs RK4 whatever the integrator.
+    for s in setups
+        .iter()
+        .filter(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
+    {
+        assert_same(
+            &run_pair_with(s, Integrator::Rk4),
+            &run_pair_with(s, Integrator::Exact),
+            "physical under the exact integrator",
+        );
+    }
+}
+
+/// The lane kernel against the stage-by-stage reference on the physical testbed. The
+/// model side is the same RK4 in both; what differs is rounding: the folded map of the
+/// prototype (peaks agree to 1e-13, see above), the held-thrust sums, and the sin/cos and
+/// block solve of the model against their reference counterparts (a few ulps per RHS). Over
+/// N = 10⁴ steps of 4 stages such differences add up to at most ~4N·10 ε ≈ 1e-11 of a
+/// peak, so the nrmse (a ratio to the prototype peak) and the peaks agree to 1e-11
+/// absolute and relative respectively.
+#[test]
+fn physical_lanes_match_the_stage_by_stage_reference() {
+    let c = campaign(include_str!("../campaigns/testbed.toml"));
+    let mut checked = 0;
+    for id in 0..c.len() {
+        let s = c.setup(&c.run(id)).expect("valid");
+        if !s.testbed.as_ref().is_some_and(|t| t.physical) || id % 5 != 0 {
+            continue;
+        }
+        let old = dfsim::sim::run_pair_staged(&s);
+        let new = run_pair_with(&s, Integrator::Rk4);
+        assert_eq!(old.status, new.status, "run {id}");
+        assert_eq!(old.stats.steps, new.stats.steps, "run {id}");
+        let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(y.abs()).max(1e-300);
+        for (a, b) in old.metrics.iter().zip(&new.metrics) {
+            assert!((a.nrmse - b.nrmse).abs() <= 1e-11, "run {id}: {a:?} {b:?}");
+            assert!(rel(a.peak_prototype, b.peak_prototype) <= 1e-11, "run {id}");
+            assert!(rel(a.peak_model, b.peak_model) <= 1e-11, "run {id}");
+        }
+        checked += 1;
+    }
+    assert!(checked >= 10, "{checked} physical runs checked");
+}

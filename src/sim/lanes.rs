@@ -33,9 +33,11 @@ use crate::controller::{Controller, PidState, sensor_inverse};
 use crate::discretize::{Integrator, LinearMap, NW, StepMap};
 use crate::metrics::{ChannelMetrics, noise_metrics};
 use crate::noise::{NoiseGenerator, NoiseSource, Pairing, standard_normal};
-use crate::plant::{NX, idx};
+use crate::plant::{Input, NX, idx};
 use crate::real::Real;
 use crate::scenario::{Scenario, Timing};
+use crate::testbed::lagrangian::Model;
+use crate::testbed::{PhysicalTestbed, Readout};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -111,6 +113,9 @@ struct SidePrep {
     /// sources read the prototype's streams, so it replays the prototype's draws instead of
     /// drawing them a second time (the same numbers, half the draws).
     replays_prototype: bool,
+    /// The physical testbed this side simulates instead of its ideal plant (the model side
+    /// of a run with `testbed.fidelity = "physical"`).
+    physical: Option<Box<PhysicalTestbed>>,
 }
 
 /// One run prepared in `f64`.
@@ -127,7 +132,7 @@ struct Prep {
 
 impl Prep {
     /// What lanes of one group must share: the branch structure of the loop.
-    fn key(&self) -> [u64; 15] {
+    fn key(&self) -> [u64; 16] {
         let side = |s: &SidePrep, out: &mut [u64]| {
             out[0] = s.timing.steps;
             out[1] = s.timing.steps_per_control;
@@ -141,7 +146,7 @@ impl Prep {
                     .map(|(i, n)| u64::from(n.is_some()) << i)
                     .sum::<u64>();
         };
-        let mut k = [0; 15];
+        let mut k = [0; 16];
         side(&self.sides[0], &mut k[0..6]);
         side(&self.sides[1], &mut k[6..12]);
         k[12] = u64::from(self.noise.is_some());
@@ -156,6 +161,11 @@ impl Prep {
             .unwrap_or(0);
         k[14] = p.sensor_noise.iter().enumerate().fold(0, |a, (i, n)| {
             a | n.as_ref().map_or(0, |n| n.sections() as u64 + 1) << (16 * i)
+        });
+        // Lanes of physical testbeds share the loop (stage-by-stage RK4), the force frame
+        // and the monitor convention.
+        k[15] = self.sides[1].physical.as_ref().map_or(0, |t| {
+            1 | (t.force_frame() as u64) << 1 | (t.monitor() as u64) << 3
         });
         k
     }
@@ -213,11 +223,25 @@ fn prepare_side(side: &super::SideSetup, integrator: Integrator) -> Result<SideP
         thrust_noise: Vec::new(),
         sensor_noise: [None, None, None],
         replays_prototype: false,
+        physical: None,
     })
 }
 
 /// Prepares one run, or the result that says why it cannot start (as [`super::run_pair`]).
 fn prepare(setup: &PairSetup, integrator: Integrator) -> Result<Prep, Box<PairResult>> {
+    let physical = setup
+        .testbed
+        .as_ref()
+        .filter(|t| t.physical)
+        .map(|t| &t.testbed);
+    // The physical testbed is nonlinear and has no step map: it runs RK4 stage by stage
+    // whatever the integrator, and its prototype with it so that the samples stay
+    // homologous.
+    let integrator = if physical.is_some() {
+        Integrator::Rk4
+    } else {
+        integrator
+    };
     let (mut p, mut m) = match (
         prepare_side(&setup.prototype, integrator),
         prepare_side(&setup.model, integrator),
@@ -233,6 +257,7 @@ fn prepare(setup: &PairSetup, integrator: Integrator) -> Result<Prep, Box<PairRe
             m.timing.steps, p.timing.steps
         ))));
     }
+    m.physical = physical.map(|t| Box::new(t.clone()));
     let f = &setup.factors;
     let fs = 1.0 / setup.prototype.scenario.control_period_s;
     if let Some(n) = &setup.noise {
@@ -341,6 +366,8 @@ struct Side<T: Real> {
     to_control: u64,
     /// The input term Γ w of the held step map, recomputed only when w changes.
     input_term: [T; NX],
+    /// The held wrench w (control plus disturbance), for the physical testbed.
+    wrench: [T; NW],
     /// Columns of A per thruster, to add the thrust noise's wrench.
     wrench_cols: Vec<[T; 3]>,
     /// One per thruster, or empty.
@@ -349,6 +376,16 @@ struct Side<T: Real> {
     sensor_noise: [Option<LaneSource<T>>; 3],
     /// `[lane]`: (x, y, φ, x1, x2) at each control instant, when spectra are wanted.
     samples: Vec<Vec<[f64; 5]>>,
+    /// The physical testbed of each lane, in place of the step map.
+    physical: Option<PhysicalLanes<T>>,
+}
+
+/// A lane of physical testbeds: the equations of motion, the monitoring points and the
+/// RK4 step length.
+struct PhysicalLanes<T: Real> {
+    model: Model<T>,
+    readout: Readout<T>,
+    h: T,
 }
 
 impl<T: Real> Side<T> {
@@ -380,6 +417,21 @@ impl<T: Real> Side<T> {
             .collect();
         let pulse = core::array::from_fn(|a| T::from_fn(|l| sp(l).pulse[a]));
         let timing = sp(0).timing;
+        let physical = sp(0).physical.is_some().then(|| {
+            let testbeds: Vec<&PhysicalTestbed> = (0..lanes)
+                .map(|l| {
+                    &**sp(l)
+                        .physical
+                        .as_ref()
+                        .expect("the key groups physical runs")
+                })
+                .collect();
+            PhysicalLanes {
+                model: Model::gather(&testbeds).expect("the key groups force frames"),
+                readout: Readout::try_gather(&testbeds).expect("the key groups monitors"),
+                h: T::from_fn(|l| sp(l).dt_s),
+            }
+        });
         let with_spectra = preps[0].noise.is_some();
         let n_ctrl = timing.steps.div_ceil(timing.steps_per_control) as usize;
         thrust_noise.retain(|v| !v.is_empty());
@@ -402,6 +454,7 @@ impl<T: Real> Side<T> {
             clipped: T::zero(),
             to_control: 0,
             input_term: [T::zero(); NX],
+            wrench: [T::zero(); NW],
             wrench_cols,
             thrust_noise,
             sensor_noise,
@@ -414,15 +467,28 @@ impl<T: Real> Side<T> {
                     }
                 })
                 .collect(),
+            physical,
         }
+    }
+
+    /// (x, y, φ, x1, x2), the compared quantities: for the physical testbed x_i is the
+    /// monitoring point's displacement (not θ_i), so both models compare alike.
+    #[inline(always)]
+    fn coords(&self) -> [T; 5] {
+        let mut c = [self.x[0], self.x[1], self.x[2], self.x[3], self.x[4]];
+        if let Some(ph) = &self.physical {
+            let [x1, x2] = ph.readout.read(&self.x);
+            (c[3], c[4]) = (x1, x2);
+        }
+        c
     }
 
     /// Lane values of (x, y, φ, x1, x2), `[coordinate][lane]`.
     #[inline(always)]
     fn coords_lanes(&self) -> [[f64; MAX_LANES]; 5] {
         let mut out = [[0.0; MAX_LANES]; 5];
-        for (c, o) in out.iter_mut().enumerate() {
-            self.x[c].write_lanes(o);
+        for (v, o) in self.coords().iter().zip(out.iter_mut()) {
+            v.write_lanes(o);
         }
         out
     }
@@ -461,7 +527,8 @@ impl<T: Real> Side<T> {
             for (j, src) in self.thrust_noise.iter_mut().enumerate() {
                 src.draw(replay.map(|p| &p.thrust_noise[j].white));
             }
-            let mut measured = [self.x[idx::X1], self.x[idx::X2], self.x[idx::PHI]];
+            let c = self.coords();
+            let mut measured = [c[idx::X1], c[idx::X2], c[idx::PHI]];
             for (m, src) in measured.iter_mut().zip(&mut self.sensor_noise) {
                 if let Some(src) = src {
                     *m += src.shape();
@@ -490,17 +557,29 @@ impl<T: Real> Side<T> {
         // The input is held between control instants and pulse edges, and so is Γ w.
         if control || k == self.timing.pulse_start_step || k == self.timing.pulse_end_step {
             let on = k >= self.timing.pulse_start_step && k < self.timing.pulse_end_step;
-            let w: [T; NW] = core::array::from_fn(|a| {
-                self.control_wrench[a] + if on { self.pulse[a] } else { T::zero() }
-            });
-            if self.timing.steps_per_control == 1 {
+            let mut w = [T::zero(); NW];
+            for ((w, c), p) in w.iter_mut().zip(&self.control_wrench).zip(&self.pulse) {
+                *w = *c + if on { *p } else { T::zero() };
+            }
+            if self.physical.is_some() {
+                self.wrench = w;
+            } else if self.timing.steps_per_control == 1 {
                 // Every step is a control instant (the exact map): nothing is held.
                 self.map.apply(&mut self.x, &w);
                 return;
+            } else {
+                self.input_term = self.map.input_term(&w);
             }
-            self.input_term = self.map.input_term(&w);
         }
-        self.map.apply_held(&mut self.x, &self.input_term);
+        if let Some(ph) = &self.physical {
+            let u = Input {
+                wrench: self.wrench,
+                tm_force_n: [T::zero(); 2],
+            };
+            ph.model.rk4_step(&mut self.x, &u, ph.h);
+        } else {
+            self.map.apply_held(&mut self.x, &self.input_term);
+        }
     }
 }
 
@@ -682,8 +761,9 @@ impl<T: Real> Group<T> {
             p.step(k, &active, spectra, None);
             m.step(k, &active, spectra, Some(p));
             let [p, m] = &self.sides;
+            let (cp, cm) = (p.coords(), m.coords());
             for c in 0..5 {
-                self.sums[c].add(p.x[c], m.x[c], self.inv_scale[c]);
+                self.sums[c].add(cp[c], cm[c], self.inv_scale[c]);
             }
             self.n += 1;
             // Thrusts are held between control instants, so each held sample is added once
@@ -737,8 +817,8 @@ impl<T: Real> Group<T> {
         // set, and every lane operation in it would be an outlined call.
         let mut big = [zero; 2];
         for (b, side) in big.iter_mut().zip(&self.sides) {
-            for c in 0..5 {
-                *b = b.max_acc(side.x[c].abs());
+            for v in side.coords() {
+                *b = b.max_acc(v.abs());
             }
         }
         let bad = big[0].select_gt(self.bound_v, inf, fin)
@@ -770,6 +850,8 @@ impl<T: Real> Group<T> {
                 v.write_lanes(&mut xs[s][j]);
             }
         }
+        // The bound applies to the compared quantities, as in `run_pair_staged`.
+        let cs = [self.sides[0].coords_lanes(), self.sides[1].coords_lanes()];
         let elapsed = timed_out.then(|| self.started.elapsed());
         for l in 0..T::LANES {
             if !self.active[l] {
@@ -777,7 +859,7 @@ impl<T: Real> Group<T> {
             }
             let t_s = done as f64 * self.dt_s[l][0];
             let finite = xs.iter().flatten().all(|v| v[l].is_finite());
-            let big = |s: usize| xs[s][..5].iter().fold(0.0_f64, |a, v| a.max(v[l].abs()));
+            let big = |s: usize| cs[s].iter().fold(0.0_f64, |a, v| a.max(v[l].abs()));
             let failed = if !finite {
                 Some((
                     Status::NonFinite,
@@ -896,17 +978,13 @@ fn dispatch(width: LaneWidth, preps: Vec<Prep>) -> Vec<PairResult> {
 }
 
 /// True when the model side runs on the physical testbed, which is nonlinear and so has no
-/// step map: such runs go to [`super::run_pair_staged`] (RK4 stage by stage) whatever the
-/// integrator.
+/// step map: its lanes step it by RK4 stage by stage, whatever the integrator.
 pub fn is_physical(setup: &PairSetup) -> bool {
     setup.testbed.as_ref().is_some_and(|t| t.physical)
 }
 
 /// Runs one paired run alone on the scalar path (`T = f64`, one lane).
 pub fn run_pair_with(setup: &PairSetup, integrator: Integrator) -> PairResult {
-    if is_physical(setup) {
-        return super::run_pair_staged(setup);
-    }
     match prepare(setup, integrator) {
         Ok(p) => run_group::<f64>(vec![p]).pop().expect("one lane"),
         Err(invalid) => *invalid,
@@ -919,7 +997,7 @@ pub fn run_pairs(setups: &[PairSetup], integrator: Integrator) -> Vec<PairResult
 }
 
 /// Runs sharing one [`Prep::key`], with their input positions.
-type KeyedGroup = ([u64; 15], Vec<(usize, Prep)>);
+type KeyedGroup = ([u64; 16], Vec<(usize, Prep)>);
 
 /// Runs every setup at `width`, or `None` when this CPU lacks it; results in input order.
 ///
@@ -940,10 +1018,6 @@ pub fn run_pairs_with(
     let mut out: Vec<Option<PairResult>> = (0..setups.len()).map(|_| None).collect();
     let mut groups: Vec<KeyedGroup> = Vec::new();
     for (i, s) in setups.iter().enumerate() {
-        if is_physical(s) {
-            out[i] = Some(super::run_pair_staged(s));
-            continue;
-        }
         match prepare(s, integrator) {
             Err(invalid) => out[i] = Some(*invalid),
             Ok(p) => {

@@ -312,19 +312,15 @@ impl Runner {
 
 /// Runs the prototype and the model side by side and compares them.
 ///
-/// The ideal model runs on the lane kernel's scalar instantiation ([`lanes`], folded RK4),
-/// so a run alone and the same run in a SIMD lane agree bit for bit; the physical testbed,
-/// which is nonlinear, runs stage by stage ([`run_pair_staged`]).
+/// This is the lane kernel's scalar instantiation ([`lanes`]): the ideal model by its
+/// folded RK4 map, the physical testbed by RK4 stage by stage. A run alone and the same
+/// run in a SIMD lane therefore agree bit for bit.
 pub fn run_pair(setup: &PairSetup) -> PairResult {
-    if lanes::is_physical(setup) {
-        run_pair_staged(setup)
-    } else {
-        lanes::run_pair_with(setup, crate::discretize::Integrator::Rk4)
-    }
+    lanes::run_pair_with(setup, crate::discretize::Integrator::Rk4)
 }
 
-/// The stage-by-stage loop: RK4 stages as written, metrics per step. It runs the physical
-/// testbed, and is the reference the folded kernel is tested against.
+/// The stage-by-stage loop: RK4 stages as written, metrics per step. It is the reference
+/// the lane kernel is tested against, for the ideal plant and the physical testbed.
 pub fn run_pair_staged(setup: &PairSetup) -> PairResult {
     let started = Instant::now();
     let physical = setup

@@ -219,7 +219,6 @@ impl Model<f64> {
 impl<T: Real> Model<T> {
     /// Testbed i in lane i, or `None` if the testbeds read (F_x, F_y) in different frames.
     /// `testbeds` must hold at least `T::LANES` testbeds.
-    #[allow(dead_code)] // the lock-step loop that will call it is not written yet
     pub(crate) fn gather(testbeds: &[&PhysicalTestbed]) -> Option<Self> {
         let m = |i: usize| testbeds[i].model;
         let body_forces = m(0).body_forces;
@@ -330,14 +329,24 @@ fn solve_blocks<T: Real>(mb: &MassBlocks<T>, r: &[T; NQ]) -> [T; NQ] {
     let th2 = (r2 - c2[0] * a0 - c2[1] * a1 - c2[2] * a2) * mb.inv_j[1];
     // NaN unless every pivot is > 0 (a NaN pivot fails the comparison too).
     let (zero, nan) = (T::zero(), T::splat(f64::NAN));
-    let ok = |v: T| {
-        d1.select_gt(
+    // A function rather than a closure, so that it inlines into a lane kernel's
+    // instruction set.
+    #[inline(always)]
+    fn ok<T: Real>(d: [T; 3], v: T, zero: T, nan: T) -> T {
+        d[0].select_gt(
             zero,
-            d2.select_gt(zero, d3.select_gt(zero, v, nan), nan),
+            d[1].select_gt(zero, d[2].select_gt(zero, v, nan), nan),
             nan,
         )
-    };
-    [ok(a0), ok(a1), ok(a2), ok(th1), ok(th2)]
+    }
+    let d = [d1, d2, d3];
+    [
+        ok(d, a0, zero, nan),
+        ok(d, a1, zero, nan),
+        ok(d, a2, zero, nan),
+        ok(d, th1, zero, nan),
+        ok(d, th2, zero, nan),
+    ]
 }
 
 impl<T: Real> Model<T> {
@@ -460,6 +469,46 @@ impl<T: Real> Model<T> {
             rhs[j] = qf[j] - h[j] - g[j];
         }
         solve_blocks(&self.mass_blocks(&f), &rhs)
+    }
+
+    /// ẋ = (q̇, q̈) at `x`.
+    #[inline(always)]
+    fn derivative(&self, x: &[T; NX], u: &Input<T>) -> [T; NX] {
+        let qdd = self.accelerations(x, u);
+        let mut dx = [T::zero(); NX];
+        dx[..NQ].copy_from_slice(&x[NQ..]);
+        dx[NQ..].copy_from_slice(&qdd);
+        dx
+    }
+
+    /// One classical fourth-order Runge–Kutta step of length `h` with `u` held, stage by
+    /// stage: the testbed is nonlinear, so there is no map to fold. Every lane performs the
+    /// operations of the `f64` step ([`PhysicalTestbed::rk4_step`]) in the same order.
+    ///
+    /// Plain loops rather than closures: a closure is compiled without the instruction set
+    /// of a lane kernel that inlines this, and its lane operations would be calls.
+    #[inline(always)]
+    pub(crate) fn rk4_step(&self, x: &mut [T; NX], u: &Input<T>, h: T) {
+        let half_h = T::splat(0.5) * h;
+        let two = T::splat(2.0);
+        let mut tmp = [T::zero(); NX];
+        let k1 = self.derivative(x, u);
+        for j in 0..NX {
+            tmp[j] = x[j] + half_h * k1[j];
+        }
+        let k2 = self.derivative(&tmp, u);
+        for j in 0..NX {
+            tmp[j] = x[j] + half_h * k2[j];
+        }
+        let k3 = self.derivative(&tmp, u);
+        for j in 0..NX {
+            tmp[j] = x[j] + h * k3[j];
+        }
+        let k4 = self.derivative(&tmp, u);
+        let sixth_h = h / T::splat(6.0);
+        for j in 0..NX {
+            x[j] += sixth_h * (k1[j] + two * k2[j] + two * k3[j] + k4[j]);
+        }
     }
 }
 

@@ -36,7 +36,7 @@
 //! advanced in lock-step, bit for bit like the scalar path; no loop does so yet.
 
 mod design;
-mod lagrangian;
+pub(crate) mod lagrangian;
 mod linear;
 mod trig;
 
@@ -200,6 +200,50 @@ pub enum Monitor {
     Chord,
 }
 
+/// The monitoring points of a lane of testbeds: [`PhysicalTestbed::measured`] over
+/// [`Real`](crate::real::Real).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Readout<T> {
+    monitor: Monitor,
+    /// L_i, the monitoring distance of each pendulum (m).
+    l: [T; 2],
+}
+
+impl<T: crate::real::Real> Readout<T> {
+    /// Testbed i in lane i, or `None` if they read with different [`Monitor`]s.
+    /// `testbeds` must hold at least `T::LANES` testbeds.
+    pub(crate) fn gather(testbeds: &[&PhysicalTestbed]) -> Self {
+        Self::try_gather(testbeds).expect("lanes of testbeds share their monitor")
+    }
+
+    /// As [`Readout::gather`], `None` when the monitors differ.
+    pub(crate) fn try_gather(testbeds: &[&PhysicalTestbed]) -> Option<Self> {
+        let monitor = testbeds[0].monitor;
+        if testbeds[..T::LANES].iter().any(|t| t.monitor != monitor) {
+            return None;
+        }
+        Some(Self {
+            monitor,
+            l: core::array::from_fn(|i| {
+                T::from_fn(|k| testbeds[k].pendulums[i].monitor_distance_m)
+            }),
+        })
+    }
+
+    /// (x1, x2) in m, per the monitor convention.
+    #[inline(always)]
+    pub(crate) fn read(&self, x: &[T; NX]) -> [T; 2] {
+        core::array::from_fn(|i| {
+            let (l, th) = (self.l[i], x[idx::THETA1 + i]);
+            match self.monitor {
+                Monitor::Arc => l * th,
+                Monitor::Horizontal => l * trig::sin_cos(th).0,
+                Monitor::Chord => T::splat(2.0) * l * trig::sin_cos(T::splat(0.5) * th).0,
+            }
+        })
+    }
+}
+
 /// Parameters of a testbed that cannot be simulated.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum TestbedError {
@@ -334,18 +378,16 @@ impl PhysicalTestbed {
         self.force_frame
     }
 
+    /// How x_i is read from θ_i.
+    pub fn monitor(&self) -> Monitor {
+        self.monitor
+    }
+
     /// The measured (x1 m, x2 m, φ rad), in the same order the controller of the ideal plant
     /// samples, with x_i per the [`Monitor`] convention.
     pub fn measured(&self, x: &[f64; NX]) -> [f64; 3] {
-        let read = |i: usize| {
-            let (l, th) = (self.pendulums[i].monitor_distance_m, x[idx::THETA1 + i]);
-            match self.monitor {
-                Monitor::Arc => l * th,
-                Monitor::Horizontal => l * trig::sin_cos(th).0,
-                Monitor::Chord => 2.0 * l * trig::sin_cos(0.5 * th).0,
-            }
-        };
-        [read(0), read(1), x[idx::PHI]]
+        let [x1, x2] = Readout::gather(&[self]).read(x);
+        [x1, x2, x[idx::PHI]]
     }
 
     /// The state with x_i = L_i θ_i mapped back to θ_i: the initial state for a run written
@@ -393,29 +435,10 @@ impl PhysicalTestbed {
         dx[NQ..].copy_from_slice(&qdd);
     }
 
-    /// One classical fourth-order Runge–Kutta step of length `h` with `u` held.
+    /// One classical fourth-order Runge–Kutta step of length `h` with `u` held: the
+    /// generic step at `T = f64`, so that a lane of testbeds advances bit for bit alike.
     pub fn rk4_step(&self, x: &mut [f64; NX], u: &Input<f64>, h: f64) {
-        let mut k1 = [0.0; NX];
-        let mut k2 = [0.0; NX];
-        let mut k3 = [0.0; NX];
-        let mut k4 = [0.0; NX];
-        let mut tmp = [0.0; NX];
-        self.derivative(x, u, &mut k1);
-        for j in 0..NX {
-            tmp[j] = x[j] + 0.5 * h * k1[j];
-        }
-        self.derivative(&tmp, u, &mut k2);
-        for j in 0..NX {
-            tmp[j] = x[j] + 0.5 * h * k2[j];
-        }
-        self.derivative(&tmp, u, &mut k3);
-        for j in 0..NX {
-            tmp[j] = x[j] + h * k3[j];
-        }
-        self.derivative(&tmp, u, &mut k4);
-        for j in 0..NX {
-            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-        }
+        self.model.rk4_step(x, u, h);
     }
 
     /// Total mechanical energy T + U (J), with U = 0 at rest (eq. 22). Conserved without
