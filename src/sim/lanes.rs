@@ -475,8 +475,18 @@ impl<T: Real> Side<T> {
     /// monitoring point's displacement (not θ_i), so both models compare alike.
     #[inline(always)]
     fn coords(&self) -> [T; 5] {
+        if self.physical.is_some() {
+            self.coords_as::<true>()
+        } else {
+            self.coords_as::<false>()
+        }
+    }
+
+    /// [`Side::coords`] for a side known to be physical (`PHYS`) or ideal.
+    #[inline(always)]
+    fn coords_as<const PHYS: bool>(&self) -> [T; 5] {
         let mut c = [self.x[0], self.x[1], self.x[2], self.x[3], self.x[4]];
-        if let Some(ph) = &self.physical {
+        if PHYS && let Some(ph) = &self.physical {
             let [x1, x2] = ph.readout.read(&self.x);
             (c[3], c[4]) = (x1, x2);
         }
@@ -494,9 +504,11 @@ impl<T: Real> Side<T> {
     }
 
     /// Steps from k to k+1 (plant updates, see [`SidePrep::timing`]). `replay` is the
-    /// prototype side, whose draws of this instant replaying lanes reuse.
+    /// prototype side, whose draws of this instant replaying lanes reuse. `PHYS` says
+    /// whether this side is the physical testbed, so that each loop is compiled with only
+    /// its own dynamics.
     #[inline(always)]
-    fn step(
+    fn step<const PHYS: bool>(
         &mut self,
         k: u64,
         active: &[bool; MAX_LANES],
@@ -527,7 +539,7 @@ impl<T: Real> Side<T> {
             for (j, src) in self.thrust_noise.iter_mut().enumerate() {
                 src.draw(replay.map(|p| &p.thrust_noise[j].white));
             }
-            let c = self.coords();
+            let c = self.coords_as::<PHYS>();
             let mut measured = [c[idx::X1], c[idx::X2], c[idx::PHI]];
             for (m, src) in measured.iter_mut().zip(&mut self.sensor_noise) {
                 if let Some(src) = src {
@@ -561,7 +573,7 @@ impl<T: Real> Side<T> {
             for ((w, c), p) in w.iter_mut().zip(&self.control_wrench).zip(&self.pulse) {
                 *w = *c + if on { *p } else { T::zero() };
             }
-            if self.physical.is_some() {
+            if PHYS {
                 self.wrench = w;
             } else if self.timing.steps_per_control == 1 {
                 // Every step is a control instant (the exact map): nothing is held.
@@ -571,7 +583,7 @@ impl<T: Real> Side<T> {
                 self.input_term = self.map.input_term(&w);
             }
         }
-        if let Some(ph) = &self.physical {
+        if PHYS && let Some(ph) = &self.physical {
             let u = Input {
                 wrench: self.wrench,
                 tm_force_n: [T::zero(); 2],
@@ -744,6 +756,16 @@ impl<T: Real> Group<T> {
     /// nothing.
     #[inline(always)]
     fn run(&mut self) {
+        if self.sides[1].physical.is_some() {
+            self.run_as::<true>()
+        } else {
+            self.run_as::<false>()
+        }
+    }
+
+    /// [`Group::run`] with the model side's dynamics fixed at compile time.
+    #[inline(always)]
+    fn run_as<const PHYS: bool>(&mut self) {
         let steps = self.sides[0].timing.steps;
         let spc = self.sides[0].timing.steps_per_control;
         let spectra = self.noise[0].is_some();
@@ -758,10 +780,10 @@ impl<T: Real> Group<T> {
         for k in 0..steps {
             let active = self.active;
             let [p, m] = &mut self.sides;
-            p.step(k, &active, spectra, None);
-            m.step(k, &active, spectra, Some(p));
+            p.step::<false>(k, &active, spectra, None);
+            m.step::<PHYS>(k, &active, spectra, Some(p));
             let [p, m] = &self.sides;
-            let (cp, cm) = (p.coords(), m.coords());
+            let (cp, cm) = (p.coords_as::<false>(), m.coords_as::<PHYS>());
             for c in 0..5 {
                 self.sums[c].add(cp[c], cm[c], self.inv_scale[c]);
             }
