@@ -231,16 +231,21 @@ impl<T: crate::real::Real> Readout<T> {
     }
 
     /// (x1, x2) in m, per the monitor convention.
+    ///
+    /// A loop, not `array::from_fn`: a closure would be compiled without the instruction set
+    /// of the lane kernel that inlines this, and its multiplications would be calls.
     #[inline(always)]
     pub(crate) fn read(&self, x: &[T; NX]) -> [T; 2] {
-        core::array::from_fn(|i| {
+        let mut out = [T::zero(); 2];
+        for (i, o) in out.iter_mut().enumerate() {
             let (l, th) = (self.l[i], x[idx::THETA1 + i]);
-            match self.monitor {
+            *o = match self.monitor {
                 Monitor::Arc => l * th,
                 Monitor::Horizontal => l * trig::sin_cos(th).0,
                 Monitor::Chord => T::splat(2.0) * l * trig::sin_cos(T::splat(0.5) * th).0,
-            }
-        })
+            };
+        }
+        out
     }
 }
 
