@@ -2,7 +2,7 @@
 //!
 //! The tests verify generated noise against its declaration with it, and reports may use
 //! it on trajectories. It is small on purpose: Hann window, 50 % overlap, mean removed per
-//! segment, FFT by `rustfft`.
+//! segment, real-input FFT by `realfft` (a half-length complex FFT of `rustfft`).
 //!
 //! # Scaling
 //! For segments `x_k[n]` of length `N`, window `w[n]` and `U = Σ w²`, the one-sided PSD is
@@ -12,7 +12,7 @@
 //! `ASD = √P = σ·√(2/fs)`, and a sine of amplitude `a` has `Σ P[m]·Δf = a²/2` over the bins
 //! of its peak. The returned ASD is `√P`.
 
-use rustfft::FftPlanner;
+use realfft::{RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
 
 /// The number of segments [`welch_asd`] averages for `len` samples and segments of
@@ -61,6 +61,20 @@ pub fn welch_asd(x: &[f64], fs: f64, segment_len: usize) -> (Vec<f64>, Vec<f64>)
     })
 }
 
+/// The mean of `x` with four running sums: a single running sum is one long chain of
+/// dependent additions, and the segment means were a fifth of the estimator's time.
+fn mean_of(x: &[f64]) -> f64 {
+    let mut sums = [0.0; 4];
+    let quads = x.chunks_exact(4);
+    let rest: f64 = quads.remainder().iter().sum();
+    for q in quads {
+        for (s, v) in sums.iter_mut().zip(q) {
+            *s += v;
+        }
+    }
+    ((sums[0] + sums[1]) + (sums[2] + sums[3]) + rest) / x.len() as f64
+}
+
 /// Plans kept per thread: the segment lengths in use at once (reports use a few).
 const PLAN_CACHE: usize = 4;
 
@@ -77,8 +91,9 @@ struct Plan {
     window: Vec<f64>,
     /// U = Σ w².
     u: f64,
-    fft: std::sync::Arc<dyn rustfft::Fft<f64>>,
-    buf: Vec<Complex<f64>>,
+    fft: std::sync::Arc<dyn RealToComplex<f64>>,
+    input: Vec<f64>,
+    spectrum: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
 }
 
@@ -91,14 +106,14 @@ impl Plan {
             })
             .collect();
         let u: f64 = window.iter().map(|w| w * w).sum();
-        let fft = FftPlanner::<f64>::new().plan_fft_forward(n);
-        let scratch = vec![Complex::new(0.0, 0.0); fft.get_inplace_scratch_len()];
+        let fft = RealFftPlanner::<f64>::new().plan_fft_forward(n);
         Plan {
             window,
             u,
+            input: fft.make_input_vec(),
+            spectrum: fft.make_output_vec(),
+            scratch: fft.make_scratch_vec(),
             fft,
-            buf: vec![Complex::new(0.0, 0.0); n],
-            scratch,
         }
     }
 
@@ -108,19 +123,22 @@ impl Plan {
             window,
             u,
             fft,
-            buf,
+            input,
+            spectrum,
             scratch,
         } = self;
         let mut acc = vec![0.0; n / 2 + 1];
         let k = welch_averages(x.len(), n);
         for seg in 0..k {
             let chunk = &x[seg * (n / 2)..seg * (n / 2) + n];
-            let mean = chunk.iter().sum::<f64>() / n as f64;
-            for ((b, &v), &w) in buf.iter_mut().zip(chunk).zip(window.iter()) {
-                *b = Complex::new((v - mean) * w, 0.0);
+            let mean = mean_of(chunk);
+            for ((b, &v), &w) in input.iter_mut().zip(chunk).zip(window.iter()) {
+                *b = (v - mean) * w;
             }
-            fft.process_with_scratch(buf, scratch);
-            for (a, b) in acc.iter_mut().zip(buf.iter()) {
+            // The bins 0..=N/2 of the real input's DFT; the others are their conjugates.
+            fft.process_with_scratch(input, spectrum, scratch)
+                .expect("buffers made by the plan have its lengths");
+            for (a, b) in acc.iter_mut().zip(spectrum.iter()) {
                 *a += b.norm_sqr();
             }
         }
