@@ -218,9 +218,12 @@ pub fn noise_metrics(
     let mut pc = vec![0.0; n];
     let mut mc = vec![0.0; n];
     for c in 0..5 {
+        // One division per channel rather than per sample (the spectra are estimates; the
+        // last bit of a sample is far below their statistical error).
+        let inv_scale = 1.0 / scale[c];
         for k in 0..n {
             pc[k] = proto[k][c];
-            mc[k] = model[k][c] / scale[c];
+            mc[k] = model[k][c] * inv_scale;
         }
         let rms = |v: &[f64]| {
             if v.is_empty() {
