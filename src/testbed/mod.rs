@@ -30,10 +30,10 @@
 //! The state is `[x, y, φ, θ1, θ2, ẋ, ẏ, φ̇, θ̇1, θ̇2]`: the ordering of [`crate::plant`] with θ_i
 //! in place of x_i ([`idx`]). The measured x_i is L_i θ_i by default ([`Monitor::Arc`]).
 //!
-//! The simulation runs on `f64`. The right-hand side itself is written over
-//! [`Real`](crate::real::Real), with its own branch-free sin/cos (`trig`) and a block solve of
-//! M(q) (see `lagrangian`'s "Solving for q̈"), so that several testbeds could later be
-//! advanced in lock-step, bit for bit like the scalar path; no loop does so yet.
+//! The right-hand side is written over [`Real`](crate::real::Real), with its own branch-free
+//! sin/cos (`trig`) and a block solve of M(q) (see `lagrangian`'s "Solving for q̈"), so that
+//! the lane kernel ([`crate::sim::lanes`]) advances several testbeds in lock-step, bit for
+//! bit like the `f64` methods here.
 
 mod design;
 pub(crate) mod lagrangian;
