@@ -13,8 +13,14 @@
 //!    allocate (eq. 60), add thruster noise; the wrench is held until the next instant;
 //! 2. add the disturbance pulse where it is on;
 //! 3. advance the plant by the held-input map x ← Φ x + Γ w ([`crate::discretize`]): the
-//!    folded RK4 step at the scenario's step, or the exact map over one control period;
+//!    folded RK4 step at the scenario's step, or the exact map over one control period; a
+//!    physical testbed (the model side with `testbed.fidelity = "physical"`) instead takes
+//!    one RK4 step of its nonlinear equations, stage by stage ([`crate::testbed`]);
 //! 4. feed the homologous sample to the per-lane metric sums.
+//!
+//! Noise: each source draws its lanes from their own streams (scalar, as the documented
+//! streams require) and shapes them with one filter cascade in lane arithmetic; under
+//! homologous pairing the model replays the prototype's draws of the same instant.
 //!
 //! Branches are taken on timing only (control instants, pulse edges), which all lanes of a
 //! group share: [`run_pairs`] groups runs by timing. A lane that turns non-finite, diverges
