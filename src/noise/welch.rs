@@ -62,7 +62,7 @@ pub fn welch_asd(x: &[f64], fs: f64, segment_len: usize) -> (Vec<f64>, Vec<f64>)
 }
 
 /// The mean of `x` with four running sums: a single running sum is one long chain of
-/// dependent additions, and the segment means were a fifth of the estimator's time.
+/// dependent additions, which the estimator waited on once per segment.
 fn mean_of(x: &[f64]) -> f64 {
     let mut sums = [0.0; 4];
     let quads = x.chunks_exact(4);
