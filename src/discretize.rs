@@ -246,8 +246,8 @@ impl<T: Real> StepMap<T> {
         }
     }
 
-    /// The input term Γ w of one held step, in the order [`StepMap::apply`] adds it: per
-    /// platform pair `Γ_b w_b`, per test-mass pair `(g0 w0 + g1 w1) + g2 w2`.
+    /// The input term Γ w of one held step: per platform pair `Γ_b w_b`, per test-mass
+    /// pair `(g0 w0 + g1 w1) + g2 w2`.
     #[inline(always)]
     pub fn input_term(&self, w: &[T; NW]) -> [T; NX] {
         let mut gw = [T::zero(); NX];
@@ -266,9 +266,8 @@ impl<T: Real> StepMap<T> {
     }
 
     /// One held step from its input term `gw` ([`StepMap::input_term`]): per pair b,
-    /// (q, v) ← Φ_b (q, v) + gw_b. The same operations in the same order as
-    /// [`StepMap::apply`], so the two agree to the bit; the loop calls this one and
-    /// recomputes `gw` only when the input changes.
+    /// (q, v) ← Φ_b (q, v) + gw_b. The loop calls this with a held `gw` and recomputes it
+    /// only when the input changes; [`StepMap::apply`] is the two in one.
     #[inline(always)]
     pub fn apply_held(&self, x: &mut [T; NX], gw: &[T; NX]) {
         for b in 0..NQ {
@@ -281,24 +280,11 @@ impl<T: Real> StepMap<T> {
 
     /// One held step: per pair b, (q, v) ← Φ_b (q, v) + Γ_b w.
     ///
-    /// The order of operations is fixed here, so a lane and a scalar run round alike.
+    /// The order of operations is fixed by [`StepMap::input_term`] and
+    /// [`StepMap::apply_held`], so a lane and a scalar run round alike.
     #[inline(always)]
     pub fn apply(&self, x: &mut [T; NX], w: &[T; NW]) {
-        for b in 0..3 {
-            let (q, v) = (x[b], x[b + NQ]);
-            let p = &self.phi[b];
-            let g = &self.gamma_platform[b];
-            x[b] = p[0] * q + p[1] * v + g[0] * w[b];
-            x[b + NQ] = p[2] * q + p[3] * v + g[1] * w[b];
-        }
-        for i in 0..2 {
-            let b = idx::X1 + i;
-            let (q, v) = (x[b], x[b + NQ]);
-            let p = &self.phi[b];
-            let g = &self.gamma_tm[i];
-            x[b] = p[0] * q + p[1] * v + (g[0] * w[0] + g[1] * w[1] + g[2] * w[2]);
-            x[b + NQ] = p[2] * q + p[3] * v + (g[3] * w[0] + g[4] * w[1] + g[5] * w[2]);
-        }
+        self.apply_held(x, &self.input_term(w));
     }
 }
 
