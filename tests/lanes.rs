@@ -340,3 +340,33 @@ fn physical_lanes_match_the_stage_by_stage_reference() {
     }
     assert!(checked >= 10, "{checked} physical runs checked");
 }
+
+/// Runs whose noise filters differ in structure (a first-order section against none, and
+/// against the two-section LISA shape) are interleaved in one call: the kernel groups them
+/// by structure (one filter cascade per source and group), and every run still equals the
+/// run alone, at every width.
+#[test]
+fn runs_with_different_noise_filters_share_a_call() {
+    let base = include_str!("../campaigns/noise.toml");
+    let lowpass = "shape = \"lowpass\"\ncorner_hz = 1.0";
+    assert_eq!(
+        base.matches(lowpass).count(),
+        4,
+        "noise.toml's four sources"
+    );
+    let white = base.replacen(lowpass, "shape = \"white\"", 1);
+    let lisa = base.replacen(
+        lowpass,
+        "shape = \"lisa\"\nf1_hz = 4.0e-3\nf2_hz = 8.0e-2",
+        2,
+    );
+    let campaigns = [campaign(base), campaign(&white), campaign(&lisa)];
+    let setups: Vec<PairSetup> = (0..6)
+        .flat_map(|id| {
+            campaigns
+                .iter()
+                .map(move |c| c.setup(&c.run(id)).expect("valid"))
+        })
+        .collect();
+    check_bit_identity(&setups, Integrator::Rk4);
+}
