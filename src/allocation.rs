@@ -897,18 +897,20 @@ impl<T: Real> AllocationKernel<T> {
         let mut clipped = zero;
         for (c, t) in self.coeffs.iter().zip(thrust_n.iter_mut()) {
             // eq. (60): T_j = (A⁺u⁺)_j + (A⁻(−u⁻))_j
-            let mut tj = c.plus[0] * u_pos[0]
-                + c.plus[1] * u_pos[1]
-                + c.plus[2] * u_pos[2]
-                + (c.minus[0] * u_neg[0] + c.minus[1] * u_neg[1] + c.minus[2] * u_neg[2]);
+            let plus =
+                c.plus[2].mul_add(u_pos[2], c.plus[1].mul_add(u_pos[1], c.plus[0] * u_pos[0]));
+            let mut tj = c.minus[2].mul_add(
+                u_neg[2],
+                c.minus[1].mul_add(u_neg[1], c.minus[0].mul_add(u_neg[0], plus)),
+            );
             if let Some(max) = self.max_thrust {
                 clipped += tj.select_gt(max, T::one(), zero);
                 tj = tj.min(max);
             }
             *t = tj;
-            applied[0] += c.wrench[0] * tj;
-            applied[1] += c.wrench[1] * tj;
-            applied[2] += c.wrench[2] * tj;
+            applied[0] = c.wrench[0].mul_add(tj, applied[0]);
+            applied[1] = c.wrench[1].mul_add(tj, applied[1]);
+            applied[2] = c.wrench[2].mul_add(tj, applied[2]);
         }
         Allocated { applied, clipped }
     }

@@ -148,7 +148,8 @@ impl<T: Real> Controller<T> {
         ];
         let mut e = [T::zero(); 3];
         for (r, er) in e.iter_mut().enumerate() {
-            *er = self.n_inv[r][0] * d[0] + self.n_inv[r][1] * d[1] + self.n_inv[r][2] * d[2];
+            let n = &self.n_inv[r];
+            *er = n[2].mul_add(d[2], n[1].mul_add(d[1], n[0] * d[0]));
         }
         e
     }
@@ -159,7 +160,7 @@ impl<T: Real> Controller<T> {
         let e = self.errors(measured);
         let mut u = [T::zero(); 3];
         for a in 0..3 {
-            state.integral[a] += self.period_s * e[a];
+            state.integral[a] = self.period_s.mul_add(e[a], state.integral[a]);
             // D_0 = 0: the first sample has no previous error.
             let prev = if state.started {
                 state.prev_error[a]
@@ -167,7 +168,7 @@ impl<T: Real> Controller<T> {
                 e[a]
             };
             let de = (e[a] - prev) * self.inv_period;
-            u[a] = self.kp[a] * e[a] + self.ki[a] * state.integral[a] + self.kd[a] * de;
+            u[a] = self.kd[a].mul_add(de, self.ki[a].mul_add(state.integral[a], self.kp[a] * e[a]));
             state.prev_error[a] = e[a];
         }
         state.started = true;

@@ -259,8 +259,8 @@ impl<T: Real> StepMap<T> {
         for i in 0..2 {
             let b = idx::X1 + i;
             let g = &self.gamma_tm[i];
-            gw[b] = g[0] * w[0] + g[1] * w[1] + g[2] * w[2];
-            gw[b + NQ] = g[3] * w[0] + g[4] * w[1] + g[5] * w[2];
+            gw[b] = g[2].mul_add(w[2], g[1].mul_add(w[1], g[0] * w[0]));
+            gw[b + NQ] = g[5].mul_add(w[2], g[4].mul_add(w[1], g[3] * w[0]));
         }
         gw
     }
@@ -273,8 +273,8 @@ impl<T: Real> StepMap<T> {
         for b in 0..NQ {
             let (q, v) = (x[b], x[b + NQ]);
             let p = &self.phi[b];
-            x[b] = p[0] * q + p[1] * v + gw[b];
-            x[b + NQ] = p[2] * q + p[3] * v + gw[b + NQ];
+            x[b] = p[0].mul_add(q, p[1].mul_add(v, gw[b]));
+            x[b + NQ] = p[2].mul_add(q, p[3].mul_add(v, gw[b + NQ]));
         }
     }
 

@@ -81,7 +81,7 @@ fn check_bit_identity(setups: &[PairSetup], integrator: Integrator) {
 }
 
 /// Lane k of a group is the run computed alone, at every lane width, for both integrators:
-/// the same IEEE operations in the same order, and no FMA anywhere.
+/// the same IEEE operations in the same order, fused exactly where `Real::mul_add` is called.
 #[test]
 fn lanes_are_bit_identical_to_the_scalar_path() {
     let c = paper();

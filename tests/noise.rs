@@ -785,6 +785,12 @@ impl dfsim::real::Real for Lanes2 {
     fn sqrt(self) -> Self {
         Lanes2(self.0.map(f64::sqrt))
     }
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        Lanes2([
+            self.0[0].mul_add(a.0[0], b.0[0]),
+            self.0[1].mul_add(a.0[1], b.0[1]),
+        ])
+    }
     fn select_gt(self, o: Self, a: Self, b: Self) -> Self {
         let pick = |i: usize| if self.0[i] > o.0[i] { a.0[i] } else { b.0[i] };
         Lanes2([pick(0), pick(1)])

@@ -5,10 +5,15 @@
 //! Branches on values are therefore written as lane-wise selects ([`Real::max`],
 //! [`Real::min`], [`Real::select_gt`]) and never as `if` on a value.
 //!
-//! Policy: no fused multiply-add anywhere in the generic code, so that a lane type and the
-//! scalar path perform the same IEEE operations in the same order and agree bit for bit.
-//! Rust never contracts `a * b + c` into an FMA on its own (there is no fast-math), so this
-//! holds even inside `#[target_feature(enable = "avx512f")]` code; `tests/lanes.rs` checks it.
+//! Policy: a fused multiply-add happens only where the generic code calls
+//! [`Real::mul_add`], and then on every path: `f64::mul_add` on the scalar path,
+//! `vfmadd` on the lane types. Both are the IEEE fusedMultiplyAdd, rounded once, so a lane
+//! type and the scalar path perform the same operations in the same order and agree bit for
+//! bit. Rust never contracts `a * b + c` into an FMA on its own (there is no fast-math), so
+//! every other product and sum stays two roundings, even inside
+//! `#[target_feature(enable = "avx512f")]` code; `tests/lanes.rs` checks the agreement.
+//! The FMAs sit in the per-step and per-instant arithmetic: the step map, the metric sums,
+//! the controller and the allocation. The physical testbed's right-hand side has none.
 //!
 //! The SIMD lane types live in `real::simd` and are crate-private: their operations are only
 //! sound on a CPU with the instruction set they use, so only code that has checked
@@ -46,6 +51,9 @@ pub trait Real:
     fn min(self, other: Self) -> Self;
     /// Lane-wise square root.
     fn sqrt(self) -> Self;
+    /// Lane-wise `self * a + b` rounded once (IEEE fusedMultiplyAdd), the same on every
+    /// lane type; see the policy above for where it is used.
+    fn mul_add(self, a: Self, b: Self) -> Self;
     /// Lane-wise running maximum `if x > self { x } else { self }`, one `maxpd` per lane.
     ///
     /// Equal to `self.max(x)` whenever `self` is not NaN, which holds for an accumulator that
@@ -117,6 +125,10 @@ impl Real for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
     #[inline(always)]
     fn select_gt(self, other: Self, a: Self, b: Self) -> Self {

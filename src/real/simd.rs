@@ -6,11 +6,12 @@
 //! add, sub, mul, div and sqrt are correctly rounded in both; neg and abs flip or clear the
 //! sign bit in both; `max`/`min` reproduce how `f64::max`/`f64::min` are lowered on x86
 //! (`maxpd(y, x)`, then `y` where `x` is NaN), so even NaN and signed-zero cases match.
-//! No FMA is used (see the policy in [`crate::real`]).
+//! `mul_add` is `vfmadd`, correctly rounded as `f64::mul_add` is (see the policy in
+//! [`crate::real`]); no other operation is fused.
 //!
 //! # Safety
 //! The methods are `#[inline(always)]` wrappers around `core::arch` intrinsics that need
-//! AVX (`F64x4`) or AVX-512F (`F64x8`). They are sound only on a CPU with that feature, so
+//! AVX and FMA (`F64x4`) or AVX-512F (`F64x8`). They are sound only on a CPU with that feature, so
 //! the types are crate-private and are created only inside `#[target_feature]` functions
 //! that [`crate::sim::lanes`] enters after `is_x86_feature_detected!`. Inlined there, each
 //! method becomes one or two vector instructions.
@@ -145,6 +146,11 @@ impl Real for F64x4 {
         Self(unsafe { _mm256_sqrt_pd(self.0) })
     }
     #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        // SAFETY: as for `add`; the AVX2 width is entered only where FMA was detected too.
+        Self(unsafe { _mm256_fmadd_pd(self.0, a.0, b.0) })
+    }
+    #[inline(always)]
     fn select_gt(self, other: Self, a: Self, b: Self) -> Self {
         // SAFETY: as for `add`. Ordered compare: false when either is NaN, as scalar `>`.
         unsafe {
@@ -261,6 +267,11 @@ impl Real for F64x8 {
     fn sqrt(self) -> Self {
         // SAFETY: as for `add`.
         Self(unsafe { _mm512_sqrt_pd(self.0) })
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        // SAFETY: as for `add`.
+        Self(unsafe { _mm512_fmadd_pd(self.0, a.0, b.0) })
     }
     #[inline(always)]
     fn select_gt(self, other: Self, a: Self, b: Self) -> Self {

@@ -27,9 +27,10 @@
 //! or times out is finished at that instant (its metrics frozen, its status set) and masked
 //! for the rest of the group; the other lanes go on.
 //!
-//! Dispatch: [`LaneWidth::detect`] picks AVX-512 or AVX2 once by `is_x86_feature_detected!`,
-//! and the generic kernel is instantiated inside `#[target_feature]` wrappers, so one binary
-//! stays portable. Everything the loop calls is `#[inline(always)]` so that it inherits the
+//! Dispatch: [`LaneWidth::detect`] picks AVX-512 or AVX2 (with FMA) once by
+//! `is_x86_feature_detected!`, and the generic kernel is instantiated inside
+//! `#[target_feature]` wrappers, so one binary stays portable; the scalar path is compiled
+//! with FMA where the CPU has it. Everything the loop calls is `#[inline(always)]` so that it inherits the
 //! wrapper's instruction set. The loop allocates nothing (`tests/alloc_free.rs`).
 
 use super::{PairResult, PairSetup, RunStats, Status, Trajectory};
@@ -56,7 +57,7 @@ const MAX_LANES: usize = 8;
 pub enum LaneWidth {
     /// One run at a time in `f64`: the reference path, on any CPU.
     Scalar,
-    /// Four runs per AVX register (needs AVX2).
+    /// Four runs per AVX register (needs AVX2 and FMA).
     Avx2,
     /// Eight runs per AVX-512 register (needs AVX-512F); also the one with 32 registers.
     Avx512,
@@ -76,7 +77,7 @@ impl LaneWidth {
         match self {
             LaneWidth::Scalar => true,
             #[cfg(target_arch = "x86_64")]
-            LaneWidth::Avx2 => is_x86_feature_detected!("avx2"),
+            LaneWidth::Avx2 => is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"),
             #[cfg(target_arch = "x86_64")]
             LaneWidth::Avx512 => is_x86_feature_detected!("avx512f"),
             #[cfg(not(target_arch = "x86_64"))]
@@ -615,9 +616,8 @@ struct LaneSums<T> {
 impl<T: Real> LaneSums<T> {
     #[inline(always)]
     fn add(&mut self, proto: T, model: T, inv_scale: T) {
-        let scaled = model * inv_scale;
-        let e = scaled - proto;
-        self.sum_sq_err += e * e;
+        let e = model.mul_add(inv_scale, -proto);
+        self.sum_sq_err = e.mul_add(e, self.sum_sq_err);
         self.max_abs_err = self.max_abs_err.max_acc(e.abs());
         self.max_abs_proto = self.max_abs_proto.max_acc(proto.abs());
         self.max_abs_model = self.max_abs_model.max_acc(model.abs());
@@ -628,9 +628,8 @@ impl<T: Real> LaneSums<T> {
     /// one rounding of the product instead of `count` roundings of the sum.
     #[inline(always)]
     fn add_held(&mut self, proto: T, model: T, inv_scale: T, count: T) {
-        let scaled = model * inv_scale;
-        let e = scaled - proto;
-        self.sum_sq_err += count * (e * e);
+        let e = model.mul_add(inv_scale, -proto);
+        self.sum_sq_err = (count * e).mul_add(e, self.sum_sq_err);
         self.max_abs_err = self.max_abs_err.max_acc(e.abs());
         self.max_abs_proto = self.max_abs_proto.max_acc(proto.abs());
         self.max_abs_model = self.max_abs_model.max_acc(model.abs());
@@ -978,8 +977,26 @@ fn run_group<T: Real>(preps: Vec<Prep>) -> Vec<PairResult> {
     g.finish()
 }
 
+/// [`run_group`] on the scalar path: compiled with FMA where the CPU has it, so that
+/// [`Real::mul_add`] is one instruction instead of a call into libm. Both give the same
+/// correctly rounded result.
+fn run_group_scalar(preps: Vec<Prep>) -> Vec<PairResult> {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("fma") {
+        // SAFETY: FMA was detected just above.
+        return unsafe { run_group_fma(preps) };
+    }
+    run_group::<f64>(preps)
+}
+
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "fma")]
+fn run_group_fma(preps: Vec<Prep>) -> Vec<PairResult> {
+    run_group::<f64>(preps)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
 fn run_group_avx2(preps: Vec<Prep>) -> Vec<PairResult> {
     run_group::<crate::real::simd::F64x4>(preps)
 }
@@ -993,7 +1010,7 @@ fn run_group_avx512(preps: Vec<Prep>) -> Vec<PairResult> {
 /// Runs one group at `width`; the caller has checked that the CPU supports it.
 fn dispatch(width: LaneWidth, preps: Vec<Prep>) -> Vec<PairResult> {
     match width {
-        LaneWidth::Scalar => run_group::<f64>(preps),
+        LaneWidth::Scalar => run_group_scalar(preps),
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `run_pairs_with` runs this width only when `is_available` said so.
         LaneWidth::Avx2 => unsafe { run_group_avx2(preps) },
@@ -1014,7 +1031,7 @@ pub fn is_physical(setup: &PairSetup) -> bool {
 /// Runs one paired run alone on the scalar path (`T = f64`, one lane).
 pub fn run_pair_with(setup: &PairSetup, integrator: Integrator) -> PairResult {
     match prepare(setup, integrator) {
-        Ok(p) => run_group::<f64>(vec![p]).pop().expect("one lane"),
+        Ok(p) => run_group_scalar(vec![p]).pop().expect("one lane"),
         Err(invalid) => *invalid,
     }
 }
@@ -1109,6 +1126,50 @@ impl SteppingProbe {
 mod tests {
     use super::*;
     use crate::campaign::Campaign;
+
+    /// The scalar path compiled with hardware FMA and the one that calls libm's `fma` give
+    /// the same bits: both are the correctly rounded fused operation. Covers both
+    /// integrators and noise, where every `mul_add` of the kernel runs.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn hardware_and_library_fma_agree_bit_for_bit() {
+        if !is_x86_feature_detected!("fma") {
+            return;
+        }
+        let noise = Campaign::from_toml(include_str!("../../campaigns/noise.toml"), "noise.toml")
+            .expect("the shipped campaign loads");
+        let paper = Campaign::from_toml(include_str!("../../campaigns/paper.toml"), "paper.toml")
+            .expect("the shipped campaign loads");
+        let mut compared = 0;
+        for (c, ids, integrators) in [
+            (&paper, 0..2, &[Integrator::Rk4, Integrator::Exact][..]),
+            (&noise, 0..4, &[Integrator::Rk4][..]),
+        ] {
+            for id in ids {
+                let setup = c.setup(&c.run(id)).expect("setup");
+                for &integrator in integrators {
+                    let prep = || prepare(&setup, integrator).expect("prepares");
+                    let library = run_group::<f64>(vec![prep()]).pop().expect("one lane");
+                    // SAFETY: FMA was detected above.
+                    let hardware = unsafe { run_group_fma(vec![prep()]) }
+                        .pop()
+                        .expect("one lane");
+                    assert_eq!(library.status, Status::Ok);
+                    for (x, y) in library.metrics.iter().zip(&hardware.metrics) {
+                        assert_eq!(x.nrmse.to_bits(), y.nrmse.to_bits());
+                        assert_eq!(x.max_err.to_bits(), y.max_err.to_bits());
+                        assert_eq!(x.peak_model.to_bits(), y.peak_model.to_bits());
+                    }
+                    assert_eq!(
+                        format!("{:?}", library.noise),
+                        format!("{:?}", hardware.noise)
+                    );
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 8);
+    }
 
     /// Replaying the prototype's draws on the model side (homologous pairing) is drawing the
     /// same stream a second time: the result is the same to the bit, for every channel and
