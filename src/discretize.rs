@@ -226,6 +226,76 @@ impl StepMap<f64> {
     }
 }
 
+/// Maps kept per thread: enough for the distinct parameter sets of a lane group and its
+/// neighbours, small enough to scan.
+const CACHED_MAPS: usize = 64;
+
+/// What a step map is a function of: the integrator, the step and every plant parameter,
+/// as bits.
+type MapKey = [u64; 16];
+
+/// The most recent step maps, oldest overwritten first.
+#[derive(Default)]
+struct RecentMaps {
+    entries: Vec<(MapKey, Option<StepMap<f64>>)>,
+    /// The slot the next new map goes to once the cache is full.
+    next: usize,
+}
+
+thread_local! {
+    static MAPS: std::cell::RefCell<RecentMaps> = std::cell::RefCell::default();
+}
+
+impl StepMap<f64> {
+    /// The block map of `integrator` over `h_s` (s): the folded RK4 step, or the exact
+    /// zero-order hold. `None` when the plant is not block diagonal.
+    ///
+    /// Computed once per parameter set: runs that differ only in their noise seeds, pairing
+    /// or controller share the plant and step, so the thread keeps its last
+    /// [`CACHED_MAPS`] maps and returns a copy. The map is a pure function of its key, so a
+    /// copy is bit for bit the map computed again.
+    pub fn of(integrator: Integrator, plant: &Plant<f64>, h_s: f64) -> Option<Self> {
+        let t = &plant.test_masses;
+        let mut key = [0; 16];
+        key[0] = integrator as u64;
+        for (k, v) in
+            key[1..]
+                .iter_mut()
+                .zip([h_s, plant.mass_kg, plant.inertia_kg_m2].into_iter().chain(
+                    t.iter().flat_map(|m| {
+                        [
+                            m.stiffness_per_s2,
+                            m.mass_kg,
+                            m.x_m,
+                            m.y_m,
+                            m.cos_axis,
+                            m.sin_axis,
+                        ]
+                    }),
+                ))
+        {
+            *k = v.to_bits();
+        }
+        let hit = MAPS.with_borrow(|m| m.entries.iter().find(|(k, _)| *k == key).map(|e| e.1));
+        if let Some(map) = hit {
+            return map;
+        }
+        let map = match integrator {
+            Integrator::Rk4 => LinearMap::rk4(plant, h_s).blocks(),
+            Integrator::Exact => Self::exact(plant, h_s),
+        };
+        MAPS.with_borrow_mut(|m| {
+            if m.entries.len() < CACHED_MAPS {
+                m.entries.push((key, map));
+            } else {
+                m.entries[m.next] = (key, map);
+                m.next = (m.next + 1) % CACHED_MAPS;
+            }
+        });
+        map
+    }
+}
+
 impl<T: Real> StepMap<T> {
     /// Lane `l` holds `maps[l]`: each run in a lane keeps its own parameters.
     ///
@@ -294,6 +364,49 @@ mod tests {
 
     fn plant() -> Plant<f64> {
         crate::plant::reference::paper_prototype()
+    }
+
+    fn fresh(integrator: Integrator, p: &Plant<f64>, h: f64) -> Option<StepMap<f64>> {
+        match integrator {
+            Integrator::Rk4 => LinearMap::rk4(p, h).blocks(),
+            Integrator::Exact => StepMap::exact(p, h),
+        }
+    }
+
+    /// A cached map is the map computed again, to the bit, on a hit, on a miss and after
+    /// eviction; a key differing in any parameter or the step is never a hit.
+    #[test]
+    fn cached_maps_are_the_maps_computed_again() {
+        let base = plant();
+        let mut other = base;
+        other.test_masses[1].stiffness_per_s2 *= 1.001;
+        let bits = |m: Option<StepMap<f64>>| format!("{m:?}");
+        // More distinct keys than the cache holds, twice over, so that entries are evicted
+        // and recomputed.
+        for round in 0..2 {
+            for i in 0..(CACHED_MAPS + 6) {
+                let h = 0.01 * (1.0 + i as f64 / 64.0);
+                for integrator in [Integrator::Rk4, Integrator::Exact] {
+                    for p in [&base, &other] {
+                        let want = fresh(integrator, p, h);
+                        assert!(want.is_some());
+                        assert_eq!(
+                            bits(StepMap::of(integrator, p, h)),
+                            bits(want),
+                            "round {round}, step {h}, {integrator:?}"
+                        );
+                        // The second call is a hit.
+                        assert_eq!(bits(StepMap::of(integrator, p, h)), bits(want));
+                    }
+                }
+            }
+        }
+        let (a, b) = (
+            StepMap::of(Integrator::Rk4, &base, 0.01),
+            StepMap::of(Integrator::Rk4, &other, 0.01),
+        );
+        assert_ne!(a, b, "the perturbed stiffness changes the map");
+        assert_ne!(a, StepMap::of(Integrator::Exact, &base, 0.01));
     }
 
     /// The folded map is the RK4 step: it agrees with stage-by-stage RK4 to round-off.

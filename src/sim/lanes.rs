@@ -37,7 +37,7 @@ use super::{PairResult, PairSetup, RunStats, Status, Trajectory};
 use crate::allocation::{AllocationKernel, Allocator};
 use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
-use crate::discretize::{Integrator, LinearMap, NW, StepMap};
+use crate::discretize::{Integrator, NW, StepMap};
 use crate::metrics::{ChannelMetrics, noise_metrics};
 use crate::noise::{NoiseGenerator, NoiseSource, Pairing, standard_normal};
 use crate::plant::{Input, NX, idx};
@@ -215,11 +215,12 @@ fn prepare_side(side: &super::SideSetup, integrator: Integrator) -> Result<SideP
     let s = &side.scenario;
     let (timing, dt_s) = side_timing(s, integrator)?;
     let n_inv = sensor_inverse(&s.plant.test_masses).map_err(|e| e.to_string())?;
-    let map = match integrator {
-        Integrator::Rk4 => LinearMap::rk4(&s.plant, s.step_s).blocks(),
-        Integrator::Exact => StepMap::exact(&s.plant, s.control_period_s),
-    }
-    .ok_or("the plant's step map couples coordinate pairs; it is not the ideal plant")?;
+    let h_s = match integrator {
+        Integrator::Rk4 => s.step_s,
+        Integrator::Exact => s.control_period_s,
+    };
+    let map = StepMap::of(integrator, &s.plant, h_s)
+        .ok_or("the plant's step map couples coordinate pairs; it is not the ideal plant")?;
     Ok(SidePrep {
         timing,
         dt_s,
