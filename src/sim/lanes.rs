@@ -626,7 +626,7 @@ impl<T: Real> LaneSums<T> {
 
     /// A sample held for `count` steps: the same as `count` calls of [`LaneSums::add`] in
     /// exact arithmetic (the maxima are idempotent, the squares add up to count·e²), with
-    /// one rounding of the product instead of `count` roundings of the sum.
+    /// two roundings (count·e, then the fused add) instead of `count` roundings of the sum.
     #[inline(always)]
     fn add_held(&mut self, proto: T, model: T, inv_scale: T, count: T) {
         let e = model.mul_add(inv_scale, -proto);
