@@ -252,7 +252,7 @@ impl StepMap<f64> {
     ///
     /// Computed once per parameter set: runs that differ only in their noise seeds, pairing
     /// or controller share the plant and step, so the thread keeps its last
-    /// [`CACHED_MAPS`] maps and returns a copy. The map is a pure function of its key, so a
+    /// 64 maps and returns a copy. The map is a pure function of its key, so a
     /// copy is bit for bit the map computed again.
     pub fn of(integrator: Integrator, plant: &Plant<f64>, h_s: f64) -> Option<Self> {
         let t = &plant.test_masses;
