@@ -299,34 +299,35 @@ fn solve_blocks<T: Real>(mb: &MassBlocks<T>, r: &[T; NQ]) -> [T; NQ] {
         c2[2] * mb.inv_j[1],
     ];
     // S = A − Σ c_i t_iᵀ (lower triangle).
-    let s00 = mb.a_xx - c1[0] * t1[0] - c2[0] * t2[0];
-    let s10 = -(c1[1] * t1[0]) - c2[1] * t2[0];
-    let s11 = mb.a_xx - c1[1] * t1[1] - c2[1] * t2[1];
-    let s20 = mb.a_xphi - c1[2] * t1[0] - c2[2] * t2[0];
-    let s21 = mb.a_yphi - c1[2] * t1[1] - c2[2] * t2[1];
-    let s22 = mb.a_phiphi - c1[2] * t1[2] - c2[2] * t2[2];
+    // Each entry is a − p − q, fused as fms(q, fms(p, a)) with fms(b c, a) = a − b c.
+    let s00 = (-c2[0]).mul_add(t2[0], (-c1[0]).mul_add(t1[0], mb.a_xx));
+    let s10 = (-c2[1]).mul_add(t2[0], -(c1[1] * t1[0]));
+    let s11 = (-c2[1]).mul_add(t2[1], (-c1[1]).mul_add(t1[1], mb.a_xx));
+    let s20 = (-c2[2]).mul_add(t2[0], (-c1[2]).mul_add(t1[0], mb.a_xphi));
+    let s21 = (-c2[2]).mul_add(t2[1], (-c1[2]).mul_add(t1[1], mb.a_yphi));
+    let s22 = (-c2[2]).mul_add(t2[2], (-c1[2]).mul_add(t1[2], mb.a_phiphi));
     // r' = r_a − Σ t_i r_θi.
-    let z0 = r[0] - t1[0] * r1 - t2[0] * r2;
-    let z1 = r[1] - t1[1] * r1 - t2[1] * r2;
-    let z2 = r[2] - t1[2] * r1 - t2[2] * r2;
+    let z0 = (-t2[0]).mul_add(r2, (-t1[0]).mul_add(r1, r[0]));
+    let z1 = (-t2[1]).mul_add(r2, (-t1[1]).mul_add(r1, r[1]));
+    let z2 = (-t2[2]).mul_add(r2, (-t1[2]).mul_add(r1, r[2]));
     // S = L diag(d) Lᵀ.
     let d1 = s00;
     let inv_d1 = T::one() / d1;
     let l10 = s10 * inv_d1;
     let l20 = s20 * inv_d1;
-    let d2 = s11 - l10 * s10;
+    let d2 = (-l10).mul_add(s10, s11);
     let inv_d2 = T::one() / d2;
-    let w = s21 - l20 * s10;
+    let w = (-l20).mul_add(s10, s21);
     let l21 = w * inv_d2;
-    let d3 = s22 - l20 * s20 - l21 * w;
+    let d3 = (-l21).mul_add(w, (-l20).mul_add(s20, s22));
     // L z = r', then Lᵀ ä = z / d.
-    let z1 = z1 - l10 * z0;
-    let z2 = z2 - l20 * z0 - l21 * z1;
+    let z1 = (-l10).mul_add(z0, z1);
+    let z2 = (-l21).mul_add(z1, (-l20).mul_add(z0, z2));
     let a2 = z2 / d3;
-    let a1 = z1 * inv_d2 - l21 * a2;
-    let a0 = z0 * inv_d1 - l10 * a1 - l20 * a2;
-    let th1 = (r1 - c1[0] * a0 - c1[1] * a1 - c1[2] * a2) * mb.inv_j[0];
-    let th2 = (r2 - c2[0] * a0 - c2[1] * a1 - c2[2] * a2) * mb.inv_j[1];
+    let a1 = (-l21).mul_add(a2, z1 * inv_d2);
+    let a0 = (-l20).mul_add(a2, (-l10).mul_add(a1, z0 * inv_d1));
+    let th1 = (-c1[2]).mul_add(a2, (-c1[1]).mul_add(a1, (-c1[0]).mul_add(a0, r1))) * mb.inv_j[0];
+    let th2 = (-c2[2]).mul_add(a2, (-c2[1]).mul_add(a1, (-c2[0]).mul_add(a0, r2))) * mb.inv_j[1];
     // NaN unless every pivot is > 0 (a NaN pivot fails the comparison too).
     let (zero, nan) = (T::zero(), T::splat(f64::NAN));
     // A function rather than a closure, so that it inlines into a lane kernel's
@@ -363,17 +364,22 @@ impl<T: Real> Model<T> {
     /// Pendulum i's kinematics, given sin φ and cos φ.
     #[inline(always)]
     fn kin(&self, i: usize, q: &[T; NQ], sp: T, cp: T) -> Kin<T> {
-        let rot = |v: [T; 2]| [cp * v[0] - sp * v[1], sp * v[0] + cp * v[1]];
+        // A function rather than a closure, so that it inlines into a lane kernel's
+        // instruction set.
+        #[inline(always)]
+        fn rotate<T: Real>(v: [T; 2], sp: T, cp: T) -> [T; 2] {
+            [cp.mul_add(v[0], -(sp * v[1])), sp.mul_add(v[0], cp * v[1])]
+        }
         let k = &self.pend[i];
         let (s, c) = trig::sin_cos(q[idx::THETA1 + i]);
         let es = k.e * s;
-        let body = [k.p[0] + es * k.u[0], k.p[1] + es * k.u[1]];
+        let body = [es.mul_add(k.u[0], k.p[0]), es.mul_add(k.u[1], k.p[1])];
         Kin {
             s,
             c,
-            b: rot(body),
-            u: rot(k.u),
-            b2: body[0] * body[0] + body[1] * body[1],
+            b: rotate(body, sp, cp),
+            u: rotate(k.u, sp, cp),
+            b2: body[0].mul_add(body[0], body[1] * body[1]),
         }
     }
 
@@ -390,10 +396,12 @@ impl<T: Real> Model<T> {
         };
         for (i, (k, kn)) in self.pend.iter().zip(&f.pend).enumerate() {
             mb.a_xx += k.m;
-            mb.a_xphi -= k.m * kn.b[1];
-            mb.a_yphi += k.m * kn.b[0];
+            mb.a_xphi = (-k.m).mul_add(kn.b[1], mb.a_xphi);
+            mb.a_yphi = k.m.mul_add(kn.b[0], mb.a_yphi);
             // eq. (20), corrected: I_zi = m|b|² + J_t s² + J_a c².
-            mb.a_phiphi += k.m * kn.b2 + k.jt * kn.s * kn.s + k.ja * kn.c * kn.c;
+            let i_z =
+                k.m.mul_add(kn.b2, (k.jt * kn.s).mul_add(kn.s, k.ja * kn.c * kn.c));
+            mb.a_phiphi += i_z;
             let mec = k.me * kn.c;
             mb.c[i] = [mec * kn.u[0], mec * kn.u[1], mec * k.alpha];
             // eq. (30): J_i = J_mi + m e².
@@ -428,7 +436,7 @@ impl<T: Real> Model<T> {
     fn potential_gradient_at(&self, f: &Frame<T>, q: &[T; NQ]) -> [T; NQ] {
         let mut g = [T::zero(); NQ];
         for (i, (k, kn)) in self.pend.iter().zip(&f.pend).enumerate() {
-            g[idx::THETA1 + i] = k.k * q[idx::THETA1 + i] - k.mge * kn.s;
+            g[idx::THETA1 + i] = k.k.mul_add(q[idx::THETA1 + i], -(k.mge * kn.s));
         }
         g
     }
@@ -494,20 +502,21 @@ impl<T: Real> Model<T> {
         let mut tmp = [T::zero(); NX];
         let k1 = self.derivative(x, u);
         for j in 0..NX {
-            tmp[j] = x[j] + half_h * k1[j];
+            tmp[j] = half_h.mul_add(k1[j], x[j]);
         }
         let k2 = self.derivative(&tmp, u);
         for j in 0..NX {
-            tmp[j] = x[j] + half_h * k2[j];
+            tmp[j] = half_h.mul_add(k2[j], x[j]);
         }
         let k3 = self.derivative(&tmp, u);
         for j in 0..NX {
-            tmp[j] = x[j] + h * k3[j];
+            tmp[j] = h.mul_add(k3[j], x[j]);
         }
         let k4 = self.derivative(&tmp, u);
         let sixth_h = h / T::splat(6.0);
         for j in 0..NX {
-            x[j] += sixth_h * (k1[j] + two * k2[j] + two * k3[j] + k4[j]);
+            let sum = two.mul_add(k3[j], two.mul_add(k2[j], k1[j])) + k4[j];
+            x[j] = sixth_h.mul_add(sum, x[j]);
         }
     }
 }

@@ -82,13 +82,19 @@ pub(crate) fn sin_cos<T: Real>(x: T) -> (T, T) {
     let z = y * y;
     // sin(y + yy), fdlibm __kernel_sin with the tail.
     let v = z * y;
-    let rs = T::splat(S2)
-        + z * (T::splat(S3) + z * (T::splat(S4) + z * (T::splat(S5) + z * T::splat(S6))));
+    let rs = z.mul_add(
+        z.mul_add(
+            z.mul_add(z.mul_add(T::splat(S6), T::splat(S5)), T::splat(S4)),
+            T::splat(S3),
+        ),
+        T::splat(S2),
+    );
     let s = y - ((z * (half * yy - v * rs) - yy) - v * T::splat(S1));
     // cos(y + yy), fdlibm __kernel_cos.
     let zz = z * z;
-    let rc = z * (T::splat(C1) + z * (T::splat(C2) + z * T::splat(C3)))
-        + zz * zz * (T::splat(C4) + z * (T::splat(C5) + z * T::splat(C6)));
+    let rc_lo = z * z.mul_add(z.mul_add(T::splat(C3), T::splat(C2)), T::splat(C1));
+    let rc_hi = z.mul_add(z.mul_add(T::splat(C6), T::splat(C5)), T::splat(C4));
+    let rc = (zz * zz).mul_add(rc_hi, rc_lo);
     let hz = half * z;
     let wc = one - hz;
     let c = wc + (((one - wc) - hz) + (z * rc - y * yy));
