@@ -286,6 +286,8 @@ impl StepMap<f64> {
         };
         MAPS.with_borrow_mut(|m| {
             if m.entries.len() < CACHED_MAPS {
+                // Room for all at the first map: the cache allocates once per thread.
+                m.entries.reserve_exact(CACHED_MAPS - m.entries.len());
                 m.entries.push((key, map));
             } else {
                 m.entries[m.next] = (key, map);

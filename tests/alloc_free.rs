@@ -76,7 +76,8 @@ fn stepping_loop_allocates_nothing() {
 }
 
 /// The SIMD path runs the same generic loop; its allocations do not grow with the number
-/// of steps, so none happens per step.
+/// of steps, so none happens per step. A first run fills the thread's caches (step maps,
+/// spectral plans), which allocate once per thread, not per run.
 #[test]
 fn lane_path_allocations_do_not_grow_with_steps() {
     let count = |text: &str, duration_s: f64| {
@@ -87,5 +88,6 @@ fn lane_path_allocations_do_not_grow_with_steps() {
         assert!(r.iter().all(|r| r.status == Status::Ok));
         n
     };
+    count(PAPER, 1.0);
     assert_eq!(count(PAPER, 10.0), count(PAPER, 100.0), "paper");
 }
