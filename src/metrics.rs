@@ -200,6 +200,23 @@ pub struct NoiseMetrics {
     pub asd_ratio: Vec<[f64; 5]>,
 }
 
+/// Root mean square of `v` (0 when empty), with four running sums: one sum would be a
+/// chain of dependent additions as long as the run.
+fn rms(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut sums = [0.0; 4];
+    let quads = v.chunks_exact(4);
+    let rest: f64 = quads.remainder().iter().map(|x| x * x).sum();
+    for q in quads {
+        for (s, x) in sums.iter_mut().zip(q) {
+            *s += x * x;
+        }
+    }
+    (((sums[0] + sums[1]) + (sums[2] + sums[3]) + rest) / v.len() as f64).sqrt()
+}
+
 /// Computes [`NoiseMetrics`] from the control-instant samples of both sides.
 ///
 /// The model's samples are homologous (the same index is the same t'), so the scaled-up
@@ -217,6 +234,9 @@ pub fn noise_metrics(
     let mut asd_ratio = vec![[f64::NAN; 5]; config.bands_hz.len()];
     let mut pc = vec![0.0; n];
     let mut mc = vec![0.0; n];
+    let bands = &config.bands_hz;
+    let mut pp = vec![0.0; bands.len()];
+    let mut pm = vec![0.0; bands.len()];
     for c in 0..5 {
         // One division per channel rather than per sample (the spectra are estimates; the
         // last bit of a sample is far below their statistical error).
@@ -225,28 +245,16 @@ pub fn noise_metrics(
             pc[k] = proto[k][c];
             mc[k] = model[k][c] * inv_scale;
         }
-        let rms = |v: &[f64]| {
-            if v.is_empty() {
-                0.0
-            } else {
-                (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
-            }
-        };
         rms_prototype[c] = rms(&pc);
         rms_model[c] = rms(&mc);
-        if config.bands_hz.is_empty() || n < config.welch_segment {
+        if bands.is_empty() || n < config.welch_segment {
             continue;
         }
-        let (freqs, ap) = crate::noise::welch_asd(&pc, fs_hz, config.welch_segment);
-        let (_, am) = crate::noise::welch_asd(&mc, fs_hz, config.welch_segment);
-        for (b, band) in config.bands_hz.iter().enumerate() {
-            let (mut sp, mut sm) = (0.0, 0.0);
-            for ((f, p), m) in freqs.iter().zip(&ap).zip(&am) {
-                if *f >= band[0] && *f <= band[1] {
-                    sp += p * p;
-                    sm += m * m;
-                }
-            }
+        // Σ_band PSD_m / Σ_band PSD_p is the ratio of the band powers: the bin width and
+        // the PSD's normalisation cancel.
+        crate::noise::welch_band_powers(&pc, fs_hz, config.welch_segment, bands, &mut pp);
+        crate::noise::welch_band_powers(&mc, fs_hz, config.welch_segment, bands, &mut pm);
+        for (b, (&sp, &sm)) in pp.iter().zip(&pm).enumerate() {
             asd_ratio[b][c] = if sp > 0.0 {
                 (sm / sp).sqrt()
             } else if sm == 0.0 {

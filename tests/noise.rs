@@ -288,6 +288,62 @@ fn welch_of_a_sine_integrates_to_its_power() {
     }
 }
 
+/// Band powers are the Welch PSD summed over the band's bins, without the ASD: a
+/// bin-centred sine's whole power a²/2 falls in the three bins the Hann window spreads it
+/// over (w² has no harmonic beyond 2 cycles per segment, so the cross term vanishes), and
+/// any band agrees with Σ ASD²·Δf from `welch_asd` to the rounding of the square root.
+#[test]
+fn welch_band_powers_are_the_psd_summed_over_the_band() {
+    let (fs, n_seg) = (10.0, 256);
+    let df = fs / n_seg as f64;
+    let (amp, f0) = (3.0, 40.0 * df);
+    let sine: Vec<f64> = (0..n_seg * 8)
+        .map(|i| amp * (2.0 * std::f64::consts::PI * f0 * i as f64 / fs + 0.3).sin())
+        .collect();
+    let mut out = [0.0; 3];
+    let bands = [
+        [f0 - 3.0 * df, f0 + 3.0 * df],
+        [f0 + 0.2 * df, f0 + 0.8 * df], // between two bins: no bin
+        [0.0, fs / 2.0],
+    ];
+    dfsim::noise::welch_band_powers(&sine, fs, n_seg, &bands, &mut out);
+    let want = amp * amp / 2.0;
+    // Sums of 256 products per segment: round-off below 256 ε relative.
+    assert!((out[0] / want - 1.0).abs() < 1e-12, "{} vs {want}", out[0]);
+    assert_eq!(out[1], 0.0);
+    assert!((out[2] / want - 1.0).abs() < 1e-12, "{} vs {want}", out[2]);
+
+    // A broadband signal: a chirp plus a deterministic pseudo-random walk.
+    let mut state = 0x2545_f491_4f6c_dd1d_u64;
+    let x: Vec<f64> = (0..n_seg * 11 + 17)
+        .map(|i| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let t = i as f64 / fs;
+            (0.7 * t * t).sin() + (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        })
+        .collect();
+    let (freqs, asd) = welch_asd(&x, fs, n_seg);
+    let bands = [[0.0, 0.5], [0.3, 2.71], [1.0, 5.0], [4.9, 5.0]];
+    let mut out = [0.0; 4];
+    dfsim::noise::welch_band_powers(&x, fs, n_seg, &bands, &mut out);
+    for (band, got) in bands.iter().zip(out) {
+        let want: f64 = freqs
+            .iter()
+            .zip(&asd)
+            .filter(|(f, _)| **f >= band[0] && **f <= band[1])
+            .map(|(_, a)| a * a * df)
+            .sum();
+        // Each term differs by the rounding of √ and of the square (≤ 2 ε relative), and the
+        // terms are positive, so the sums agree to a few ε.
+        assert!(
+            (got / want - 1.0).abs() < 1e-14,
+            "{band:?}: {got} vs {want}"
+        );
+    }
+}
+
 fn pair(spec: &NoiseSpec, scaling: NoiseScaling, pairing: Pairing) -> NoisePair {
     NoisePair::new(
         spec,

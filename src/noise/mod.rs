@@ -35,7 +35,7 @@ pub use generator::{
     standard_normal, stream_for, white_sigma,
 };
 pub use shape::{NoiseShape, NoiseSpec, Section, SectionKind};
-pub use welch::{welch_asd, welch_averages};
+pub use welch::{welch_asd, welch_averages, welch_band_powers};
 
 /// Why a noise declaration cannot be generated.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]

@@ -35,6 +35,46 @@ pub fn welch_averages(len: usize, segment_len: usize) -> usize {
 /// # Panics
 /// If `segment_len` is odd or below 2, or `x` is shorter than one segment.
 pub fn welch_asd(x: &[f64], fs: f64, segment_len: usize) -> (Vec<f64>, Vec<f64>) {
+    check(x, segment_len);
+    let n = segment_len;
+    with_plan(n, |plan| plan.asd(x, fs))
+}
+
+/// The power of `x` in each band of `bands_hz` (inclusive edges, Hz): Σ `P[m]`·fs/N over the
+/// bins of the Welch PSD of [`welch_asd`] inside the band, in units of `x`². This is the
+/// mean square the band holds, without forming the ASD. A band with no bin gets 0.
+///
+/// # Panics
+/// As [`welch_asd`]; and if `out` is shorter than `bands_hz`.
+pub fn welch_band_powers(
+    x: &[f64],
+    fs: f64,
+    segment_len: usize,
+    bands_hz: &[[f64; 2]],
+    out: &mut [f64],
+) {
+    check(x, segment_len);
+    let n = segment_len;
+    with_plan(n, |plan| {
+        let k = plan.accumulate(x);
+        // P[m]·fs/N = c_m · acc[m] / (U · K · N).
+        let scale = 1.0 / (plan.u * k as f64 * n as f64);
+        let df = fs / n as f64;
+        for (band, o) in bands_hz.iter().zip(out.iter_mut()) {
+            let mut sum = 0.0;
+            for (m, a) in plan.acc.iter().enumerate() {
+                let f = m as f64 * df;
+                if f >= band[0] && f <= band[1] {
+                    sum += one_sided(m, n) * a;
+                }
+            }
+            *o = sum * scale;
+        }
+    });
+}
+
+/// The arguments' conditions of [`welch_asd`].
+fn check(x: &[f64], segment_len: usize) {
     let n = segment_len;
     assert!(
         n >= 2 && n % 2 == 0,
@@ -45,6 +85,10 @@ pub fn welch_asd(x: &[f64], fs: f64, segment_len: usize) -> (Vec<f64>, Vec<f64>)
         "welch_asd: {} samples do not fill one segment of {n}",
         x.len()
     );
+}
+
+/// `f` with this thread's plan for segments of `n`, made on first use.
+fn with_plan<R>(n: usize, f: impl FnOnce(&mut Plan) -> R) -> R {
     PLANS.with(|plans| {
         let mut plans = plans.borrow_mut();
         if let Some(i) = plans.iter().position(|p| p.window.len() == n) {
@@ -57,8 +101,14 @@ pub fn welch_asd(x: &[f64], fs: f64, segment_len: usize) -> (Vec<f64>, Vec<f64>)
             }
             plans.push(Plan::new(n));
         }
-        plans.last_mut().expect("a plan was just pushed").asd(x, fs)
+        f(plans.last_mut().expect("a plan was just pushed"))
     })
+}
+
+/// c_m: 2 for the bins that stand for a positive and a negative frequency, 1 at DC and at
+/// the Nyquist bin.
+fn one_sided(m: usize, n: usize) -> f64 {
+    if m == 0 || m == n / 2 { 1.0 } else { 2.0 }
 }
 
 /// The mean of `x` with four running sums: a single running sum is one long chain of
@@ -95,6 +145,8 @@ struct Plan {
     input: Vec<f64>,
     spectrum: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
+    /// Σ over segments of |X[m]|², m = 0..=N/2, of the last [`Plan::accumulate`].
+    acc: Vec<f64>,
 }
 
 impl Plan {
@@ -113,21 +165,24 @@ impl Plan {
             input: fft.make_input_vec(),
             spectrum: fft.make_output_vec(),
             scratch: fft.make_scratch_vec(),
+            acc: vec![0.0; n / 2 + 1],
             fft,
         }
     }
 
-    fn asd(&mut self, x: &[f64], fs: f64) -> (Vec<f64>, Vec<f64>) {
+    /// Sums |X_k[m]|² over the segments k of `x` into `self.acc`; returns their number K.
+    fn accumulate(&mut self, x: &[f64]) -> usize {
         let n = self.window.len();
         let Plan {
             window,
-            u,
             fft,
             input,
             spectrum,
             scratch,
+            acc,
+            ..
         } = self;
-        let mut acc = vec![0.0; n / 2 + 1];
+        acc.fill(0.0);
         let k = welch_averages(x.len(), n);
         for seg in 0..k {
             let chunk = &x[seg * (n / 2)..seg * (n / 2) + n];
@@ -142,14 +197,18 @@ impl Plan {
                 *a += b.norm_sqr();
             }
         }
-        let scale = 1.0 / (fs * *u * k as f64);
-        let asd = acc
+        k
+    }
+
+    fn asd(&mut self, x: &[f64], fs: f64) -> (Vec<f64>, Vec<f64>) {
+        let n = self.window.len();
+        let k = self.accumulate(x);
+        let scale = 1.0 / (fs * self.u * k as f64);
+        let asd = self
+            .acc
             .iter()
             .enumerate()
-            .map(|(m, a)| {
-                let one_sided = if m == 0 || m == n / 2 { 1.0 } else { 2.0 };
-                (one_sided * a * scale).sqrt()
-            })
+            .map(|(m, a)| (one_sided(m, n) * a * scale).sqrt())
             .collect();
         let freqs = (0..=n / 2).map(|m| m as f64 * fs / n as f64).collect();
         (freqs, asd)
