@@ -443,7 +443,7 @@ impl PhysicalTestbed {
     /// One classical fourth-order Runge–Kutta step of length `h` with `u` held: the
     /// generic step at `T = f64`, so that a lane of testbeds advances bit for bit alike.
     pub fn rk4_step(&self, x: &mut [f64; NX], u: &Input<f64>, h: f64) {
-        self.model.rk4_step(x, u, h);
+        self.model_rk4_step(x, u, h);
     }
 
     /// Total mechanical energy T + U (J), with U = 0 at rest (eq. 22). Conserved without
