@@ -255,25 +255,26 @@ impl StepMap<f64> {
     /// 64 maps and returns a copy. The map is a pure function of its key, so a
     /// copy is bit for bit the map computed again.
     pub fn of(integrator: Integrator, plant: &Plant<f64>, h_s: f64) -> Option<Self> {
-        let t = &plant.test_masses;
-        let mut key = [0; 16];
-        key[0] = integrator as u64;
-        for (k, v) in
-            key[1..]
-                .iter_mut()
-                .zip([h_s, plant.mass_kg, plant.inertia_kg_m2].into_iter().chain(
-                    t.iter().flat_map(|m| {
-                        [
-                            m.stiffness_per_s2,
-                            m.mass_kg,
-                            m.x_m,
-                            m.y_m,
-                            m.cos_axis,
-                            m.sin_axis,
-                        ]
-                    }),
-                ))
-        {
+        let [t1, t2] = &plant.test_masses;
+        let values = [
+            h_s,
+            plant.mass_kg,
+            plant.inertia_kg_m2,
+            t1.stiffness_per_s2,
+            t1.mass_kg,
+            t1.x_m,
+            t1.y_m,
+            t1.cos_axis,
+            t1.sin_axis,
+            t2.stiffness_per_s2,
+            t2.mass_kg,
+            t2.x_m,
+            t2.y_m,
+            t2.cos_axis,
+            t2.sin_axis,
+        ];
+        let mut key: MapKey = [integrator as u64; 16];
+        for (k, v) in key[1..].iter_mut().zip(values) {
             *k = v.to_bits();
         }
         let hit = MAPS.with_borrow(|m| m.entries.iter().find(|(k, _)| *k == key).map(|e| e.1));

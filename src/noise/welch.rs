@@ -54,6 +54,12 @@ pub fn welch_band_powers(
     out: &mut [f64],
 ) {
     check(x, segment_len);
+    assert!(
+        out.len() >= bands_hz.len(),
+        "welch_band_powers: {} bands need as many outputs, got {}",
+        bands_hz.len(),
+        out.len()
+    );
     let n = segment_len;
     with_plan(n, |plan| {
         let k = plan.accumulate(x);

@@ -11,10 +11,10 @@
 //!
 //! # Safety
 //! The methods are `#[inline(always)]` wrappers around `core::arch` intrinsics that need
-//! AVX and FMA (`F64x4`) or AVX-512F (`F64x8`). They are sound only on a CPU with that feature, so
-//! the types are crate-private and are created only inside `#[target_feature]` functions
-//! that [`crate::sim::lanes`] enters after `is_x86_feature_detected!`. Inlined there, each
-//! method becomes one or two vector instructions.
+//! AVX and FMA (`F64x4`) or AVX-512F (`F64x8`). They are sound only on a CPU with that
+//! feature, so the types are crate-private and are created only inside `#[target_feature]`
+//! functions that [`crate::sim::lanes`] enters after `is_x86_feature_detected!`. Inlined
+//! there, each method becomes one or two vector instructions.
 
 #![allow(
     clippy::incompatible_msrv,

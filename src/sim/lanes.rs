@@ -30,8 +30,9 @@
 //! Dispatch: [`LaneWidth::detect`] picks AVX-512 or AVX2 (with FMA) once by
 //! `is_x86_feature_detected!`, and the generic kernel is instantiated inside
 //! `#[target_feature]` wrappers, so one binary stays portable; the scalar path is compiled
-//! with FMA where the CPU has it. Everything the loop calls is `#[inline(always)]` so that it inherits the
-//! wrapper's instruction set. The loop allocates nothing (`tests/alloc_free.rs`).
+//! with FMA where the CPU has it. Everything the loop calls is `#[inline(always)]` so that
+//! it inherits the wrapper's instruction set. The loop allocates nothing
+//! (`tests/alloc_free.rs`).
 
 use super::{PairResult, PairSetup, RunStats, Status, Trajectory};
 use crate::allocation::{AllocationKernel, Allocator};
@@ -1130,7 +1131,8 @@ mod tests {
 
     /// The scalar path compiled with hardware FMA and the one that calls libm's `fma` give
     /// the same bits: both are the correctly rounded fused operation. Covers both
-    /// integrators and noise, where every `mul_add` of the kernel runs.
+    /// integrators, noise and the physical testbed, where every `mul_add` of the kernel
+    /// runs.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn hardware_and_library_fma_agree_bit_for_bit() {
@@ -1141,10 +1143,17 @@ mod tests {
             .expect("the shipped campaign loads");
         let paper = Campaign::from_toml(include_str!("../../campaigns/paper.toml"), "paper.toml")
             .expect("the shipped campaign loads");
+        let testbed =
+            Campaign::from_toml(include_str!("../../campaigns/testbed.toml"), "testbed.toml")
+                .expect("the shipped campaign loads");
+        let physical = (0..testbed.len())
+            .find(|&id| is_physical(&testbed.setup(&testbed.run(id)).expect("setup")))
+            .expect("testbed.toml has physical runs");
         let mut compared = 0;
         for (c, ids, integrators) in [
             (&paper, 0..2, &[Integrator::Rk4, Integrator::Exact][..]),
             (&noise, 0..4, &[Integrator::Rk4][..]),
+            (&testbed, physical..physical + 1, &[Integrator::Rk4][..]),
         ] {
             for id in ids {
                 let setup = c.setup(&c.run(id)).expect("setup");
@@ -1169,7 +1178,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(compared, 8);
+        assert_eq!(compared, 9);
     }
 
     /// Replaying the prototype's draws on the model side (homologous pairing) is drawing the
