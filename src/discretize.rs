@@ -281,10 +281,7 @@ impl StepMap<f64> {
         if let Some(map) = hit {
             return map;
         }
-        let map = match integrator {
-            Integrator::Rk4 => LinearMap::rk4(plant, h_s).blocks(),
-            Integrator::Exact => Self::exact(plant, h_s),
-        };
+        let map = Self::compute(integrator, plant, h_s);
         MAPS.with_borrow_mut(|m| {
             if m.entries.len() < CACHED_MAPS {
                 // Room for all at the first map: the cache allocates once per thread.
@@ -296,6 +293,14 @@ impl StepMap<f64> {
             }
         });
         map
+    }
+
+    /// [`StepMap::of`] computed afresh, without the cache.
+    pub fn compute(integrator: Integrator, plant: &Plant<f64>, h_s: f64) -> Option<Self> {
+        match integrator {
+            Integrator::Rk4 => LinearMap::rk4(plant, h_s).blocks(),
+            Integrator::Exact => Self::exact(plant, h_s),
+        }
     }
 }
 
@@ -369,13 +374,6 @@ mod tests {
         crate::plant::reference::paper_prototype()
     }
 
-    fn fresh(integrator: Integrator, p: &Plant<f64>, h: f64) -> Option<StepMap<f64>> {
-        match integrator {
-            Integrator::Rk4 => LinearMap::rk4(p, h).blocks(),
-            Integrator::Exact => StepMap::exact(p, h),
-        }
-    }
-
     /// A cached map is the map computed again, to the bit, on a hit, on a miss and after
     /// eviction; a key differing in any parameter or the step is never a hit.
     #[test]
@@ -391,7 +389,7 @@ mod tests {
                 let h = 0.01 * (1.0 + i as f64 / 64.0);
                 for integrator in [Integrator::Rk4, Integrator::Exact] {
                     for p in [&base, &other] {
-                        let want = fresh(integrator, p, h);
+                        let want = StepMap::compute(integrator, p, h);
                         assert!(want.is_some());
                         assert_eq!(
                             bits(StepMap::of(integrator, p, h)),

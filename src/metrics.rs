@@ -200,21 +200,13 @@ pub struct NoiseMetrics {
     pub asd_ratio: Vec<[f64; 5]>,
 }
 
-/// Root mean square of `v` (0 when empty), with four running sums: one sum would be a
-/// chain of dependent additions as long as the run.
+/// Root mean square of `v` (0 when empty), summed four ways (one sum would be a chain of
+/// dependent additions as long as the run).
 fn rms(v: &[f64]) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
-    let mut sums = [0.0; 4];
-    let quads = v.chunks_exact(4);
-    let rest: f64 = quads.remainder().iter().map(|x| x * x).sum();
-    for q in quads {
-        for (s, x) in sums.iter_mut().zip(q) {
-            *s += x * x;
-        }
-    }
-    (((sums[0] + sums[1]) + (sums[2] + sums[3]) + rest) / v.len() as f64).sqrt()
+    (crate::noise::welch::four_way_sum(v, |x| x * x) / v.len() as f64).sqrt()
 }
 
 /// Computes [`NoiseMetrics`] from the control-instant samples of both sides.

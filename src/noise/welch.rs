@@ -117,18 +117,23 @@ fn one_sided(m: usize, n: usize) -> f64 {
     if m == 0 || m == n / 2 { 1.0 } else { 2.0 }
 }
 
-/// The mean of `x` with four running sums: a single running sum is one long chain of
-/// dependent additions, which the estimator waited on once per segment.
+/// The mean of `x` (see [`four_way_sum`]).
 fn mean_of(x: &[f64]) -> f64 {
+    four_way_sum(x, |v| v) / x.len() as f64
+}
+
+/// Σ f(x_i) with four running sums: a single running sum is one long chain of dependent
+/// additions, which the estimators waited on (the Welch segment means, the noise rms).
+pub(crate) fn four_way_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
     let mut sums = [0.0; 4];
     let quads = x.chunks_exact(4);
-    let rest: f64 = quads.remainder().iter().sum();
+    let rest: f64 = quads.remainder().iter().map(|&v| f(v)).sum();
     for q in quads {
-        for (s, v) in sums.iter_mut().zip(q) {
-            *s += v;
+        for (s, &v) in sums.iter_mut().zip(q) {
+            *s += f(v);
         }
     }
-    ((sums[0] + sums[1]) + (sums[2] + sums[3]) + rest) / x.len() as f64
+    (sums[0] + sums[1]) + (sums[2] + sums[3]) + rest
 }
 
 /// Plans kept per thread: the segment lengths in use at once (reports use a few).
