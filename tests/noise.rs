@@ -11,9 +11,10 @@
 //!   (asserted deterministically below, without noise).
 
 use dfsim::noise::{
-    Channel, NoiseDecl, NoiseError, NoiseGenerator, NoisePair, NoiseScaling, NoiseShape,
-    NoiseSource, NoiseSpec, Pairing, Section, SectionKind, ShapingFilter, Side, SourceId,
-    standard_normal, stream_for, welch_asd, welch_averages, white_sigma,
+    Channel, Generator, Mrg32k3a, MrgNormal, NoiseDecl, NoiseError, NoiseGenerator, NoisePair,
+    NoiseScaling, NoiseShape, NoiseSource, NoiseSpec, Pairing, RunStreams, Section, SectionKind,
+    ShapingFilter, Side, SourceId, Stream, standard_normal, stream_for, welch_asd, welch_averages,
+    white_sigma,
 };
 use proptest::prelude::*;
 use rand_distr::{Distribution, StandardNormal};
@@ -136,11 +137,18 @@ fn sub_bands(freqs: &[f64], band: [f64; 2]) -> Vec<std::ops::Range<usize>> {
 
 /// Largest |ASD_welch / ASD_spec − 1| over the sub-bands of `band`, with the ratio of
 /// band-averaged PSDs.
-fn welch_error(spec: &NoiseSpec, band: [f64; 2], segment_len: usize, averages: usize) -> f64 {
+fn welch_error(
+    spec: &NoiseSpec,
+    band: [f64; 2],
+    segment_len: usize,
+    averages: usize,
+    generator: Generator,
+) -> f64 {
     let filter = ShapingFilter::design(&spec.shape, FS).unwrap();
     let warm_up = (5.0 * filter.settling_time_s() * FS).ceil() as usize;
     let n = segment_len / 2 * (averages + 1);
-    let mut source = NoiseSource::new(spec, FS, stream_for(SEED, 1, 7, Side::Prototype)).unwrap();
+    let stream = Stream::new(generator, SEED, 1, 7, Side::Prototype);
+    let mut source = NoiseSource::new(spec, FS, stream).unwrap();
     let mut x = vec![0.0; warm_up + n];
     source.fill(&mut x);
     let x = &x[warm_up..];
@@ -158,18 +166,26 @@ fn welch_error(spec: &NoiseSpec, band: [f64; 2], segment_len: usize, averages: u
         .fold(0.0, f64::max)
 }
 
-/// Welch check of one reference shape; one test per shape so they run in parallel.
+/// Welch check of one reference shape, from either generator; one test per shape so they
+/// run in parallel.
 fn check_welch(name: &str) {
     let (_, spec, band, segment_len) = reference_shapes()
         .into_iter()
         .find(|s| s.0 == name)
         .unwrap();
-    let err = welch_error(&spec, band, segment_len, 200);
-    eprintln!(
-        "welch {name:>16}: max sub-band ASD error {:.2} %",
-        100.0 * err
-    );
-    assert!(err < 0.05, "{name}: Welch ASD off by {:.2} %", 100.0 * err);
+    for generator in [Generator::Chacha8, Generator::Mrg32k3a] {
+        let err = welch_error(&spec, band, segment_len, 200, generator);
+        let g = generator.name();
+        eprintln!(
+            "welch {name:>16} {g:>8}: max sub-band ASD error {:.2} %",
+            100.0 * err
+        );
+        assert!(
+            err < 0.05,
+            "{name}, {g}: Welch ASD off by {:.2} %",
+            100.0 * err
+        );
+    }
 }
 
 macro_rules! welch_tests {
@@ -344,32 +360,38 @@ fn welch_band_powers_are_the_psd_summed_over_the_band() {
     }
 }
 
-fn pair(spec: &NoiseSpec, scaling: NoiseScaling, pairing: Pairing) -> NoisePair {
-    NoisePair::new(
-        spec,
-        FS,
-        scaling,
+fn pair(
+    spec: &NoiseSpec,
+    scaling: NoiseScaling,
+    pairing: Pairing,
+    generator: Generator,
+) -> NoisePair {
+    let streams = RunStreams {
+        generator,
         pairing,
-        SEED,
-        42,
-        SourceId::Sensor(Channel::X1),
-    )
-    .unwrap()
+        campaign_seed: SEED,
+        noise_seed: 42,
+    };
+    NoisePair::new(spec, FS, scaling, &streams, SourceId::Sensor(Channel::X1)).unwrap()
 }
+
+const GENERATORS: [Generator; 2] = [Generator::Chacha8, Generator::Mrg32k3a];
 
 #[test]
 fn homologous_model_noise_over_lambda_q_equals_the_prototype_to_round_off() {
     let scaling = NoiseScaling::new(0.37, 0.23).unwrap();
     for (name, spec, _, _) in reference_shapes() {
-        let mut p = pair(&spec, scaling, Pairing::Homologous);
-        assert_eq!(p.model.fs_hz(), FS / 0.23);
-        let mut worst = 0.0f64;
-        for _ in 0..50_000 {
-            let (yp, ym) = (p.prototype.next_sample(), p.model.next_sample());
-            worst = worst.max((ym / scaling.lambda_q - yp).abs() / yp.abs().max(1e-300));
+        for generator in GENERATORS {
+            let mut p = pair(&spec, scaling, Pairing::Homologous, generator);
+            assert_eq!(p.model.fs_hz(), FS / 0.23);
+            let mut worst = 0.0f64;
+            for _ in 0..50_000 {
+                let (yp, ym) = (p.prototype.next_sample(), p.model.next_sample());
+                worst = worst.max((ym / scaling.lambda_q - yp).abs() / yp.abs().max(1e-300));
+            }
+            eprintln!("homologous {name:>16}: max relative gap {worst:.2e}");
+            assert!(worst <= 4.0 * f64::EPSILON, "{name}: {worst:e}");
         }
-        eprintln!("homologous {name:>16}: max relative gap {worst:.2e}");
-        assert!(worst <= 4.0 * f64::EPSILON, "{name}: {worst:e}");
     }
 }
 
@@ -463,14 +485,21 @@ fn streams_of_different_sources_sides_and_seeds_are_uncorrelated() {
 #[test]
 fn independent_pairing_gives_the_model_its_own_realisation() {
     let scaling = NoiseScaling::new(2.0, 0.5).unwrap();
-    let mut p = pair(&NoiseSpec::white(1.0), scaling, Pairing::Independent);
-    let n = 100_000;
-    let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
-    p.prototype.fill(&mut a);
-    p.model.fill(&mut b);
-    assert!(correlation(&a, &b).abs() < 4.0 / (n as f64).sqrt());
-    // Same spectrum, scaled: σ_m = λ_q·σ_p.
-    assert!((p.model.sigma() / p.prototype.sigma() / 2.0 - 1.0).abs() < 1e-15);
+    for generator in GENERATORS {
+        let mut p = pair(
+            &NoiseSpec::white(1.0),
+            scaling,
+            Pairing::Independent,
+            generator,
+        );
+        let n = 100_000;
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        p.prototype.fill(&mut a);
+        p.model.fill(&mut b);
+        assert!(correlation(&a, &b).abs() < 4.0 / (n as f64).sqrt());
+        // Same spectrum, scaled: σ_m = λ_q·σ_p.
+        assert!((p.model.sigma() / p.prototype.sigma() / 2.0 - 1.0).abs() < 1e-15);
+    }
 }
 
 #[test]
@@ -534,6 +563,47 @@ const PINNED: [u64; 3] = [
     0x3fae_d6be_f088_e918,
     0x3fa8_c952_a81b_6a1f,
     0xbff5_af19_8cdd_1a45,
+];
+
+#[test]
+fn first_draws_of_an_mrg32k3a_stream_are_pinned() {
+    // Fails if the seeding, the recurrence or the Box–Muller transform changes: the
+    // `mrg32k3a` results of past campaigns would no longer be reproducible.
+    let mrg = Mrg32k3a::for_source(1, 2, SourceId::Thrust(0).code(), Side::Prototype);
+    eprintln!("pinned state: {:?}", mrg.state());
+    assert_eq!(mrg.state(), PINNED_MRG_STATE);
+    let mut stream = Stream::new(
+        Generator::Mrg32k3a,
+        1,
+        2,
+        SourceId::Thrust(0).code(),
+        Side::Prototype,
+    );
+    let draws: Vec<u64> = (0..3).map(|_| stream.next_normal().to_bits()).collect();
+    eprintln!("pinned draws: {draws:#x?}");
+    assert_eq!(draws, PINNED_MRG);
+    let independent = [
+        -0.804_352_707_956_558_9,
+        1.796_122_809_407_151_3,
+        0.317_362_018_585_887_25,
+    ];
+    // The reference forms θ = 2πk/(m₁ + 1) − π/4 in one rounding of up to ulp(2π) ≈ 9e-16
+    // and multiplies it by r < 2.
+    for (bits, want) in draws.iter().zip(independent) {
+        assert!((f64::from_bits(*bits) - want).abs() < 2e-15);
+    }
+}
+// The state and the first normals were also computed from the documented recipe by an
+// independent implementation (Python integers, libm's log, cos and sin); the test checks
+// the normals against its values.
+const PINNED_MRG_STATE: ([u32; 3], [u32; 3]) = (
+    [2_899_622_134, 4_268_758_486, 101_579_872],
+    [2_739_502_976, 3_366_071_755, 2_494_259_234],
+);
+const PINNED_MRG: [u64; 3] = [
+    0xbfe9_bd41_e3e3_eb35,
+    0x3ffc_bceb_4560_0dbe,
+    0x3fd4_4fa8_c8b4_6967,
 ];
 
 fn err(spec: NoiseSpec) -> NoiseError {
@@ -841,6 +911,9 @@ impl dfsim::real::Real for Lanes2 {
     fn sqrt(self) -> Self {
         Lanes2(self.0.map(f64::sqrt))
     }
+    fn floor(self) -> Self {
+        Lanes2(self.0.map(f64::floor))
+    }
     fn mul_add(self, a: Self, b: Self) -> Self {
         Lanes2([
             self.0[0].mul_add(a.0[0], b.0[0]),
@@ -876,6 +949,28 @@ fn a_lane_generator_reproduces_scalar_sources_bit_for_bit() {
     for _ in 0..5000 {
         let w = Lanes2([standard_normal(&mut rngs[0]), standard_normal(&mut rngs[1])]);
         let y = lanes.next(w);
+        for (i, s) in scalar.iter_mut().enumerate() {
+            assert_eq!(y.0[i].to_bits(), s.next_sample().to_bits());
+        }
+    }
+}
+
+#[test]
+fn lanes_of_mrg32k3a_streams_reproduce_scalar_sources_bit_for_bit() {
+    let spec = reference_shapes().pop().unwrap().1; // lisa
+    let filter = ShapingFilter::design(&spec.shape, FS).unwrap();
+    let stream = |seed| Stream::new(Generator::Mrg32k3a, SEED, seed, 3, Side::Prototype);
+    let mut scalar = [
+        NoiseSource::new(&spec, FS, stream(10)).unwrap(),
+        NoiseSource::new(&spec, FS, stream(11)).unwrap(),
+    ];
+    let normals: Vec<MrgNormal<f64>> = [10, 11]
+        .map(|seed| MrgNormal::new(Mrg32k3a::for_source(SEED, seed, 3, Side::Prototype)))
+        .to_vec();
+    let mut white = MrgNormal::<Lanes2>::from_lanes(&normals);
+    let mut lanes = NoiseGenerator::<Lanes2>::new(&filter, white_sigma(spec.level, FS));
+    for _ in 0..5000 {
+        let y = lanes.next(white.next());
         for (i, s) in scalar.iter_mut().enumerate() {
             assert_eq!(y.0[i].to_bits(), s.next_sample().to_bits());
         }

@@ -150,8 +150,12 @@ pub fn parse_override(arg: &str) -> Result<(String, String), String> {
 }
 
 /// Paths `--set` accepts besides [`PATHS`].
-pub const OVERRIDE_EXTRA_PATHS: &[&str] =
-    &["campaign.seed", "campaign.max_runs", "montecarlo.samples"];
+pub const OVERRIDE_EXTRA_PATHS: &[&str] = &[
+    "campaign.seed",
+    "campaign.max_runs",
+    "montecarlo.samples",
+    "noise.generator",
+];
 
 fn override_error(path: &str, value: &str, message: impl Into<String>) -> ConfigError {
     ConfigError {
@@ -381,6 +385,7 @@ impl Campaign {
             .as_ref()
             .map_or(DEFAULT_MAX_RUNS, |m| *m.get_ref());
         let mut samples_override: Option<u64> = None;
+        let mut generator_override: Option<crate::noise::Generator> = None;
 
         // [derived]: known numeric paths, one source each, sources not derived.
         let mut derived: Vec<Derived> = Vec::with_capacity(spec.derived.len());
@@ -487,6 +492,22 @@ impl Campaign {
                     }
                     samples_override = Some(whole()?);
                 }
+                "noise.generator" => {
+                    if spec.noise.is_none() {
+                        return Err(fail(
+                            "the campaign has no [noise] block to set the generator of".into(),
+                        ));
+                    }
+                    generator_override = Some(match value.as_str() {
+                        "chacha8" => crate::noise::Generator::Chacha8,
+                        "mrg32k3a" => crate::noise::Generator::Mrg32k3a,
+                        other => {
+                            return Err(fail(format!(
+                                "noise.generator is 'chacha8' or 'mrg32k3a', not '{other}'"
+                            )));
+                        }
+                    });
+                }
                 p => {
                     let Some(stat) = PATHS.iter().find(|q| **q == p) else {
                         return Err(fail(format!(
@@ -530,6 +551,7 @@ impl Campaign {
             Some(n) => {
                 let decl = NoiseDecl {
                     pairing: n.pairing,
+                    generator: generator_override.unwrap_or(n.generator),
                     thrust: n.thrust.clone(),
                     x1: n.x1.clone(),
                     x2: n.x2.clone(),

@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use super::filter::{NoiseGenerator, ShapingFilter};
 use super::shape::NoiseSpec;
+use super::stream::{Generator, Stream};
 use super::{NoiseError, NoiseShape};
 
 /// Which system of a pair a source belongs to.
@@ -72,6 +73,37 @@ impl Pairing {
     }
 }
 
+/// Where one run's noise streams come from: the generator, the pairing and the seeds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunStreams {
+    /// The random generator of every source.
+    pub generator: Generator,
+    /// Whether the model reads the prototype's streams.
+    pub pairing: Pairing,
+    /// The campaign seed.
+    pub campaign_seed: u64,
+    /// The run's noise seed.
+    pub noise_seed: u64,
+}
+
+impl RunStreams {
+    /// The stream source `source_id` of `side` reads: under homologous pairing both sides
+    /// read the prototype's.
+    pub fn stream(&self, source_id: u32, side: Side) -> Stream {
+        let side = match self.pairing {
+            Pairing::Homologous => Side::Prototype,
+            Pairing::Independent => side,
+        };
+        Stream::new(
+            self.generator,
+            self.campaign_seed,
+            self.noise_seed,
+            source_id,
+            side,
+        )
+    }
+}
+
 /// A sensor channel with its own noise source.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Channel {
@@ -107,7 +139,7 @@ impl SourceId {
 }
 
 /// One SplitMix64 step (Steele, Lea & Flood 2014): a bijective mix of the state.
-fn splitmix64(state: &mut u64) -> u64 {
+pub(super) fn splitmix64(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
     let mut z = *state;
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -212,7 +244,7 @@ impl NoiseScaling {
 /// call at the noise sample rate.
 #[derive(Clone, Debug)]
 pub struct NoiseSource {
-    rng: ChaCha8Rng,
+    stream: Stream,
     generator: NoiseGenerator<f64>,
     spec: NoiseSpec,
     fs_hz: f64,
@@ -220,19 +252,24 @@ pub struct NoiseSource {
 }
 
 impl NoiseSource {
-    /// A source generating `spec` at `fs_hz` from `rng` (see [`stream_for`]).
-    pub fn new(spec: &NoiseSpec, fs_hz: f64, rng: ChaCha8Rng) -> Result<Self, NoiseError> {
+    /// A source generating `spec` at `fs_hz` from `stream` (a [`Stream`], or a ChaCha8
+    /// stream from [`stream_for`]).
+    pub fn new(
+        spec: &NoiseSpec,
+        fs_hz: f64,
+        stream: impl Into<Stream>,
+    ) -> Result<Self, NoiseError> {
         spec.validate(fs_hz)?;
         let filter = ShapingFilter::design(&spec.shape, fs_hz)?;
-        Ok(Self::with_filter(spec, &filter, fs_hz, rng))
+        Ok(Self::with_filter(spec, &filter, fs_hz, stream.into()))
     }
 
     /// A source reusing a designed filter; the caller guarantees that `filter` realises
     /// `spec.shape` at `fs_hz` (up to the frequency ratios, as for a scaled model).
-    fn with_filter(spec: &NoiseSpec, filter: &ShapingFilter, fs_hz: f64, rng: ChaCha8Rng) -> Self {
+    fn with_filter(spec: &NoiseSpec, filter: &ShapingFilter, fs_hz: f64, stream: Stream) -> Self {
         let sigma = white_sigma(spec.level, fs_hz);
         NoiseSource {
-            rng,
+            stream,
             generator: NoiseGenerator::new(filter, sigma),
             spec: spec.clone(),
             fs_hz,
@@ -243,7 +280,7 @@ impl NoiseSource {
     /// The next sample, in the source's units.
     #[inline]
     pub fn next_sample(&mut self) -> f64 {
-        let w = standard_normal(&mut self.rng);
+        let w = self.stream.next_normal();
         self.generator.next(w)
     }
 
@@ -255,9 +292,9 @@ impl NoiseSource {
     }
 
     /// The stream and the generator, for code that advances lanes of sources with one
-    /// [`NoiseGenerator`] of a vector type and draws each lane with [`standard_normal`].
-    pub fn into_parts(self) -> (ChaCha8Rng, NoiseGenerator<f64>) {
-        (self.rng, self.generator)
+    /// [`NoiseGenerator`] of a vector type and draws each lane from its stream.
+    pub fn into_parts(self) -> (Stream, NoiseGenerator<f64>) {
+        (self.stream, self.generator)
     }
 
     /// The number of sections of the shaping filter.
@@ -300,16 +337,14 @@ impl NoisePair {
         spec: &NoiseSpec,
         fs_hz: f64,
         scaling: NoiseScaling,
-        pairing: Pairing,
-        campaign_seed: u64,
-        noise_seed: u64,
+        streams: &RunStreams,
         source: SourceId,
     ) -> Result<Self, NoiseError> {
         let scaling = NoiseScaling::new(scaling.lambda_q, scaling.lambda_t)?;
         spec.validate(fs_hz)?;
         let filter = ShapingFilter::design(&spec.shape, fs_hz)?;
         let id = source.code();
-        let stream = |side| pairing.stream(campaign_seed, noise_seed, id, side);
+        let stream = |side| streams.stream(id, side);
         let model_spec = scaling.model_spec(spec);
         let model_fs = scaling.model_fs_hz(fs_hz);
         Ok(NoisePair {
@@ -324,6 +359,7 @@ impl NoisePair {
 /// ```toml
 /// [noise]
 /// pairing = "homologous"   # or "independent"
+/// generator = "chacha8"    # or "mrg32k3a"
 ///
 /// [noise.thrust]           # each of the N thrusts, each with its own stream
 /// asd = 1.0e-7             # N/√Hz
@@ -342,6 +378,9 @@ pub struct NoiseDecl {
     /// How model noise relates to prototype noise (default: homologous).
     #[serde(default)]
     pub pairing: Pairing,
+    /// The random generator of every source (default: `chacha8`).
+    #[serde(default)]
+    pub generator: Generator,
     /// Every thruster's force noise, N/√Hz.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub thrust: Option<NoiseSpec>,

@@ -8,8 +8,9 @@
 //! 2. [`ShapingFilter`] (in [`filter`]) is the digital IIR cascade realising a shape at a
 //!    noise sample rate, and [`NoiseGenerator`] runs it one sample at a time, generic over
 //!    [`crate::real::Real`] so that lanes of runs can share it.
-//! 3. [`NoiseSource`] and [`NoisePair`] (in [`generator`]) own a ChaCha8 stream each,
-//!    derived by [`stream_for`] from (campaign seed, run noise seed, source id, side), and
+//! 3. [`NoiseSource`] and [`NoisePair`] (in [`generator`]) own a random [`Stream`] each
+//!    (in [`stream`]: ChaCha8 by default, or MRG32k3a, which lanes of runs draw in
+//!    lock-step), derived from (campaign seed, run noise seed, source id, side), and
 //!    pair prototype and model noise ([`Pairing`]) through the scale factors
 //!    ([`NoiseScaling`]).
 //! 4. [`welch_asd`] (in [`welch`]) estimates an ASD, for the tests and for reports.
@@ -27,14 +28,16 @@
 pub mod filter;
 pub mod generator;
 pub mod shape;
+pub mod stream;
 pub mod welch;
 
 pub use filter::{Biquad, NoiseGenerator, ShapingFilter};
 pub use generator::{
-    Channel, NoiseDecl, NoisePair, NoiseScaling, NoiseSource, Pairing, Side, SourceId,
+    Channel, NoiseDecl, NoisePair, NoiseScaling, NoiseSource, Pairing, RunStreams, Side, SourceId,
     standard_normal, stream_for, white_sigma,
 };
 pub use shape::{NoiseShape, NoiseSpec, Section, SectionKind};
+pub use stream::{Generator, Mrg32k3a, MrgNormal, Stream};
 pub use welch::{welch_asd, welch_averages, welch_band_powers};
 
 /// Why a noise declaration cannot be generated.

@@ -52,6 +52,8 @@ pub trait Real:
     fn min(self, other: Self) -> Self;
     /// Lane-wise square root.
     fn sqrt(self) -> Self;
+    /// Lane-wise largest integer ≤ `self` (IEEE roundToIntegralTowardNegative), exact.
+    fn floor(self) -> Self;
     /// Lane-wise `self * a + b` rounded once (IEEE fusedMultiplyAdd), the same on every
     /// lane type; see the policy above for where it is used.
     fn mul_add(self, a: Self, b: Self) -> Self;
@@ -126,6 +128,10 @@ impl Real for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn floor(self) -> Self {
+        f64::floor(self)
     }
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {

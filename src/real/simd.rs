@@ -146,6 +146,11 @@ impl Real for F64x4 {
         Self(unsafe { _mm256_sqrt_pd(self.0) })
     }
     #[inline(always)]
+    fn floor(self) -> Self {
+        // SAFETY: as for `add` (`vroundpd` is AVX).
+        Self(unsafe { _mm256_floor_pd(self.0) })
+    }
+    #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
         // SAFETY: as for `add`; the AVX2 width is entered only where FMA was detected too.
         Self(unsafe { _mm256_fmadd_pd(self.0, a.0, b.0) })
@@ -267,6 +272,13 @@ impl Real for F64x8 {
     fn sqrt(self) -> Self {
         // SAFETY: as for `add`.
         Self(unsafe { _mm512_sqrt_pd(self.0) })
+    }
+    #[inline(always)]
+    fn floor(self) -> Self {
+        // SAFETY: as for `add`. Round toward −∞ to scale 2⁰, exceptions suppressed.
+        Self(unsafe {
+            _mm512_roundscale_pd::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(self.0)
+        })
     }
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {

@@ -40,7 +40,7 @@ use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
 use crate::discretize::{Integrator, NW, StepMap};
 use crate::metrics::{ChannelMetrics, noise_metrics};
-use crate::noise::{NoiseGenerator, NoiseSource, Pairing, standard_normal};
+use crate::noise::{MrgNormal, NoiseGenerator, NoiseSource, Pairing, Stream, standard_normal};
 use crate::plant::{Input, NX, idx};
 use crate::real::Real;
 use crate::scenario::{Scenario, Timing};
@@ -157,7 +157,14 @@ impl Prep {
         let mut k = [0; 16];
         side(&self.sides[0], &mut k[0..6]);
         side(&self.sides[1], &mut k[6..12]);
-        k[12] = u64::from(self.noise.is_some());
+        // Noise, and which generator: its lanes draw by one method.
+        k[12] = self
+            .noise
+            .as_ref()
+            .map_or(0, |(config, _)| match config.decl.generator {
+                crate::noise::Generator::Chacha8 => 1,
+                crate::noise::Generator::Mrg32k3a => 2,
+            });
         // A source's lanes share one filter cascade, so its section count is structure too
         // (the model's filter is the prototype's).
         let p = &self.sides[0];
@@ -307,34 +314,65 @@ fn attach_noise(
     Ok(())
 }
 
-/// One noise source across the lanes: each lane's own stream, drawn lane by lane (the
-/// normal draws are scalar), and one shaping cascade in lane arithmetic.
+/// One noise source across the lanes: each lane's own stream and one shaping cascade in
+/// lane arithmetic.
 ///
 /// A control instant first draws every source ([`LaneSource::draw`]) and then shapes them
-/// ([`LaneSource::shape`]): the lanes of a draw are stored one by one and loaded as one
+/// ([`LaneSource::shape`]): ChaCha8 lanes are drawn one by one, stored and loaded as one
 /// vector, and loading them right after the stores would stall on store forwarding.
 struct LaneSource<T: Real> {
-    /// Per lane: its stream, or `None` when the lane replays the prototype's draws
-    /// ([`SidePrep::replays_prototype`]).
-    streams: Vec<Option<ChaCha8Rng>>,
+    draws: LaneDraws<T>,
     generator: NoiseGenerator<T>,
     /// This control instant's N(0, 1) draws, per lane; the model side may replay them.
     white: [f64; MAX_LANES],
 }
 
+/// Where a [`LaneSource`]'s draws come from.
+enum LaneDraws<T: Real> {
+    /// Per lane: its ChaCha8 stream (scalar ziggurat draws), or `None` when the lane
+    /// replays the prototype's draws ([`SidePrep::replays_prototype`]).
+    Chacha8(Vec<Option<ChaCha8Rng>>),
+    /// Every lane's MRG32k3a stream, drawn as one vector. A replaying lane's stream is the
+    /// prototype's (homologous pairing), so drawing it gives the prototype's values; only
+    /// when every lane replays is the copy taken instead, to save the work.
+    Mrg32k3a {
+        normals: MrgNormal<T>,
+        all_replay: bool,
+    },
+}
+
 impl<T: Real> LaneSource<T> {
-    /// Gathers one source of `T::LANES` runs.
+    /// Gathers one source of `T::LANES` runs, which all use one generator.
     fn from_lanes(sources: Vec<NoiseSource>, replays: &[bool]) -> Self {
-        let (streams, generators): (Vec<_>, Vec<_>) = sources
-            .into_iter()
-            .zip(replays)
-            .map(|(src, &replay)| {
-                let (rng, generator) = src.into_parts();
-                ((!replay).then_some(rng), generator)
-            })
-            .unzip();
+        let (streams, generators): (Vec<_>, Vec<_>) =
+            sources.into_iter().map(NoiseSource::into_parts).unzip();
+        let draws = match &streams[0] {
+            Stream::Chacha8(_) => LaneDraws::Chacha8(
+                streams
+                    .into_iter()
+                    .zip(replays)
+                    .map(|(stream, &replay)| match stream {
+                        Stream::Chacha8(rng) => (!replay).then_some(rng),
+                        Stream::Mrg32k3a(_) => unreachable!("lanes of a group share a generator"),
+                    })
+                    .collect(),
+            ),
+            Stream::Mrg32k3a(_) => {
+                let normals: Vec<MrgNormal<f64>> = streams
+                    .into_iter()
+                    .map(|stream| match stream {
+                        Stream::Mrg32k3a(n) => n,
+                        Stream::Chacha8(_) => unreachable!("lanes of a group share a generator"),
+                    })
+                    .collect();
+                LaneDraws::Mrg32k3a {
+                    normals: MrgNormal::from_lanes(&normals),
+                    all_replay: replays.iter().all(|&r| r),
+                }
+            }
+        };
         Self {
-            streams,
+            draws,
             generator: NoiseGenerator::from_lanes(&generators),
             white: [0.0; MAX_LANES],
         }
@@ -344,11 +382,22 @@ impl<T: Real> LaneSource<T> {
     /// `replay` (the prototype's draws of the same source and instant).
     #[inline(always)]
     fn draw(&mut self, replay: Option<&[f64; MAX_LANES]>) {
-        for (l, (w, stream)) in self.white.iter_mut().zip(&mut self.streams).enumerate() {
-            *w = match stream {
-                Some(rng) => standard_normal(rng),
-                None => replay.expect("a replaying lane is given the prototype's draws")[l],
-            };
+        match &mut self.draws {
+            LaneDraws::Chacha8(streams) => {
+                for (l, (w, stream)) in self.white.iter_mut().zip(streams).enumerate() {
+                    *w = match stream {
+                        Some(rng) => standard_normal(rng),
+                        None => replay.expect("a replaying lane is given the prototype's draws")[l],
+                    };
+                }
+            }
+            LaneDraws::Mrg32k3a {
+                normals,
+                all_replay,
+            } => match replay {
+                Some(r) if *all_replay => self.white = *r,
+                _ => normals.next().write_lanes(&mut self.white),
+            },
         }
     }
 

@@ -93,6 +93,18 @@ pub struct NoiseSetup {
     pub pairing: Pairing,
 }
 
+impl NoiseSetup {
+    /// The run's streams: the campaign's generator, this run's pairing and seeds.
+    pub fn streams(&self) -> crate::noise::RunStreams {
+        crate::noise::RunStreams {
+            generator: self.config.decl.generator,
+            pairing: self.pairing,
+            campaign_seed: self.campaign_seed,
+            noise_seed: self.noise_seed,
+        }
+    }
+}
+
 /// Everything a paired run needs.
 #[derive(Debug, Clone)]
 pub struct PairSetup {
@@ -498,9 +510,7 @@ pub(crate) fn noise_sources(
             spec,
             fs,
             NoiseScaling::new(lambda_q, f.time())?,
-            n.pairing,
-            n.campaign_seed,
-            n.noise_seed,
+            &n.streams(),
             source,
         )
     };
