@@ -108,6 +108,28 @@ fn noisy_lanes_are_bit_identical() {
     check_bit_identity(&setups, Integrator::Rk4);
 }
 
+/// The same with MRG32k3a streams, drawn as one vector for all lanes; and runs of both
+/// generators interleaved in one call are grouped apart and still equal each run alone.
+#[test]
+fn noisy_lanes_with_mrg32k3a_are_bit_identical() {
+    let text = include_str!("../campaigns/noise.toml");
+    let over = [("noise.generator".to_string(), "mrg32k3a".to_string())];
+    let mrg = Campaign::from_toml_with_overrides(text, "noise.toml", &over).expect("valid");
+    let chacha = campaign(text);
+    let setups: Vec<PairSetup> = (0..mrg.len().min(10))
+        .flat_map(|id| {
+            [&mrg, &chacha]
+                .into_iter()
+                .map(move |c| c.setup(&c.run(id)).expect("valid"))
+        })
+        .collect();
+    check_bit_identity(&setups, Integrator::Rk4);
+    // The generators give different realisations of the same run.
+    let a = run_pair_with(&setups[0], Integrator::Rk4);
+    let b = run_pair_with(&setups[1], Integrator::Rk4);
+    assert_ne!(format!("{:?}", a.noise), format!("{:?}", b.noise));
+}
+
 /// A diverging lane is masked and reported; its neighbours are unaffected.
 #[test]
 fn a_diverging_lane_is_masked_not_fatal() {

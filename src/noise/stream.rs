@@ -22,7 +22,7 @@
 //! `x₂,ₙ = (527612·x₂,ₙ₋₁ − 1370589·x₂,ₙ₋₃) mod m₂`, `m₂ = 2³² − 22853`;
 //! output `kₙ = (x₁,ₙ − x₂,ₙ) mod m₁`, with `m₁` in place of 0, so `kₙ ∈ [1, m₁]`, and the
 //! uniform `kₙ/(m₁ + 1)`. Every product is below 2⁵³ and so exact; the reduction takes
-//! `⌊p/m⌋` from the rounded quotient, which is off by at most one, and corrects it. The
+//! the nearest integer to the rounded quotient and corrects a negative remainder. The
 //! period is about 2¹⁹¹ and the generator passes TestU01's BigCrush.
 //!
 //! # Seeding
@@ -83,17 +83,22 @@ const NORM: f64 = 1.0 / (M1 + 1.0);
 const INV_M1: f64 = 1.0 / M1;
 const INV_M2: f64 = 1.0 / M2;
 
+/// 1.5·2⁵²: `(x + ROUND) − ROUND` is `x` rounded to the nearest integer for `|x| < 2⁵¹`.
+const ROUND: f64 = 6_755_399_441_055_744.0;
+
 /// `p mod m` for an integer-valued `p` with `|p| < 2⁵³` and `|p/m| < 2²¹`, exactly.
 ///
-/// The rounded quotient is within 2⁻³⁰ of the true one, so its floor is off by at most
-/// one; `k·m` and `p − k·m` are integers below 2⁵³ and exact.
+/// `k` is the rounded quotient rounded to an integer, within ½ + 2⁻³⁰ of `p/m`; `k·m` and
+/// `p − k·m` are integers below 2⁵³ and exact, and `p − k·m` lies in `(−m, m)`, so one
+/// correction puts it in `[0, m)`.
 #[inline(always)]
 fn reduce<T: Real>(p: T, m: f64, inv_m: f64) -> T {
     let m_t = T::splat(m);
-    let k = (p * T::splat(inv_m)).floor();
-    let r = p - k * m_t;
-    let r = T::zero().select_gt(r, r + m_t, r);
-    r.select_gt(T::splat(m - 1.0), r - m_t, r)
+    let round = T::splat(ROUND);
+    let k = (p * T::splat(inv_m) + round) - round;
+    // Exact whether fused or not; fused, it is one instruction.
+    let r = (-k).mul_add(m_t, p);
+    T::zero().select_gt(r, r + m_t, r)
 }
 
 /// The state of one MRG32k3a stream per lane: `(x₁,ₙ₋₃, x₁,ₙ₋₂, x₁,ₙ₋₁)` and the same for
@@ -166,10 +171,19 @@ impl<T: Real> Mrg32k3a<T> {
     #[inline(always)]
     pub fn next_int(&mut self) -> T {
         let [s10, s11, s12] = self.s1;
-        let p1 = reduce(T::splat(A12) * s11 - T::splat(A13N) * s10, M1, INV_M1);
+        // Both products and their difference are exact integers, fused or not.
+        let p1 = reduce(
+            T::splat(A12).mul_add(s11, -(T::splat(A13N) * s10)),
+            M1,
+            INV_M1,
+        );
         self.s1 = [s11, s12, p1];
         let [s20, s21, s22] = self.s2;
-        let p2 = reduce(T::splat(A21) * s22 - T::splat(A23N) * s20, M2, INV_M2);
+        let p2 = reduce(
+            T::splat(A21).mul_add(s22, -(T::splat(A23N) * s20)),
+            M2,
+            INV_M2,
+        );
         self.s2 = [s21, s22, p2];
         let d = p1 - p2;
         p1.select_gt(p2, d, d + T::splat(M1))
@@ -290,13 +304,17 @@ pub(crate) fn cos_sin_turn<T: Real>(v: T) -> (T, T) {
     (c1 * sign, s1 * sign)
 }
 
-/// Two N(0, 1) values from three outputs of `mrg` (see the module docs).
+/// Box–Muller pairs computed together: [`MrgNormal`] fills `2·BATCH` normals at a time.
+///
+/// One pair is a chain of about 150 dependent operations, with a division and a square
+/// root in it; four side by side let the core overlap them. The values and their order are
+/// those of one pair at a time.
+const BATCH: usize = 2;
+
+/// Two N(0, 1) values from three consecutive outputs `k1, k2, k3` (see the module docs).
 #[inline(always)]
-fn box_muller<T: Real>(mrg: &mut Mrg32k3a<T>) -> (T, T) {
+fn box_muller<T: Real>(k1: T, k2: T, k3: T) -> (T, T) {
     let one = T::one();
-    let k1 = mrg.next_int();
-    let k2 = mrg.next_int();
-    let k3 = mrg.next_int();
     // (k₁ − 1 + k₂/(m₁ + 1))/m₁ ∈ (0, 1]: the rounding may reach 1 + 2⁻⁵², hence the max.
     let u = (k1 - one + k2 * T::splat(NORM)) * T::splat(INV_M1);
     let r = (T::splat(-2.0) * ln_unit(u)).max(T::zero()).sqrt();
@@ -304,48 +322,165 @@ fn box_muller<T: Real>(mrg: &mut Mrg32k3a<T>) -> (T, T) {
     (r * c, r * s)
 }
 
+/// The next `BATCH` pairs of `mrg`, in stream order: `[z₀, z₁]` of the first pair, then
+/// the second, and so on.
+#[inline(always)]
+fn box_muller_batch<T: Real>(mrg: &mut Mrg32k3a<T>) -> [T; 2 * BATCH] {
+    let mut k = [[T::zero(); BATCH]; 3];
+    for b in 0..BATCH {
+        for kj in &mut k {
+            kj[b] = mrg.next_int();
+        }
+    }
+    let (c, s) = box_muller(Wide(k[0]), Wide(k[1]), Wide(k[2]));
+    core::array::from_fn(|i| if i % 2 == 0 { c.0[i / 2] } else { s.0[i / 2] })
+}
+
 /// N(0, 1) draws from MRG32k3a by Box–Muller, one per call: the first of each pair, then
 /// the second.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MrgNormal<T: Real> {
     mrg: Mrg32k3a<T>,
-    spare: Option<T>,
+    /// Normals computed ahead, used from `next`.
+    ahead: [T; 2 * BATCH],
+    next: usize,
 }
 
 impl<T: Real> MrgNormal<T> {
     /// Normals from `mrg`.
     pub fn new(mrg: Mrg32k3a<T>) -> Self {
-        MrgNormal { mrg, spare: None }
+        MrgNormal {
+            mrg,
+            ahead: [T::zero(); 2 * BATCH],
+            next: 2 * BATCH,
+        }
     }
 
-    /// Lane `l` continues `normals[l]`; all must be at the same point of a pair.
+    /// Lane `l` continues `normals[l]`; all must have drawn equally many values.
     ///
     /// # Panics
-    /// If `normals.len()` is not `T::LANES`, or some hold a spare value and others not.
+    /// If `normals.len()` is not `T::LANES`, or the streams are at different points of
+    /// their batches.
     pub fn from_lanes(normals: &[MrgNormal<f64>]) -> Self {
         let streams: Vec<Mrg32k3a<f64>> = normals.iter().map(|n| n.mrg).collect();
-        let spare = normals[0].spare.is_some();
+        let next = normals[0].next;
         assert!(
-            normals.iter().all(|n| n.spare.is_some() == spare),
-            "lanes must be at the same point of a Box–Muller pair"
+            normals.iter().all(|n| n.next == next),
+            "lanes must be at the same point of a batch of normals"
         );
         MrgNormal {
             mrg: Mrg32k3a::from_lanes(&streams),
-            spare: spare.then(|| T::from_fn(|l| normals[l].spare.unwrap_or(0.0))),
+            ahead: core::array::from_fn(|i| T::from_fn(|l| normals[l].ahead[i])),
+            next,
         }
     }
 
     /// The next N(0, 1) value of every lane.
     #[inline(always)]
     pub fn next(&mut self) -> T {
-        match self.spare.take() {
-            Some(z) => z,
-            None => {
-                let (a, b) = box_muller(&mut self.mrg);
-                self.spare = Some(b);
-                a
+        if self.next == 2 * BATCH {
+            self.ahead = box_muller_batch(&mut self.mrg);
+            self.next = 0;
+        }
+        self.next += 1;
+        self.ahead[self.next - 1]
+    }
+}
+
+/// `BATCH` values of `T` as one [`Real`]: each operation applied to each, in order, so that
+/// a batch is bit for bit its values computed one at a time, and the core sees
+/// independent work side by side.
+#[derive(Clone, Copy, Debug)]
+struct Wide<T>([T; BATCH]);
+
+macro_rules! wide_binary {
+    ($tr:ident, $f:ident, $tra:ident, $fa:ident) => {
+        impl<T: Real> core::ops::$tr for Wide<T> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                Wide(core::array::from_fn(|b| {
+                    core::ops::$tr::$f(self.0[b], o.0[b])
+                }))
             }
         }
+        impl<T: Real> core::ops::$tra for Wide<T> {
+            #[inline(always)]
+            fn $fa(&mut self, o: Self) {
+                *self = core::ops::$tr::$f(*self, o);
+            }
+        }
+    };
+}
+wide_binary!(Add, add, AddAssign, add_assign);
+wide_binary!(Sub, sub, SubAssign, sub_assign);
+wide_binary!(Mul, mul, MulAssign, mul_assign);
+
+impl<T: Real> core::ops::Div for Wide<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        Wide(core::array::from_fn(|b| self.0[b] / o.0[b]))
+    }
+}
+
+impl<T: Real> core::ops::Neg for Wide<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Wide(self.0.map(|x| -x))
+    }
+}
+
+impl<T: Real> Real for Wide<T> {
+    const LANES: usize = T::LANES * BATCH;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Wide([T::splat(v); BATCH])
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Wide(self.0.map(T::abs))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Wide(core::array::from_fn(|b| self.0[b].max(o.0[b])))
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        Wide(core::array::from_fn(|b| self.0[b].min(o.0[b])))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Wide(self.0.map(T::sqrt))
+    }
+    #[inline(always)]
+    fn floor(self) -> Self {
+        Wide(self.0.map(T::floor))
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, c: Self) -> Self {
+        Wide(core::array::from_fn(|b| self.0[b].mul_add(a.0[b], c.0[b])))
+    }
+    #[inline(always)]
+    fn select_gt(self, o: Self, x: Self, y: Self) -> Self {
+        Wide(core::array::from_fn(|b| {
+            self.0[b].select_gt(o.0[b], x.0[b], y.0[b])
+        }))
+    }
+    #[inline(always)]
+    fn all_finite(self) -> bool {
+        self.0.iter().all(|x| x.all_finite())
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        self.0[i / T::LANES].lane(i % T::LANES)
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        Wide(core::array::from_fn(|b| {
+            T::from_fn(|l| f(b * T::LANES + l))
+        }))
     }
 }
 
