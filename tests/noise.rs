@@ -970,7 +970,7 @@ fn lanes_of_mrg32k3a_streams_reproduce_scalar_sources_bit_for_bit() {
     let mut white = MrgNormal::<Lanes2>::from_lanes(&normals);
     let mut lanes = NoiseGenerator::<Lanes2>::new(&filter, white_sigma(spec.level, FS));
     for _ in 0..5000 {
-        let y = lanes.next(white.next());
+        let y = lanes.next(white.sample());
         for (i, s) in scalar.iter_mut().enumerate() {
             assert_eq!(y.0[i].to_bits(), s.next_sample().to_bits());
         }

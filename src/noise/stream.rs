@@ -343,7 +343,8 @@ pub struct MrgNormal<T: Real> {
     mrg: Mrg32k3a<T>,
     /// Normals computed ahead, used from `next`.
     ahead: [T; 2 * BATCH],
-    next: usize,
+    /// How many of `ahead` have been drawn.
+    used: usize,
 }
 
 impl<T: Real> MrgNormal<T> {
@@ -352,7 +353,7 @@ impl<T: Real> MrgNormal<T> {
         MrgNormal {
             mrg,
             ahead: [T::zero(); 2 * BATCH],
-            next: 2 * BATCH,
+            used: 2 * BATCH,
         }
     }
 
@@ -363,27 +364,27 @@ impl<T: Real> MrgNormal<T> {
     /// their batches.
     pub fn from_lanes(normals: &[MrgNormal<f64>]) -> Self {
         let streams: Vec<Mrg32k3a<f64>> = normals.iter().map(|n| n.mrg).collect();
-        let next = normals[0].next;
+        let used = normals[0].used;
         assert!(
-            normals.iter().all(|n| n.next == next),
+            normals.iter().all(|n| n.used == used),
             "lanes must be at the same point of a batch of normals"
         );
         MrgNormal {
             mrg: Mrg32k3a::from_lanes(&streams),
             ahead: core::array::from_fn(|i| T::from_fn(|l| normals[l].ahead[i])),
-            next,
+            used,
         }
     }
 
     /// The next N(0, 1) value of every lane.
     #[inline(always)]
-    pub fn next(&mut self) -> T {
-        if self.next == 2 * BATCH {
+    pub fn sample(&mut self) -> T {
+        if self.used == 2 * BATCH {
             self.ahead = box_muller_batch(&mut self.mrg);
-            self.next = 0;
+            self.used = 0;
         }
-        self.next += 1;
-        self.ahead[self.next - 1]
+        self.used += 1;
+        self.ahead[self.used - 1]
     }
 }
 
@@ -486,6 +487,11 @@ impl<T: Real> Real for Wide<T> {
 
 /// One noise source's random stream, of either [`Generator`].
 #[derive(Clone, Debug)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "a stream lives in place in its source and is drawn from every sample; a box \
+              would add an indirection per draw to the default generator"
+)]
 pub enum Stream {
     /// ChaCha8 words, ziggurat normals.
     Chacha8(ChaCha8Rng),
@@ -520,7 +526,7 @@ impl Stream {
     pub fn next_normal(&mut self) -> f64 {
         match self {
             Stream::Chacha8(rng) => super::standard_normal(rng),
-            Stream::Mrg32k3a(n) => n.next(),
+            Stream::Mrg32k3a(n) => n.sample(),
         }
     }
 
@@ -591,7 +597,7 @@ mod tests {
             for n in 0..200_000 {
                 let (a, b) = (g.next_int(), r.next());
                 assert_eq!(a, b as f64, "output {n} from {s1:?} {s2:?}");
-                assert!(a >= 1.0 && a <= M1);
+                assert!((1.0..=M1).contains(&a));
             }
         }
         assert!(Mrg32k3a::from_state([0; 3], [1, 2, 3]).is_none());
@@ -674,7 +680,7 @@ mod tests {
     fn normals_have_the_normal_distribution() {
         let n = 1_000_000usize;
         let mut g = MrgNormal::new(Mrg32k3a::for_source(11, 12, 13, Side::Model));
-        let mut z: Vec<f64> = (0..n).map(|_| g.next()).collect();
+        let mut z: Vec<f64> = (0..n).map(|_| g.sample()).collect();
         let nf = n as f64;
         let mean = z.iter().sum::<f64>() / nf;
         let m2 = z.iter().map(|x| x * x).sum::<f64>() / nf;
@@ -728,9 +734,9 @@ mod tests {
             let mut alone = streams.clone();
             let mut lanes = MrgNormal::<T>::from_lanes(&streams);
             for _ in 0..10_000 {
-                let v = lanes.next();
+                let v = lanes.sample();
                 for (l, s) in alone.iter_mut().enumerate() {
-                    assert_eq!(v.lane(l).to_bits(), s.next().to_bits());
+                    assert_eq!(v.lane(l).to_bits(), s.sample().to_bits());
                 }
             }
         }

@@ -396,7 +396,7 @@ impl<T: Real> LaneSource<T> {
                 all_replay,
             } => match replay {
                 Some(r) if *all_replay => self.white = *r,
-                _ => normals.next().write_lanes(&mut self.white),
+                _ => normals.sample().write_lanes(&mut self.white),
             },
         }
     }
