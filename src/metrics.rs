@@ -209,13 +209,80 @@ fn rms(v: &[f64]) -> f64 {
     (crate::noise::welch::four_way_sum(v, |x| x * x) / v.len() as f64).sqrt()
 }
 
+/// Recorded (x, y, φ, x1, x2) samples of one run, one row per control instant, wherever
+/// they are stored: rows of five, or one lane of a `[instant][coordinate][lane]` buffer.
+#[derive(Clone, Copy, Debug)]
+pub struct SampleView<'a> {
+    data: &'a [f64],
+    len: usize,
+    /// Values from one instant to the next.
+    row: usize,
+    /// Values from one coordinate to the next.
+    coord: usize,
+    /// Position of the first instant's x.
+    first: usize,
+}
+
+impl<'a> SampleView<'a> {
+    /// Rows of (x, y, φ, x1, x2).
+    pub fn rows(rows: &'a [[f64; 5]]) -> Self {
+        SampleView {
+            data: rows.as_flattened(),
+            len: rows.len(),
+            row: 5,
+            coord: 1,
+            first: 0,
+        }
+    }
+
+    /// Lane `lane` of `lanes`, its first `len` instants, in a `[instant][coordinate][lane]`
+    /// buffer.
+    ///
+    /// # Panics
+    /// If `data` holds fewer than `len` instants of `lanes` lanes, or `lane ≥ lanes`.
+    pub fn lane(data: &'a [f64], lanes: usize, lane: usize, len: usize) -> Self {
+        assert!(
+            lane < lanes && data.len() >= len * 5 * lanes,
+            "samples out of range"
+        );
+        SampleView {
+            data,
+            len,
+            row: 5 * lanes,
+            coord: lanes,
+            first: lane,
+        }
+    }
+
+    /// Number of instants.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Coordinate `c` of the first `out.len()` instants into `out`.
+    fn channel(&self, c: usize, out: &mut [f64]) {
+        let start = self.first + c * self.coord;
+        for (o, v) in out
+            .iter_mut()
+            .zip(self.data[start..].iter().step_by(self.row))
+        {
+            *o = *v;
+        }
+    }
+}
+
 /// Computes [`NoiseMetrics`] from the control-instant samples of both sides.
 ///
 /// The model's samples are homologous (the same index is the same t'), so the scaled-up
 /// model series is a series at the prototype's rate and both spectra share one grid.
 pub fn noise_metrics(
-    proto: &[[f64; 5]],
-    model: &[[f64; 5]],
+    proto: SampleView<'_>,
+    model: SampleView<'_>,
     scale: [f64; 5],
     fs_hz: f64,
     config: &crate::campaign::NoiseConfig,
@@ -233,9 +300,10 @@ pub fn noise_metrics(
         // One division per channel rather than per sample (the spectra are estimates; the
         // last bit of a sample is far below their statistical error).
         let inv_scale = 1.0 / scale[c];
-        for k in 0..n {
-            pc[k] = proto[k][c];
-            mc[k] = model[k][c] * inv_scale;
+        proto.channel(c, &mut pc);
+        model.channel(c, &mut mc);
+        for v in &mut mc {
+            *v *= inv_scale;
         }
         rms_prototype[c] = rms(&pc);
         rms_model[c] = rms(&mc);

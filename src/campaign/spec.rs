@@ -346,8 +346,8 @@ pub struct NoiseTableSpec {
     /// `homologous` (default) or `independent`.
     #[serde(default)]
     pub pairing: crate::noise::Pairing,
-    /// The random generator: `chacha8` (default) or `mrg32k3a` (faster on the vector
-    /// paths; a different realisation of the same statistics).
+    /// The random generator: `chacha8` (default) or `mrg32k3a` (drawn for all lanes at once;
+    /// a different realisation of the same statistics).
     #[serde(default)]
     pub generator: crate::noise::Generator,
     /// The run's noise seed (default 0); a grid axis as `noise.seed`.

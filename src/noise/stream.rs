@@ -55,8 +55,9 @@ pub enum Generator {
     /// of every dataset written before `mrg32k3a` existed.
     #[default]
     Chacha8,
-    /// MRG32k3a and Box–Muller in lane arithmetic: several times faster per draw on the
-    /// vector paths, a different realisation of the same statistics.
+    /// MRG32k3a and Box–Muller in lane arithmetic, every lane in one vector operation: a
+    /// different realisation of the same statistics, faster on the AVX-512 path and slower
+    /// on the scalar one (`BENCHMARKS.md`).
     Mrg32k3a,
 }
 

@@ -39,7 +39,7 @@ use crate::allocation::{AllocationKernel, Allocator};
 use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
 use crate::discretize::{Integrator, NW, StepMap};
-use crate::metrics::{ChannelMetrics, noise_metrics};
+use crate::metrics::{ChannelMetrics, SampleView, noise_metrics};
 use crate::noise::{MrgNormal, NoiseGenerator, NoiseSource, Pairing, Stream, standard_normal};
 use crate::plant::{Input, NX, idx};
 use crate::real::Real;
@@ -432,8 +432,14 @@ struct Side<T: Real> {
     thrust_noise: Vec<LaneSource<T>>,
     /// (x1, x2, φ); `None` where the channel has no noise.
     sensor_noise: [Option<LaneSource<T>>; 3],
-    /// `[lane]`: (x, y, φ, x1, x2) at each control instant, when spectra are wanted.
-    samples: Vec<Vec<[f64; 5]>>,
+    /// (x, y, φ, x1, x2) at each control instant, when spectra are wanted:
+    /// `[instant][coordinate][lane]`, `n_ctrl × 5 × LANES` values from [`Recordings`].
+    samples: Vec<f64>,
+    /// Instants recorded in `samples`.
+    recorded: usize,
+    /// Per lane, the instants recorded while it was active: a lane's series is the first
+    /// `lane_samples[l]` instants (a masked lane stays masked).
+    lane_samples: [usize; MAX_LANES],
     /// The physical testbed of each lane, in place of the step map.
     physical: Option<PhysicalLanes<T>>,
 }
@@ -516,15 +522,13 @@ impl<T: Real> Side<T> {
             wrench_cols,
             thrust_noise,
             sensor_noise,
-            samples: (0..lanes)
-                .map(|_| {
-                    if with_spectra {
-                        Vec::with_capacity(n_ctrl)
-                    } else {
-                        Vec::new()
-                    }
-                })
-                .collect(),
+            samples: if with_spectra {
+                Recordings::take(n_ctrl * 5 * lanes)
+            } else {
+                Vec::new()
+            },
+            recorded: 0,
+            lane_samples: [0; MAX_LANES],
             physical,
         }
     }
@@ -577,10 +581,17 @@ impl<T: Real> Side<T> {
         if control {
             self.to_control = self.timing.steps_per_control;
             if spectra {
-                let c = self.coords_lanes();
-                for (l, s) in self.samples.iter_mut().enumerate() {
-                    if active[l] {
-                        s.push([c[0][l], c[1][l], c[2][l], c[3][l], c[4][l]]);
+                // One vector store per coordinate; the buffer holds every control instant.
+                let row = 5 * T::LANES;
+                let at = self.recorded * row;
+                let c = self.coords();
+                if let Some(out) = self.samples.get_mut(at..at + row) {
+                    for (v, o) in c.iter().zip(out.chunks_exact_mut(T::LANES)) {
+                        v.write_lanes(o);
+                    }
+                    self.recorded += 1;
+                    for (n, &a) in self.lane_samples.iter_mut().zip(active) {
+                        *n += usize::from(a);
                     }
                 }
             }
@@ -987,15 +998,18 @@ impl<T: Real> Group<T> {
     /// Per-lane results, in lane order.
     fn finish(mut self) -> Vec<PairResult> {
         let spc = self.sides[0].timing.steps_per_control;
-        let [mut p, mut m] = self.sides;
-        (0..T::LANES)
+        let [p, m] = self.sides;
+        fn view<T: Real>(side: &Side<T>, l: usize) -> SampleView<'_> {
+            SampleView::lane(&side.samples, T::LANES, l, side.lane_samples[l])
+        }
+        let results = (0..T::LANES)
             .map(|l| {
                 let e = self.ended[l].take().expect("every lane ends in run()");
                 let noise = self.noise[l].as_ref().map(|(config, fs)| {
                     let s = self.scale[l];
                     noise_metrics(
-                        &std::mem::take(&mut p.samples[l]),
-                        &std::mem::take(&mut m.samples[l]),
+                        view(&p, l),
+                        view(&m, l),
                         [s[0], s[1], s[2], s[3], s[4]],
                         *fs,
                         config,
@@ -1016,7 +1030,42 @@ impl<T: Real> Group<T> {
                     noise,
                 }
             })
-            .collect()
+            .collect();
+        Recordings::give(p.samples);
+        Recordings::give(m.samples);
+        results
+    }
+}
+
+/// Sample buffers kept per thread between groups, so that a group's recording neither
+/// allocates nor touches fresh pages (a 10⁵-run campaign would otherwise map and fault
+/// in 0.6 MB per group of 8 noisy runs).
+struct Recordings;
+
+thread_local! {
+    static RECORDINGS: core::cell::RefCell<Vec<Vec<f64>>> = const { core::cell::RefCell::new(Vec::new()) };
+}
+
+impl Recordings {
+    /// A buffer of `len` values (their contents are overwritten before they are read).
+    fn take(len: usize) -> Vec<f64> {
+        let mut buf = RECORDINGS
+            .with(|r| r.borrow_mut().pop())
+            .unwrap_or_default();
+        buf.resize(len, 0.0);
+        buf
+    }
+
+    /// Returns a buffer for the next group; two per group are kept.
+    fn give(buf: Vec<f64>) {
+        if buf.capacity() > 0 {
+            RECORDINGS.with(|r| {
+                let mut r = r.borrow_mut();
+                if r.len() < 2 {
+                    r.push(buf);
+                }
+            });
+        }
     }
 }
 

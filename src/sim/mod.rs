@@ -17,7 +17,7 @@ pub mod lanes;
 use crate::allocation::{AllocationKernel, Allocator};
 use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
-use crate::metrics::{Accumulator, ChannelMetrics, NoiseMetrics, noise_metrics};
+use crate::metrics::{Accumulator, ChannelMetrics, NoiseMetrics, SampleView, noise_metrics};
 use crate::noise::{
     Channel as NoiseChannel, NoisePair, NoiseScaling, NoiseSource, Pairing, SourceId,
 };
@@ -467,8 +467,8 @@ fn staged(setup: &PairSetup) -> PairResult {
             f.tm_length(),
         ];
         noise_metrics(
-            &p.samples,
-            &m.samples,
+            SampleView::rows(&p.samples),
+            SampleView::rows(&m.samples),
             scale,
             1.0 / setup.prototype.scenario.control_period_s,
             &n.config,
