@@ -1,5 +1,6 @@
 //! Paired runs per lane width and integrator: 16 paper runs (8 of Group 1, 8 of Group 2), 16
-//! noisy runs or 16 runs of the physical testbed per iteration, so the time per paired run
+//! noisy runs (with either noise generator) or 16 runs of the physical testbed per
+//! iteration, so the time per paired run
 //! is the median over 16. Setup of the runs (map folding, matrix exponential, noise
 //! filters) is inside the timing, as in a campaign.
 
@@ -12,7 +13,11 @@ use std::hint::black_box;
 use std::time::Duration;
 
 fn setups(text: &str, n: u64) -> Vec<PairSetup> {
-    let c = Campaign::from_toml(text, "campaign.toml").unwrap();
+    setups_with(text, n, &[])
+}
+
+fn setups_with(text: &str, n: u64, overrides: &[(String, String)]) -> Vec<PairSetup> {
+    let c = Campaign::from_toml_with_overrides(text, "campaign.toml", overrides).unwrap();
     (0..n)
         .map(|i| c.setup(&c.run(i % c.len())).unwrap())
         .collect()
@@ -22,6 +27,9 @@ fn lanes(c: &mut Criterion) {
     let paper = setups(include_str!("../campaigns/paper.toml"), 16);
     // noise.toml's runs 0..16: Group 1, homologous and independent pairing, 8 seeds each.
     let noise = setups(include_str!("../campaigns/noise.toml"), 16);
+    // The same runs with MRG32k3a streams, drawn for all lanes at once.
+    let mrg = [("noise.generator".to_string(), "mrg32k3a".to_string())];
+    let noise_mrg = setups_with(include_str!("../campaigns/noise.toml"), 16, &mrg);
     // testbed.toml's physical runs: 16 of the 90, across stiffness error, damping and mass.
     let physical = {
         let c =
@@ -49,6 +57,9 @@ fn lanes(c: &mut Criterion) {
         }
         g.bench_function(format!("noise_rk4_{}", width.as_str()), |b| {
             b.iter(|| run_pairs_with(black_box(&noise), Integrator::Rk4, width))
+        });
+        g.bench_function(format!("noise_mrg32k3a_rk4_{}", width.as_str()), |b| {
+            b.iter(|| run_pairs_with(black_box(&noise_mrg), Integrator::Rk4, width))
         });
         g.bench_function(format!("physical_rk4_{}", width.as_str()), |b| {
             b.iter(|| run_pairs_with(black_box(&physical), Integrator::Rk4, width))

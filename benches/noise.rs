@@ -1,11 +1,12 @@
 //! Cost per sample of the noise sources: white, and the LISA shape (two sections), with
-//! and without the random draw.
+//! and without the random draw, and the N(0, 1) draw alone from each generator.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use dfsim::noise::{
-    NoiseGenerator, NoiseShape, NoiseSource, NoiseSpec, ShapingFilter, Side, stream_for,
+    Generator, NoiseGenerator, NoiseShape, NoiseSource, NoiseSpec, ShapingFilter, Side, Stream,
+    stream_for,
 };
 
 const BLOCK: usize = 4096;
@@ -63,6 +64,19 @@ fn bench_sources(c: &mut Criterion) {
             black_box(&out);
         })
     });
+    // One scalar draw of each generator (the lane paths draw MRG32k3a for 4 or 8 runs in
+    // one vector operation; see the `lanes` bench).
+    for generator in [Generator::Chacha8, Generator::Mrg32k3a] {
+        let mut stream = Stream::new(generator, 1, 2, 3, Side::Prototype);
+        g.bench_function(format!("normal_{}", generator.name()), |b| {
+            b.iter(|| {
+                for y in out.iter_mut() {
+                    *y = stream.next_normal();
+                }
+                black_box(&out);
+            })
+        });
+    }
     g.finish();
 }
 

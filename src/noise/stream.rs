@@ -389,6 +389,38 @@ impl<T: Real> MrgNormal<T> {
     }
 }
 
+impl MrgNormal<f64> {
+    /// [`MrgNormal::sample`] for scalar code outside the lane kernels (a [`Stream`]): the
+    /// batch is computed with hardware FMA and rounding where the CPU has them, the same
+    /// bits as libm's `fma` and `floor` (both are exact or correctly rounded), which the
+    /// baseline target would call one by one.
+    #[inline]
+    pub fn sample_scalar(&mut self) -> f64 {
+        if self.used == 2 * BATCH {
+            self.ahead = scalar_batch(&mut self.mrg);
+            self.used = 0;
+        }
+        self.used += 1;
+        self.ahead[self.used - 1]
+    }
+}
+
+/// [`box_muller_batch`] on one stream, with FMA where detected.
+fn scalar_batch(mrg: &mut Mrg32k3a<f64>) -> [f64; 2 * BATCH] {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("fma") {
+        // SAFETY: FMA was detected just above.
+        return unsafe { scalar_batch_fma(mrg) };
+    }
+    box_muller_batch(mrg)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+fn scalar_batch_fma(mrg: &mut Mrg32k3a<f64>) -> [f64; 2 * BATCH] {
+    box_muller_batch(mrg)
+}
+
 /// `BATCH` values of `T` as one [`Real`]: each operation applied to each, in order, so that
 /// a batch is bit for bit its values computed one at a time, and the core sees
 /// independent work side by side.
@@ -527,7 +559,7 @@ impl Stream {
     pub fn next_normal(&mut self) -> f64 {
         match self {
             Stream::Chacha8(rng) => super::standard_normal(rng),
-            Stream::Mrg32k3a(n) => n.sample(),
+            Stream::Mrg32k3a(n) => n.sample_scalar(),
         }
     }
 
@@ -742,6 +774,12 @@ mod tests {
             }
         }
         check::<f64>();
+        // The dispatched scalar form gives the same bits.
+        let mut a = MrgNormal::new(Mrg32k3a::for_source(5, 6, 7, Side::Model));
+        let mut b = a;
+        for _ in 0..10_000 {
+            assert_eq!(a.sample().to_bits(), b.sample_scalar().to_bits());
+        }
         #[cfg(target_arch = "x86_64")]
         {
             if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
