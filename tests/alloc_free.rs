@@ -43,8 +43,13 @@ fn allocations() -> u64 {
     ALLOCATIONS.with(Cell::get)
 }
 
-fn setups(text: &str, duration_s: f64) -> Vec<PairSetup> {
-    let c = Campaign::from_toml(text, "campaign.toml").unwrap();
+/// The first runs of a campaign, with `--set` overrides, shortened to `duration_s`.
+fn setups(text: &str, duration_s: f64, overrides: &[(&str, &str)]) -> Vec<PairSetup> {
+    let overrides: Vec<(String, String)> = overrides
+        .iter()
+        .map(|(p, v)| (p.to_string(), v.to_string()))
+        .collect();
+    let c = Campaign::from_toml_with_overrides(text, "campaign.toml", &overrides).unwrap();
     (0..c.len().min(4))
         .map(|id| {
             let mut p = c.params(&c.run(id));
@@ -56,13 +61,19 @@ fn setups(text: &str, duration_s: f64) -> Vec<PairSetup> {
 
 const PAPER: &str = include_str!("../campaigns/paper.toml");
 const NOISE: &str = include_str!("../campaigns/noise.toml");
+const MRG: &[(&str, &str)] = &[("noise.generator", "mrg32k3a")];
 
-/// The scalar loop, noise-free and noisy, under both integrators: zero allocations.
+/// The scalar loop, noise-free and noisy (either generator), under both integrators: zero
+/// allocations.
 #[test]
 fn stepping_loop_allocates_nothing() {
-    for (text, name) in [(PAPER, "paper"), (NOISE, "noise")] {
+    for (text, name, over) in [
+        (PAPER, "paper", &[][..]),
+        (NOISE, "noise", &[][..]),
+        (NOISE, "noise, mrg32k3a", MRG),
+    ] {
         for integrator in [Integrator::Rk4, Integrator::Exact] {
-            for s in setups(text, 100.0) {
+            for s in setups(text, 100.0, over) {
                 let mut probe = SteppingProbe::new(&s, integrator).expect("valid");
                 let before = allocations();
                 probe.run();
@@ -80,14 +91,24 @@ fn stepping_loop_allocates_nothing() {
 /// spectral plans), which allocate once per thread, not per run.
 #[test]
 fn lane_path_allocations_do_not_grow_with_steps() {
-    let count = |text: &str, duration_s: f64| {
-        let s = setups(text, duration_s);
+    let count = |text: &str, duration_s: f64, over: &[(&str, &str)]| {
+        let s = setups(text, duration_s, over);
         let before = allocations();
         let r = run_pairs_with(&s, Integrator::Rk4, LaneWidth::detect()).unwrap();
         let n = allocations() - before;
         assert!(r.iter().all(|r| r.status == Status::Ok));
         n
     };
-    count(PAPER, 1.0);
-    assert_eq!(count(PAPER, 10.0), count(PAPER, 100.0), "paper");
+    count(PAPER, 1.0, &[]);
+    assert_eq!(count(PAPER, 10.0, &[]), count(PAPER, 100.0, &[]), "paper");
+    // Noisy groups record spectral samples into buffers the thread keeps; the longest run
+    // first sizes them.
+    for (over, name) in [(&[][..], "noise"), (MRG, "noise, mrg32k3a")] {
+        count(NOISE, 100.0, over);
+        assert_eq!(
+            count(NOISE, 30.0, over),
+            count(NOISE, 100.0, over),
+            "{name}"
+        );
+    }
 }
