@@ -2,7 +2,7 @@
 //!
 //! # Two generators
 //! - [`Generator::Chacha8`] (the default): ChaCha8 from `rand_chacha`, keyed by
-//!   [`stream_for`](super::stream_for), and `rand_distr`'s ziggurat for N(0, 1). Each lane of
+//!   [`stream_for`], and `rand_distr`'s ziggurat for N(0, 1). Each lane of
 //!   a vector of runs draws from its stream one scalar value at a time.
 //! - [`Generator::Mrg32k3a`]: L'Ecuyer's combined multiple-recursive generator MRG32k3a
 //!   (L'Ecuyer 1999, "Good parameters and implementations for combined multiple recursive

@@ -13,8 +13,9 @@
 //! every other product and sum stays two roundings, even inside
 //! `#[target_feature(enable = "avx512f")]` code; `tests/lanes.rs` checks the agreement.
 //! The FMAs sit in the per-step and per-instant arithmetic: the step map, the metric sums,
-//! the controller, the allocation, and the physical testbed's kinematics, block solve,
-//! sin/cos polynomials and RK4 stages.
+//! the controller, the allocation, the physical testbed's kinematics, block solve,
+//! sin/cos polynomials and RK4 stages, and the MRG32k3a noise generator's exact integer
+//! recurrence and its ln/sin/cos series ([`crate::noise::stream`]).
 //!
 //! The SIMD lane types live in `real::simd` and are crate-private: their operations are only
 //! sound on a CPU with the instruction set they use, so only code that has checked
