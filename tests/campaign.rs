@@ -760,6 +760,39 @@ fn bad_overrides_name_the_override() {
     assert!(e.message.contains("above the cap of 1"), "{e}");
 }
 
+/// `noise.generator` is set in the file or by `--set`, only where there is noise, and
+/// only to a generator that exists; each choice is a different campaign (hash).
+#[test]
+fn the_noise_generator_is_chosen_in_the_file_or_by_override() {
+    let noise = include_str!("../campaigns/noise.toml");
+    let generator = |c: &Campaign| c.noise.as_ref().expect("noise").decl.generator;
+    let plain = ok(noise);
+    assert_eq!(generator(&plain), dfsim::noise::Generator::Chacha8);
+    let in_file = ok(&noise.replace(
+        "pairing = \"homologous\"\n",
+        "pairing = \"homologous\"\ngenerator = \"mrg32k3a\"\n",
+    ));
+    assert_eq!(generator(&in_file), dfsim::noise::Generator::Mrg32k3a);
+    let o = [("noise.generator".to_string(), "mrg32k3a".to_string())];
+    let over = Campaign::from_toml_with_overrides(noise, "n.toml", &o).unwrap();
+    assert_eq!(generator(&over), dfsim::noise::Generator::Mrg32k3a);
+    assert_ne!(over.source_hash, plain.source_hash);
+    let bad = [("noise.generator".to_string(), "xoshiro".to_string())];
+    let e = Campaign::from_toml_with_overrides(noise, "n.toml", &bad).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("noise.generator is 'chacha8' or 'mrg32k3a', not 'xoshiro'"),
+        "{e}"
+    );
+    let e = set(&[("noise.generator", "mrg32k3a")]).unwrap_err();
+    assert!(e.to_string().contains("no [noise] block"), "{e}");
+    let t = noise.replace(
+        "pairing = \"homologous\"\n",
+        "pairing = \"homologous\"\ngenerator = \"pcg\"\n",
+    );
+    assert_at(&err(&t), &t, "\"pcg\"", "unknown variant `pcg`");
+}
+
 #[test]
 fn plan_writes_the_run_table_as_csv_and_parquet() {
     let dir = tempfile::tempdir().unwrap();

@@ -56,8 +56,16 @@ pub enum Pairing {
 }
 
 impl Pairing {
-    /// The stream a source of `side` reads under this pairing: homologous sides share the
-    /// prototype's stream, independent ones read their own.
+    /// Whose stream a source of `side` reads under this pairing: homologous sides share
+    /// the prototype's, independent ones read their own.
+    pub fn stream_side(self, side: Side) -> Side {
+        match self {
+            Pairing::Homologous => Side::Prototype,
+            Pairing::Independent => side,
+        }
+    }
+
+    /// The ChaCha8 stream a source of `side` reads under this pairing.
     pub fn stream(
         self,
         campaign_seed: u64,
@@ -65,11 +73,7 @@ impl Pairing {
         source_id: u32,
         side: Side,
     ) -> ChaCha8Rng {
-        let side = match self {
-            Pairing::Homologous => Side::Prototype,
-            Pairing::Independent => side,
-        };
-        stream_for(campaign_seed, noise_seed, source_id, side)
+        stream_for(campaign_seed, noise_seed, source_id, self.stream_side(side))
     }
 }
 
@@ -90,16 +94,12 @@ impl RunStreams {
     /// The stream source `source_id` of `side` reads: under homologous pairing both sides
     /// read the prototype's.
     pub fn stream(&self, source_id: u32, side: Side) -> Stream {
-        let side = match self.pairing {
-            Pairing::Homologous => Side::Prototype,
-            Pairing::Independent => side,
-        };
         Stream::new(
             self.generator,
             self.campaign_seed,
             self.noise_seed,
             source_id,
-            side,
+            self.pairing.stream_side(side),
         )
     }
 }
