@@ -12,7 +12,8 @@
 //!   instruction for all, and each lane still gets the bits its run gets alone.
 //!
 //! The second exists for speed: the ziggurat's rejection branch and ChaCha's buffered
-//! words are scalar, and a noisy run spends most of its noise cost there. The two give
+//! words are scalar, and they are about half of what noise adds to a run on the vector
+//! paths. The two give
 //! different realisations of the same statistics; a campaign chooses one with
 //! `[noise] generator = "chacha8" | "mrg32k3a"`, and rows of one campaign never mix them.
 //!
@@ -34,10 +35,10 @@
 //!
 //! # Box–Muller
 //! Three outputs make two normals: `u = (k₁ − 1 + k₂/(m₁ + 1))/m₁ ∈ (0, 1]`, resolved to
-//! about 2⁻⁶⁴ near 0 so that the radius `r = √(−2 ln u)` reaches 9.3σ; an angle
+//! about 2⁻⁶⁴ near 0 so that the radius `r = √(−2 ln u)` reaches 9.4σ; an angle
 //! `θ = 2π·k₃/(m₁ + 1) − π/4`; then `(r cos θ, r sin θ)`. `ln` and `sin`/`cos` are written
-//! here in lane arithmetic (exact power-of-two range reduction and series with
-//! truncation below 2⁻⁵⁵), because libm's are scalar. The normals of a pair are used in
+//! here in lane arithmetic (exact power-of-two and quarter-turn reductions, then series
+//! truncated below 2⁻⁵³), because libm's are scalar. The normals of a pair are used in
 //! turn.
 
 use super::generator::{Side, splitmix64, stream_for};
