@@ -402,6 +402,12 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         ("start_time".to_string(), started_at),
         ("shard".to_string(), shard.to_string()),
     ];
+    let mut kv = kv;
+    if let Some(noise) = &campaign.noise {
+        // Which random streams made the noise: rows of the two generators differ draw by draw.
+        let name = noise.decl.generator.name().to_string();
+        kv.push(("noise_generator".to_string(), name));
+    }
     let policy = PartPolicy {
         max_runs: args.part_runs.max(1),
         max_age,
