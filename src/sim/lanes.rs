@@ -128,7 +128,9 @@ struct SidePrep {
 
 /// One run prepared in `f64`.
 struct Prep {
-    sides: [SidePrep; 2],
+    /// Boxed: a prepared side is about a kilobyte, and a run's preparation is moved several
+    /// times on its way into a group.
+    sides: Box<[SidePrep; 2]>,
     /// λ_c per metric channel (x, y, φ, x1, x2, thrust).
     scale: [f64; 6],
     bound: f64,
@@ -281,7 +283,7 @@ fn prepare(setup: &PairSetup, integrator: Integrator) -> Result<Prep, Box<PairRe
             .map_err(|e| Box::new(PairResult::invalid(format!("noise: {e}"))))?;
     }
     Ok(Prep {
-        sides: [p, m],
+        sides: Box::new([p, m]),
         scale: [
             f.length(),
             f.length(),
