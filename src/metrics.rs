@@ -264,13 +264,11 @@ impl<'a> SampleView<'a> {
         self.len == 0
     }
 
-    /// Coordinate `c` of the first `out.len()` instants into `out`.
+    /// Coordinate `c` of the first `out.len()` instants into `out` (at most `len`).
     fn channel(&self, c: usize, out: &mut [f64]) {
         let start = self.first + c * self.coord;
-        for (o, v) in out
-            .iter_mut()
-            .zip(self.data[start..].iter().step_by(self.row))
-        {
+        let column = self.data.get(start..).unwrap_or_default();
+        for (o, v) in out.iter_mut().zip(column.iter().step_by(self.row)) {
             *o = *v;
         }
     }
@@ -334,6 +332,33 @@ pub fn noise_metrics(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Both layouts give the same channels, and an empty recording gives empty ones.
+    #[test]
+    fn sample_views_read_rows_and_lanes_alike() {
+        let rows: Vec<[f64; 5]> = (0..7)
+            .map(|k| core::array::from_fn(|c| (10 * k + c) as f64))
+            .collect();
+        // The same samples as lane 2 of 4, `[instant][coordinate][lane]`.
+        let mut lanes = vec![f64::NAN; 7 * 5 * 4];
+        for (k, r) in rows.iter().enumerate() {
+            for (c, v) in r.iter().enumerate() {
+                lanes[k * 20 + c * 4 + 2] = *v;
+            }
+        }
+        let (a, b) = (SampleView::rows(&rows), SampleView::lane(&lanes, 4, 2, 7));
+        for c in 0..5 {
+            let (mut x, mut y) = (vec![0.0; 7], vec![0.0; 7]);
+            a.channel(c, &mut x);
+            b.channel(c, &mut y);
+            assert_eq!(x, y);
+            assert_eq!(x[3], (30 + c) as f64);
+        }
+        let empty = SampleView::lane(&[], 4, 3, 0);
+        assert!(empty.is_empty());
+        empty.channel(4, &mut []);
+        SampleView::rows(&[]).channel(4, &mut []);
+    }
 
     #[test]
     fn exact_scaling_gives_zero_and_offsets_give_their_size() {
