@@ -173,7 +173,7 @@ fn check_welch(name: &str) {
         .into_iter()
         .find(|s| s.0 == name)
         .unwrap();
-    for generator in [Generator::Chacha8, Generator::Mrg32k3a] {
+    for generator in GENERATORS {
         let err = welch_error(&spec, band, segment_len, 200, generator);
         let g = generator.name();
         eprintln!(
