@@ -309,9 +309,9 @@ pub(crate) fn cos_sin_turn<T: Real>(v: T) -> (T, T) {
 /// Box–Muller pairs computed together: [`MrgNormal`] fills `2·BATCH` normals at a time.
 ///
 /// One pair is a chain of about 150 dependent operations, with a division and a square
-/// root in it; two side by side let the core overlap them (four spill registers on
-/// AVX-512 and were slower, `BENCHMARKS.md`). The values and their order are those of one
-/// pair at a time.
+/// root in it; two side by side let the core overlap them (four were slower on AVX-512,
+/// likely from register pressure; `BENCHMARKS.md`). The values and their order are those
+/// of one pair at a time.
 const BATCH: usize = 2;
 
 /// Two N(0, 1) values from three consecutive outputs `k1, k2, k3` (see the module docs).
