@@ -18,9 +18,10 @@
 //!    one RK4 step of its nonlinear equations, stage by stage ([`crate::testbed`]);
 //! 4. feed the homologous sample to the per-lane metric sums.
 //!
-//! Noise: each source draws its lanes from their own streams (scalar, as the documented
-//! streams require) and shapes them with one filter cascade in lane arithmetic; under
-//! homologous pairing the model replays the prototype's draws of the same instant.
+//! Noise: each source draws its lanes from their own streams (one by one for ChaCha8, as one
+//! vector for MRG32k3a, see [`crate::noise::stream`]) and shapes them with one filter cascade
+//! in lane arithmetic; under homologous pairing the model replays the prototype's draws of
+//! the same instant.
 //!
 //! Branches are taken on timing only (control instants, pulse edges), which all lanes of a
 //! group share: [`run_pairs`] groups runs by timing. A lane that turns non-finite, diverges
