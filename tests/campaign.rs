@@ -715,11 +715,16 @@ fn zero_samples() {
 }
 
 fn set(pairs: &[(&str, &str)]) -> Result<Campaign, ConfigError> {
+    set_on(PAPER, pairs)
+}
+
+/// `text` with `--set` overrides.
+fn set_on(text: &str, pairs: &[(&str, &str)]) -> Result<Campaign, ConfigError> {
     let o: Vec<(String, String)> = pairs
         .iter()
         .map(|(p, v)| (p.to_string(), v.to_string()))
         .collect();
-    Campaign::from_toml_with_overrides(PAPER, "c.toml", &o)
+    Campaign::from_toml_with_overrides(text, "c.toml", &o)
 }
 
 #[test]
@@ -773,12 +778,10 @@ fn the_noise_generator_is_chosen_in_the_file_or_by_override() {
         "pairing = \"homologous\"\ngenerator = \"mrg32k3a\"\n",
     ));
     assert_eq!(generator(&in_file), dfsim::noise::Generator::Mrg32k3a);
-    let o = [("noise.generator".to_string(), "mrg32k3a".to_string())];
-    let over = Campaign::from_toml_with_overrides(noise, "n.toml", &o).unwrap();
+    let over = set_on(noise, &[("noise.generator", "mrg32k3a")]).unwrap();
     assert_eq!(generator(&over), dfsim::noise::Generator::Mrg32k3a);
     assert_ne!(over.source_hash, plain.source_hash);
-    let bad = [("noise.generator".to_string(), "xoshiro".to_string())];
-    let e = Campaign::from_toml_with_overrides(noise, "n.toml", &bad).unwrap_err();
+    let e = set_on(noise, &[("noise.generator", "xoshiro")]).unwrap_err();
     assert!(
         e.to_string()
             .contains("noise.generator is 'chacha8' or 'mrg32k3a', not 'xoshiro'"),

@@ -103,6 +103,16 @@ fn reduce<T: Real>(p: T, m: f64, inv_m: f64) -> T {
     T::zero().select_gt(r, r + m_t, r)
 }
 
+/// One component's step: `x_n = (a·x_{n−3+lag} − b·x_{n−3}) mod m` (`lag` 1 for the first
+/// component's x_{n−2}, 2 for the second's x_{n−1}), shifted into the state and returned.
+#[inline(always)]
+fn advance<T: Real>(s: &mut [T; 3], a: f64, lag: usize, b: f64, m: f64, inv_m: f64) -> T {
+    // Both products and their difference are exact integers, fused or not.
+    let x = reduce(T::splat(a).mul_add(s[lag], -(T::splat(b) * s[0])), m, inv_m);
+    *s = [s[1], s[2], x];
+    x
+}
+
 /// The state of one MRG32k3a stream per lane: `(x₁,ₙ₋₃, x₁,ₙ₋₂, x₁,ₙ₋₁)` and the same for
 /// the second component, integers held in `f64`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -172,21 +182,8 @@ impl<T: Real> Mrg32k3a<T> {
     /// The next output `k ∈ [1, m₁]`, an integer in `f64`.
     #[inline(always)]
     pub fn next_int(&mut self) -> T {
-        let [s10, s11, s12] = self.s1;
-        // Both products and their difference are exact integers, fused or not.
-        let p1 = reduce(
-            T::splat(A12).mul_add(s11, -(T::splat(A13N) * s10)),
-            M1,
-            INV_M1,
-        );
-        self.s1 = [s11, s12, p1];
-        let [s20, s21, s22] = self.s2;
-        let p2 = reduce(
-            T::splat(A21).mul_add(s22, -(T::splat(A23N) * s20)),
-            M2,
-            INV_M2,
-        );
-        self.s2 = [s21, s22, p2];
+        let p1 = advance(&mut self.s1, A12, 1, A13N, M1, INV_M1);
+        let p2 = advance(&mut self.s2, A21, 2, A23N, M2, INV_M2);
         let d = p1 - p2;
         p1.select_gt(p2, d, d + T::splat(M1))
     }
@@ -380,12 +377,22 @@ impl<T: Real> MrgNormal<T> {
     }
 
     /// The next N(0, 1) value of every lane.
+    ///
+    /// The batch is called directly, not passed in as a function: a function value is
+    /// compiled outside the lane kernel's `#[target_feature]` context, and its lane
+    /// operations become calls (ten times slower).
     #[inline(always)]
     pub fn sample(&mut self) -> T {
         if self.used == 2 * BATCH {
             self.ahead = box_muller_batch(&mut self.mrg);
             self.used = 0;
         }
+        self.next_ahead()
+    }
+
+    /// The next of the values computed ahead.
+    #[inline(always)]
+    fn next_ahead(&mut self) -> T {
         self.used += 1;
         self.ahead[self.used - 1]
     }
@@ -402,8 +409,7 @@ impl MrgNormal<f64> {
             self.ahead = scalar_batch(&mut self.mrg);
             self.used = 0;
         }
-        self.used += 1;
-        self.ahead[self.used - 1]
+        self.next_ahead()
     }
 }
 
@@ -562,14 +568,6 @@ impl Stream {
         match self {
             Stream::Chacha8(rng) => super::standard_normal(rng),
             Stream::Mrg32k3a(n) => n.sample_scalar(),
-        }
-    }
-
-    /// The generator behind this stream.
-    pub fn generator(&self) -> Generator {
-        match self {
-            Stream::Chacha8(_) => Generator::Chacha8,
-            Stream::Mrg32k3a(_) => Generator::Mrg32k3a,
         }
     }
 }
