@@ -210,7 +210,8 @@ fn rms(v: &[f64]) -> f64 {
 }
 
 /// Recorded (x, y, φ, x1, x2) samples of one run, one row per control instant, wherever
-/// they are stored: rows of five, or one lane of a `[instant][coordinate][lane]` buffer.
+/// they are stored: rows of five, one lane of a `[instant][coordinate][lane]` buffer, or
+/// one series per coordinate.
 #[derive(Clone, Copy, Debug)]
 pub struct SampleView<'a> {
     data: &'a [f64],
@@ -254,6 +255,25 @@ impl<'a> SampleView<'a> {
         }
     }
 
+    /// The first `len` instants of five series, `[coordinate][instant]`, each `stride`
+    /// values after the last.
+    ///
+    /// # Panics
+    /// If `len > stride` or `data` holds fewer than five series of `stride`.
+    pub fn columns(data: &'a [f64], stride: usize, len: usize) -> Self {
+        assert!(
+            len <= stride && data.len() >= 5 * stride,
+            "samples out of range"
+        );
+        SampleView {
+            data,
+            len,
+            row: 1,
+            coord: stride,
+            first: 0,
+        }
+    }
+
     /// Number of instants.
     pub fn len(&self) -> usize {
         self.len
@@ -264,10 +284,20 @@ impl<'a> SampleView<'a> {
         self.len == 0
     }
 
+    /// Coordinate `c`'s series when it is stored contiguously.
+    fn column(&self, c: usize) -> Option<&'a [f64]> {
+        let start = self.first + c * self.coord;
+        (self.row == 1).then(|| &self.data[start..start + self.len])
+    }
+
     /// Coordinate `c` of the first `out.len()` instants into `out` (at most `len`).
     fn channel(&self, c: usize, out: &mut [f64]) {
         let start = self.first + c * self.coord;
         let column = self.data.get(start..).unwrap_or_default();
+        if self.row == 1 {
+            out.copy_from_slice(&column[..out.len()]);
+            return;
+        }
         for (o, v) in out.iter_mut().zip(column.iter().step_by(self.row)) {
             *o = *v;
         }
@@ -289,29 +319,45 @@ pub fn noise_metrics(
     let mut rms_prototype = [0.0; 5];
     let mut rms_model = [0.0; 5];
     let mut asd_ratio = vec![[f64::NAN; 5]; config.bands_hz.len()];
-    let mut pc = vec![0.0; n];
+    let mut pc_buf = vec![0.0; n];
     let mut mc = vec![0.0; n];
     let bands = &config.bands_hz;
     let mut pp = vec![0.0; bands.len()];
     let mut pm = vec![0.0; bands.len()];
+    let bins = crate::noise::welch::band_bins(fs_hz, config.welch_segment, bands);
     for c in 0..5 {
         // One division per channel rather than per sample (the spectra are estimates; the
         // last bit of a sample is far below their statistical error).
         let inv_scale = 1.0 / scale[c];
-        proto.channel(c, &mut pc);
-        model.channel(c, &mut mc);
-        for v in &mut mc {
-            *v *= inv_scale;
+        let pc = match proto.column(c) {
+            Some(series) => &series[..n],
+            None => {
+                proto.channel(c, &mut pc_buf);
+                &pc_buf[..]
+            }
+        };
+        match model.column(c) {
+            Some(series) => {
+                for (o, v) in mc.iter_mut().zip(series) {
+                    *o = v * inv_scale;
+                }
+            }
+            None => {
+                model.channel(c, &mut mc);
+                for v in &mut mc {
+                    *v *= inv_scale;
+                }
+            }
         }
-        rms_prototype[c] = rms(&pc);
+        rms_prototype[c] = rms(pc);
         rms_model[c] = rms(&mc);
         if bands.is_empty() || n < config.welch_segment {
             continue;
         }
         // Σ_band PSD_m / Σ_band PSD_p is the ratio of the band powers: the bin width and
         // the PSD's normalisation cancel.
-        crate::noise::welch_band_powers(&pc, fs_hz, config.welch_segment, bands, &mut pp);
-        crate::noise::welch_band_powers(&mc, fs_hz, config.welch_segment, bands, &mut pm);
+        crate::noise::welch::band_powers_in_bins(pc, config.welch_segment, &bins, &mut pp);
+        crate::noise::welch::band_powers_in_bins(&mc, config.welch_segment, &bins, &mut pm);
         for (b, (&sp, &sm)) in pp.iter().zip(&pm).enumerate() {
             asd_ratio[b][c] = if sp > 0.0 {
                 (sm / sp).sqrt()

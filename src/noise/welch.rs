@@ -60,19 +60,52 @@ pub fn welch_band_powers(
         bands_hz.len(),
         out.len()
     );
+    let bins = band_bins(fs, segment_len, bands_hz);
+    band_powers_in_bins(x, segment_len, &bins, out);
+}
+
+/// The bins `m` of a Welch PSD over segments of `segment_len` at `fs` Hz whose frequency
+/// `m·fs/segment_len` lies in each band of `bands_hz` (inclusive edges); empty ranges for
+/// bands with no bin. Computed once, they serve every channel of a run.
+pub(crate) fn band_bins(
+    fs: f64,
+    segment_len: usize,
+    bands_hz: &[[f64; 2]],
+) -> Vec<core::ops::Range<usize>> {
+    let n = segment_len;
+    let df = fs / n as f64;
+    let inside = |m: usize, band: &[f64; 2]| {
+        let f = m as f64 * df;
+        f >= band[0] && f <= band[1]
+    };
+    bands_hz
+        .iter()
+        .map(|band| {
+            // f is increasing in m, so the bins inside a band are contiguous.
+            let lo = (0..=n / 2).find(|&m| inside(m, band)).unwrap_or(0);
+            let hi = (lo..=n / 2).take_while(|&m| inside(m, band)).last();
+            hi.map_or(0..0, |hi| lo..hi + 1)
+        })
+        .collect()
+}
+
+/// [`welch_band_powers`] over bins found by [`band_bins`].
+pub(crate) fn band_powers_in_bins(
+    x: &[f64],
+    segment_len: usize,
+    bins: &[core::ops::Range<usize>],
+    out: &mut [f64],
+) {
+    check(x, segment_len);
     let n = segment_len;
     with_plan(n, |plan| {
         let k = plan.accumulate(x);
         // P[m]·fs/N = c_m · acc[m] / (U · K · N).
         let scale = 1.0 / (plan.u * k as f64 * n as f64);
-        let df = fs / n as f64;
-        for (band, o) in bands_hz.iter().zip(out.iter_mut()) {
+        for (range, o) in bins.iter().zip(out.iter_mut()) {
             let mut sum = 0.0;
-            for (m, a) in plan.acc.iter().enumerate() {
-                let f = m as f64 * df;
-                if f >= band[0] && f <= band[1] {
-                    sum += one_sided(m, n) * a;
-                }
+            for m in range.clone() {
+                sum += one_sided(m, n) * plan.acc[m];
             }
             *o = sum * scale;
         }

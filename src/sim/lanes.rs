@@ -536,6 +536,24 @@ impl<T: Real> Side<T> {
         }
     }
 
+    /// The recording as `[lane][coordinate][instant]` series of `stride` instants each (the
+    /// first `self.recorded` filled) in `out`, which holds `T::LANES · 5 · stride` values.
+    fn columns_into(&self, stride: usize, out: &mut [f64]) {
+        let lanes = T::LANES;
+        for (k, row) in self
+            .samples
+            .chunks_exact(5 * lanes)
+            .take(self.recorded)
+            .enumerate()
+        {
+            for (c, values) in row.chunks_exact(lanes).enumerate() {
+                for (l, v) in values.iter().enumerate() {
+                    out[(l * 5 + c) * stride + k] = *v;
+                }
+            }
+        }
+    }
+
     /// (x, y, φ, x1, x2), the compared quantities: for the physical testbed x_i is the
     /// monitoring point's displacement (not θ_i), so both models compare alike.
     #[inline(always)]
@@ -700,6 +718,20 @@ impl<T: Real> LaneSums<T> {
         self.max_abs_model = self.max_abs_model.max_acc(model.abs());
     }
 
+    /// [`LaneSums::add_held`] for values known to be ≥ 0 (or −0): |p| = p and |m| = m, so
+    /// the maxima skip the absolute values and get the same bits (an accumulator starts
+    /// at +0 and max(−0, +0) keeps +0). A count of 1 is [`LaneSums::add`] exactly, so the
+    /// count's product is skipped then.
+    #[inline(always)]
+    fn add_held_nonneg(&mut self, proto: T, model: T, inv_scale: T, count: T, once: bool) {
+        let e = model.mul_add(inv_scale, -proto);
+        let ce = if once { e } else { count * e };
+        self.sum_sq_err = ce.mul_add(e, self.sum_sq_err);
+        self.max_abs_err = self.max_abs_err.max_acc(e.abs());
+        self.max_abs_proto = self.max_abs_proto.max_acc(proto);
+        self.max_abs_model = self.max_abs_model.max_acc(model);
+    }
+
     ///
     /// The scaled peak max |m·s| is max |m| times s: rounding is monotone, so for s > 0 the
     /// largest rounded product is the rounded product of the largest |m|, to the bit, and
@@ -843,6 +875,8 @@ impl<T: Real> Group<T> {
         let spc_m = self.sides[1].timing.steps_per_control;
         let n_thr = self.sides[0].thrust.len().min(self.sides[1].thrust.len()) as u64;
         let min_limit = self.time_limit.iter().flatten().min().copied();
+        // Eq. (60) makes every thrust ≥ 0; only thruster noise makes one negative.
+        let thrust_nonneg = self.sides.iter().all(|s| s.thrust_noise.is_empty());
         // The next step at which either side's thrusts change (a control instant).
         let mut next_change = 0;
         // Steps left until the next health check (one per prototype control period).
@@ -865,8 +899,14 @@ impl<T: Real> Group<T> {
                 next_change = next_change.min((k / spc_m + 1) * spc_m).min(steps);
                 let held = next_change - k;
                 let count = T::splat(held as f64);
-                for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
-                    self.sums[5].add_held(*tp, *tm, self.inv_scale[5], count);
+                if thrust_nonneg {
+                    for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
+                        self.sums[5].add_held_nonneg(*tp, *tm, self.inv_scale[5], count, held == 1);
+                    }
+                } else {
+                    for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
+                        self.sums[5].add_held(*tp, *tm, self.inv_scale[5], count);
+                    }
                 }
                 self.n_thrust += held * n_thr;
             }
@@ -898,13 +938,16 @@ impl<T: Real> Group<T> {
     fn suspicious(&self) -> bool {
         let zero = T::zero();
         let inf = T::splat(f64::INFINITY);
-        // Σ x·0 is 0 when every state is finite and NaN otherwise.
-        let mut fin = zero;
+        // Σ |x| is finite when every state is finite (an overflow only makes the screen
+        // more cautious), and (Σ |x|)·0 is then 0, NaN otherwise. Four partial sums keep
+        // the chain of dependent additions short: with the exact map this runs every step.
+        let mut parts = [zero; 4];
         for side in &self.sides {
-            for v in side.x {
-                fin += v * zero;
+            for (i, v) in side.x.iter().enumerate() {
+                parts[i % 4] += v.abs();
             }
         }
+        let fin = ((parts[0] + parts[1]) + (parts[2] + parts[3])) * zero;
         // Plain loops, not closures: a closure is compiled without the kernel's instruction
         // set, and every lane operation in it would be an outlined call.
         let mut big = [zero; 2];
@@ -1002,17 +1045,34 @@ impl<T: Real> Group<T> {
     fn finish(mut self) -> Vec<PairResult> {
         let spc = self.sides[0].timing.steps_per_control;
         let [p, m] = self.sides;
-        fn view<T: Real>(side: &Side<T>, l: usize) -> SampleView<'_> {
-            SampleView::lane(&side.samples, T::LANES, l, side.lane_samples[l])
+        // Each lane's series contiguous, `[side][lane][coordinate][instant]`: the Welch
+        // estimates then read slices, and the lane-major recording is read once, in order.
+        let transposing = Instant::now();
+        let rec = p.recorded.max(m.recorded);
+        let mut columns = Recordings::take(2 * T::LANES * 5 * rec);
+        if rec > 0 {
+            let (cp, cm) = columns.split_at_mut(T::LANES * 5 * rec);
+            p.columns_into(rec, cp);
+            m.columns_into(rec, cm);
         }
+        let transpose_share_s = transposing.elapsed().as_secs_f64() / T::LANES as f64;
+        let view = |s: usize, l: usize| {
+            let block = 5 * rec;
+            let at = (s * T::LANES + l) * block;
+            let len = [&p, &m][s].lane_samples[l];
+            SampleView::columns(&columns[at..at + block], rec, len)
+        };
         let results = (0..T::LANES)
             .map(|l| {
                 let e = self.ended[l].take().expect("every lane ends in run()");
+                // A run's wall time is its share of the stepping and of the transpose, plus
+                // its own spectral metrics, as on the single-run path.
+                let metrics_started = Instant::now();
                 let noise = self.noise[l].as_ref().map(|(config, fs)| {
                     let s = self.scale[l];
                     noise_metrics(
-                        view(&p, l),
-                        view(&m, l),
+                        view(0, l),
+                        view(1, l),
                         [s[0], s[1], s[2], s[3], s[4]],
                         *fs,
                         config,
@@ -1027,13 +1087,16 @@ impl<T: Real> Group<T> {
                         control_updates: e.done.div_ceil(spc),
                         saturation_hits_prototype: e.clipped[0] as u64,
                         saturation_hits_model: e.clipped[1] as u64,
-                        wall_time_s: e.wall_time_s,
+                        wall_time_s: e.wall_time_s
+                            + transpose_share_s
+                            + metrics_started.elapsed().as_secs_f64(),
                     },
                     trajectory: self.traj[l].take(),
                     noise,
                 }
             })
             .collect();
+        Recordings::give(columns);
         Recordings::give(p.samples);
         Recordings::give(m.samples);
         results
@@ -1059,12 +1122,12 @@ impl Recordings {
         buf
     }
 
-    /// Returns a buffer for the next group; two per group are kept.
+    /// Returns a buffer for the next group; the three a group uses are kept.
     fn give(buf: Vec<f64>) {
         if buf.capacity() > 0 {
             RECORDINGS.with(|r| {
                 let mut r = r.borrow_mut();
-                if r.len() < 2 {
+                if r.len() < 3 {
                     r.push(buf);
                 }
             });
@@ -1318,5 +1381,54 @@ mod tests {
             }
         }
         assert_eq!(checked, 3, "noise.toml has homologous runs");
+    }
+
+    /// The shortcut for non-negative thrusts gives [`LaneSums::add_held`]'s bits: on ±0,
+    /// subnormals, ordinary and huge values, ∞ and NaN, with a count of 1 and of 10.
+    #[test]
+    fn non_negative_held_sums_are_the_general_sums() {
+        let values = [
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE / 8.0,
+            1e-300,
+            0.3,
+            1.0,
+            7.25,
+            1e300,
+            f64::INFINITY,
+            f64::NAN,
+        ];
+        let bits = |s: &LaneSums<f64>| {
+            [
+                s.sum_sq_err,
+                s.max_abs_err,
+                s.max_abs_proto,
+                s.max_abs_model,
+            ]
+            .map(f64::to_bits)
+        };
+        for count in [1.0, 10.0] {
+            for inv_scale in [0.5, 3.0] {
+                let zero = LaneSums {
+                    sum_sq_err: 0.0,
+                    max_abs_err: 0.0,
+                    max_abs_proto: 0.0,
+                    max_abs_model: 0.0,
+                };
+                let (mut general, mut shortcut) = (zero, zero);
+                for &p in &values {
+                    for &m in &values {
+                        general.add_held(p, m, inv_scale, count);
+                        shortcut.add_held_nonneg(p, m, inv_scale, count, count == 1.0);
+                        assert_eq!(bits(&general), bits(&shortcut), "p = {p}, m = {m}");
+                        // Start again after a NaN or ∞ so that later values still count.
+                        if !general.sum_sq_err.is_finite() {
+                            (general, shortcut) = (zero, zero);
+                        }
+                    }
+                }
+            }
+        }
     }
 }
