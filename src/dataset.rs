@@ -205,7 +205,8 @@ pub fn metrics_layout_for(
         ColumnSpec::new(
             "wall_time_s",
             F64,
-            "Wall time of the paired run (timing column).",
+            "Wall time of the paired run, its metrics included; runs that step together in \
+             lanes share the stepping's time equally (timing column).",
         )
         .unit("s"),
     ]);
