@@ -388,6 +388,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
                 trajectories,
                 runs: 0,
                 per_status: Default::default(),
+                overrides: args.set.iter().map(|(k, v)| format!("{k}={v}")).collect(),
             },
         )?;
     }
@@ -729,6 +730,10 @@ fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
         m.runs_total,
         &m.campaign_hash[..m.campaign_hash.len().min(12)]
     );
+    if !m.overrides.is_empty() {
+        let set: Vec<String> = m.overrides.iter().map(|o| format!("--set {o}")).collect();
+        println!("written with {}", set.join(" "));
+    }
     let (mut d, mut f, mut x) = (0, 0, 0);
     for i in 0..count {
         let s = Shard::new(i, count).expect("i < count");

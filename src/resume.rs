@@ -53,6 +53,10 @@ pub struct Manifest {
     /// Rows per status when the manifest was last refreshed.
     #[serde(default)]
     pub per_status: BTreeMap<String, u64>,
+    /// The first writer's `--set` overrides, `PATH=VALUE` in the order given. They are part
+    /// of the campaign hash, so a resume or another shard must repeat them.
+    #[serde(default)]
+    pub overrides: Vec<String>,
 }
 
 /// Why an output folder cannot be continued; each message says what to do.
@@ -82,8 +86,9 @@ pub enum ResumeError {
     },
     /// The folder holds another campaign.
     #[error(
-        "{dir} holds results of campaign '{found_name}' (hash {found}), not of this campaign \
-         (hash {expected}); choose another --out, or pass --force to delete those results and start over"
+        "{dir} holds results of campaign '{found_name}' (hash {found}{found_overrides}), not of \
+         this campaign (hash {expected}); choose another --out, or pass --force to delete those \
+         results and start over"
     )]
     DifferentCampaign {
         /// The folder.
@@ -92,6 +97,9 @@ pub enum ResumeError {
         found_name: String,
         /// Hash in the manifest.
         found: String,
+        /// The manifest's overrides as they would be given again (` written with --set
+        /// …`), or empty.
+        found_overrides: String,
         /// Hash of the campaign being run.
         expected: String,
     },
@@ -166,10 +174,17 @@ pub fn check_campaign(dir: &Path, hash: &str) -> Result<Option<Manifest>, Resume
     if let Some(m) = &manifest
         && m.campaign_hash != hash
     {
+        let found_overrides = if m.overrides.is_empty() {
+            String::new()
+        } else {
+            let set: Vec<String> = m.overrides.iter().map(|o| format!("--set {o}")).collect();
+            format!(", written with {}", set.join(" "))
+        };
         return Err(ResumeError::DifferentCampaign {
             dir: dir.to_path_buf(),
             found_name: m.campaign.clone(),
             found: m.campaign_hash.clone(),
+            found_overrides,
             expected: hash.to_string(),
         });
     }
@@ -186,6 +201,7 @@ pub fn check_campaign(dir: &Path, hash: &str) -> Result<Option<Manifest>, Resume
             return Err(ResumeError::DifferentCampaign {
                 dir: dir.to_path_buf(),
                 found_name: "unknown".into(),
+                found_overrides: String::new(),
                 found,
                 expected: hash.to_string(),
             });

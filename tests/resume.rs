@@ -169,6 +169,54 @@ fn a_folder_of_another_campaign_is_refused_unless_forced() {
     assert_eq!(manifest["campaign"], "paper");
 }
 
+/// The manifest records the `--set` overrides; forgetting them on resume is refused with the
+/// arguments to repeat, repeating them resumes, and `status` shows them.
+#[test]
+fn overrides_are_recorded_and_a_resume_without_them_is_told_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let set = ["--set", "controller.kp_x=180", "--set", "campaign.seed=7"];
+    let run = |extra: &[&str]| {
+        Command::new(bin())
+            .args(["run", "campaigns/smoke.toml", "--quiet", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    assert!(run(&set).status.success());
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(
+        manifest["overrides"],
+        serde_json::json!(["controller.kp_x=180", "campaign.seed=7"])
+    );
+    let refused = run(&["--resume"]);
+    assert_eq!(refused.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        msg.contains("written with --set controller.kp_x=180 --set campaign.seed=7"),
+        "{msg}"
+    );
+    let resumed = run(&[&set[..], &["--resume"]].concat());
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let status = Command::new(bin())
+        .arg("status")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        text.contains("written with --set controller.kp_x=180 --set campaign.seed=7"),
+        "{text}"
+    );
+    assert_each_run_once(&read_sorted(&out.join("metrics")), 18, "resumed");
+}
+
 /// smoke.toml with a first axis whose tiny divergence bound makes its 18 runs diverge:
 /// run_ids 0..18 fail, 18..36 are ok.
 fn failing_campaign(dir: &std::path::Path) -> std::path::PathBuf {
