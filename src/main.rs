@@ -731,8 +731,7 @@ fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
         &m.campaign_hash[..m.campaign_hash.len().min(12)]
     );
     if !m.overrides.is_empty() {
-        let set: Vec<String> = m.overrides.iter().map(|o| format!("--set {o}")).collect();
-        println!("written with {}", set.join(" "));
+        println!("written with {}", m.override_args());
     }
     let (mut d, mut f, mut x) = (0, 0, 0);
     for i in 0..count {

@@ -59,6 +59,18 @@ pub struct Manifest {
     pub overrides: Vec<String>,
 }
 
+impl Manifest {
+    /// The overrides as command-line arguments: `--set A=1 --set B=2`.
+    pub fn override_args(&self) -> String {
+        let set: Vec<String> = self
+            .overrides
+            .iter()
+            .map(|o| format!("--set {o}"))
+            .collect();
+        set.join(" ")
+    }
+}
+
 /// Why an output folder cannot be continued; each message says what to do.
 #[derive(Debug, thiserror::Error)]
 pub enum ResumeError {
@@ -177,8 +189,7 @@ pub fn check_campaign(dir: &Path, hash: &str) -> Result<Option<Manifest>, Resume
         let found_overrides = if m.overrides.is_empty() {
             String::new()
         } else {
-            let set: Vec<String> = m.overrides.iter().map(|o| format!("--set {o}")).collect();
-            format!(", written with {}", set.join(" "))
+            format!(", written with {}", m.override_args())
         };
         return Err(ResumeError::DifferentCampaign {
             dir: dir.to_path_buf(),
