@@ -340,16 +340,30 @@ impl NoisePair {
         streams: &RunStreams,
         source: SourceId,
     ) -> Result<Self, NoiseError> {
-        let scaling = NoiseScaling::new(scaling.lambda_q, scaling.lambda_t)?;
         spec.validate(fs_hz)?;
         let filter = ShapingFilter::design(&spec.shape, fs_hz)?;
+        Self::with_filter(spec, &filter, fs_hz, scaling, streams, source)
+    }
+
+    /// [`NoisePair::new`] with the prototype's filter already designed for `spec` at
+    /// `fs_hz` (sources that share a declaration, such as the thrusters, share it).
+    pub fn with_filter(
+        spec: &NoiseSpec,
+        filter: &ShapingFilter,
+        fs_hz: f64,
+        scaling: NoiseScaling,
+        streams: &RunStreams,
+        source: SourceId,
+    ) -> Result<Self, NoiseError> {
+        let scaling = NoiseScaling::new(scaling.lambda_q, scaling.lambda_t)?;
+        spec.validate(fs_hz)?;
         let id = source.code();
         let stream = |side| streams.stream(id, side);
         let model_spec = scaling.model_spec(spec);
         let model_fs = scaling.model_fs_hz(fs_hz);
         Ok(NoisePair {
-            prototype: NoiseSource::with_filter(spec, &filter, fs_hz, stream(Side::Prototype)),
-            model: NoiseSource::with_filter(&model_spec, &filter, model_fs, stream(Side::Model)),
+            prototype: NoiseSource::with_filter(spec, filter, fs_hz, stream(Side::Prototype)),
+            model: NoiseSource::with_filter(&model_spec, filter, model_fs, stream(Side::Model)),
         })
     }
 }

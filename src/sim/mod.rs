@@ -19,7 +19,8 @@ use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
 use crate::metrics::{Accumulator, ChannelMetrics, NoiseMetrics, SampleView, noise_metrics};
 use crate::noise::{
-    Channel as NoiseChannel, NoisePair, NoiseScaling, NoiseSource, Pairing, SourceId,
+    Channel as NoiseChannel, NoisePair, NoiseScaling, NoiseSource, NoiseSpec, Pairing,
+    ShapingFilter, SourceId,
 };
 use crate::plant::{Input, NX, idx};
 use crate::scaling::Factors;
@@ -505,9 +506,10 @@ pub(crate) fn noise_sources(
     fs: f64,
     thrusters: usize,
 ) -> Result<(SideNoise, SideNoise), crate::noise::NoiseError> {
-    let pair = |spec, lambda_q, source| {
-        NoisePair::new(
+    let pair = |spec: &NoiseSpec, filter: &ShapingFilter, lambda_q, source| {
+        NoisePair::with_filter(
             spec,
+            filter,
             fs,
             NoiseScaling::new(lambda_q, f.time())?,
             &n.streams(),
@@ -521,8 +523,10 @@ pub(crate) fn noise_sources(
     let (mut p, mut m) = (empty(), empty());
     let decl = &n.config.decl;
     if let Some(spec) = &decl.thrust {
+        // Every thruster's source has this declaration: one design serves them all.
+        let filter = ShapingFilter::design(&spec.shape, fs)?;
         for j in 0..thrusters {
-            let np = pair(spec, f.force(), SourceId::Thrust(j as u16))?;
+            let np = pair(spec, &filter, f.force(), SourceId::Thrust(j as u16))?;
             p.thrust.push(np.prototype);
             m.thrust.push(np.model);
         }
@@ -536,7 +540,8 @@ pub(crate) fn noise_sources(
     .enumerate()
     {
         if let Some(spec) = spec {
-            let np = pair(spec, lambda, SourceId::Sensor(ch))?;
+            let filter = ShapingFilter::design(&spec.shape, fs)?;
+            let np = pair(spec, &filter, lambda, SourceId::Sensor(ch))?;
             p.sensor[i] = Some(np.prototype);
             m.sensor[i] = Some(np.model);
         }
