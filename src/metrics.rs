@@ -379,7 +379,7 @@ pub fn noise_metrics(
 mod tests {
     use super::*;
 
-    /// Both layouts give the same channels, and an empty recording gives empty ones.
+    /// The three layouts give the same channels, and an empty recording gives empty ones.
     #[test]
     fn sample_views_read_rows_and_lanes_alike() {
         let rows: Vec<[f64; 5]> = (0..7)
@@ -392,14 +392,26 @@ mod tests {
                 lanes[k * 20 + c * 4 + 2] = *v;
             }
         }
+        // And as five series of stride 9 (two unused values after each).
+        let mut columns = vec![f64::NAN; 5 * 9];
+        for (k, r) in rows.iter().enumerate() {
+            for (c, v) in r.iter().enumerate() {
+                columns[c * 9 + k] = *v;
+            }
+        }
         let (a, b) = (SampleView::rows(&rows), SampleView::lane(&lanes, 4, 2, 7));
+        let d = SampleView::columns(&columns, 9, 7);
         for c in 0..5 {
-            let (mut x, mut y) = (vec![0.0; 7], vec![0.0; 7]);
+            let (mut x, mut y, mut z) = (vec![0.0; 7], vec![0.0; 7], vec![0.0; 7]);
             a.channel(c, &mut x);
             b.channel(c, &mut y);
+            d.channel(c, &mut z);
             assert_eq!(x, y);
+            assert_eq!(x, z);
+            assert_eq!(d.column(c), Some(&x[..]));
             assert_eq!(x[3], (30 + c) as f64);
         }
+        assert_eq!(a.column(0), None);
         let empty = SampleView::lane(&[], 4, 3, 0);
         assert!(empty.is_empty());
         empty.channel(4, &mut []);

@@ -341,8 +341,10 @@ fn welch_band_powers_are_the_psd_summed_over_the_band() {
         })
         .collect();
     let (freqs, asd) = welch_asd(&x, fs, n_seg);
-    let bands = [[0.0, 0.5], [0.3, 2.71], [1.0, 5.0], [4.9, 5.0]];
-    let mut out = [0.0; 4];
+    // [1.25, 2.5] has both edges exactly on bins (32 and 64 of Δf = 10/256 Hz), which the
+    // inclusive edges keep.
+    let bands = [[0.0, 0.5], [0.3, 2.71], [1.0, 5.0], [4.9, 5.0], [1.25, 2.5]];
+    let mut out = [0.0; 5];
     dfsim::noise::welch_band_powers(&x, fs, n_seg, &bands, &mut out);
     for (band, got) in bands.iter().zip(out) {
         let want: f64 = freqs
