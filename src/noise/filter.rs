@@ -321,6 +321,14 @@ impl<T: Real> NoiseGenerator<T> {
     /// units.
     #[inline(always)] // so that a lane type inherits the caller's instruction set
     pub fn next(&mut self, white: T) -> T {
+        self.gain * self.cascade(white)
+    }
+
+    /// The sections alone: [`NoiseGenerator::next`] is `gain · cascade(white)`. Two
+    /// generators of one filter fed the same numbers from rest give the same cascade
+    /// outputs, whatever their gains (a prototype source and its homologous model).
+    #[inline(always)]
+    pub fn cascade(&mut self, white: T) -> T {
         let mut x = white;
         for (c, s) in self.coef.iter().zip(self.state.iter_mut()) {
             // Transposed direct form II: y = b0·x + s1; s1 ← b1·x − a1·y + s2; s2 ← b2·x − a2·y.
@@ -329,7 +337,13 @@ impl<T: Real> NoiseGenerator<T> {
             s[1] = c[2] * x - c[4] * y;
             x = y;
         }
-        self.gain * x
+        x
+    }
+
+    /// `σ · g`, the factor [`NoiseGenerator::next`] applies after the cascade.
+    #[inline(always)]
+    pub fn gain(&self) -> T {
+        self.gain
     }
 
     /// Returns the state to rest (all zeros), as at construction.

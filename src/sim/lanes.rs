@@ -323,11 +323,20 @@ fn attach_noise(
 /// A control instant first draws every source ([`LaneSource::draw`]) and then shapes them
 /// ([`LaneSource::shape`]): ChaCha8 lanes are drawn one by one, stored and loaded as one
 /// vector, and loading them right after the stores would stall on store forwarding.
+///
+/// When every lane replays the prototype (homologous pairing), the model's source would
+/// filter the prototype's numbers from rest through the prototype's filter: its cascade
+/// outputs are the prototype's, bit for bit, and only its gain differs. It then neither
+/// draws nor filters, and scales the prototype's cascade output.
 struct LaneSource<T: Real> {
     draws: LaneDraws<T>,
     generator: NoiseGenerator<T>,
     /// This control instant's N(0, 1) draws, per lane; the model side may replay them.
     white: [f64; MAX_LANES],
+    /// This control instant's cascade output (before the gain), for a replaying model.
+    cascaded: T,
+    /// Every lane replays the prototype's source.
+    all_replay: bool,
 }
 
 /// Where a [`LaneSource`]'s draws come from.
@@ -336,12 +345,9 @@ enum LaneDraws<T: Real> {
     /// replays the prototype's draws ([`SidePrep::replays_prototype`]).
     Chacha8(Vec<Option<ChaCha8Rng>>),
     /// Every lane's MRG32k3a stream, drawn as one vector. A replaying lane's stream is the
-    /// prototype's (homologous pairing), so drawing it gives the prototype's values; only
-    /// when every lane replays is the copy taken instead, to save the work.
-    Mrg32k3a {
-        normals: MrgNormal<T>,
-        all_replay: bool,
-    },
+    /// prototype's (homologous pairing), so drawing it gives the prototype's values; when
+    /// every lane replays, nothing is drawn (see [`LaneSource`]).
+    Mrg32k3a(MrgNormal<T>),
 }
 
 impl<T: Real> LaneSource<T> {
@@ -368,23 +374,27 @@ impl<T: Real> LaneSource<T> {
                         Stream::Chacha8(_) => unreachable!("lanes of a group share a generator"),
                     })
                     .collect();
-                LaneDraws::Mrg32k3a {
-                    normals: MrgNormal::from_lanes(&normals),
-                    all_replay: replays.iter().all(|&r| r),
-                }
+                LaneDraws::Mrg32k3a(MrgNormal::from_lanes(&normals))
             }
         };
         Self {
             draws,
             generator: NoiseGenerator::from_lanes(&generators),
             white: [0.0; MAX_LANES],
+            cascaded: T::zero(),
+            all_replay: replays.iter().all(|&r| r),
         }
     }
 
     /// Draws this instant's N(0, 1) values: lane `l` from its stream, or lane `l` of
-    /// `replay` (the prototype's draws of the same source and instant).
+    /// `replay` (the prototype's draws of the same source and instant). A source whose
+    /// every lane replays draws nothing: [`LaneSource::shape`] takes the prototype's
+    /// cascade output instead.
     #[inline(always)]
     fn draw(&mut self, replay: Option<&[f64; MAX_LANES]>) {
+        if self.all_replay && replay.is_some() {
+            return;
+        }
         match &mut self.draws {
             LaneDraws::Chacha8(streams) => {
                 for (l, (w, stream)) in self.white.iter_mut().zip(streams).enumerate() {
@@ -394,20 +404,19 @@ impl<T: Real> LaneSource<T> {
                     };
                 }
             }
-            LaneDraws::Mrg32k3a {
-                normals,
-                all_replay,
-            } => match replay {
-                Some(r) if *all_replay => self.white = *r,
-                _ => normals.sample().write_lanes(&mut self.white),
-            },
+            LaneDraws::Mrg32k3a(normals) => normals.sample().write_lanes(&mut self.white),
         }
     }
 
-    /// The shaped sample of the last draw, in the source's units.
+    /// The shaped sample of the last draw, in the source's units: `replay` is the
+    /// prototype's source of this instant, already shaped.
     #[inline(always)]
-    fn shape(&mut self) -> T {
-        self.generator.next(T::read_lanes(&self.white))
+    fn shape(&mut self, replay: Option<&LaneSource<T>>) -> T {
+        self.cascaded = match replay {
+            Some(p) if self.all_replay => p.cascaded,
+            _ => self.generator.cascade(T::read_lanes(&self.white)),
+        };
+        self.generator.gain() * self.cascaded
     }
 }
 
@@ -631,9 +640,9 @@ impl<T: Real> Side<T> {
             }
             let c = self.coords_as::<PHYS>();
             let mut measured = [c[idx::X1], c[idx::X2], c[idx::PHI]];
-            for (m, src) in measured.iter_mut().zip(&mut self.sensor_noise) {
+            for (i, (m, src)) in measured.iter_mut().zip(&mut self.sensor_noise).enumerate() {
                 if let Some(src) = src {
-                    *m += src.shape();
+                    *m += src.shape(replay.and_then(|p| p.sensor_noise[i].as_ref()));
                 }
             }
             let u = self.ctrl.update(&mut self.pid, measured);
@@ -642,13 +651,14 @@ impl<T: Real> Side<T> {
             self.clipped += out.clipped;
             // Thruster noise perturbs each delivered thrust, held with it until the next
             // instant; its wrench adds to the commanded one through A.
-            for ((t, src), col) in self
+            for (j, ((t, src), col)) in self
                 .thrust
                 .iter_mut()
                 .zip(&mut self.thrust_noise)
                 .zip(&self.wrench_cols)
+                .enumerate()
             {
-                let n = src.shape();
+                let n = src.shape(replay.map(|p| &p.thrust_noise[j]));
                 *t += n;
                 for (w, c) in self.control_wrench.iter_mut().zip(col) {
                     *w += *c * n;
