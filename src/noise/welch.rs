@@ -98,8 +98,12 @@ pub(crate) fn band_powers_in_bins(
 ) {
     check(x, segment_len);
     let n = segment_len;
+    // Only the bins from the lowest band's first to the highest band's last are summed.
+    let lo = bins.iter().filter(|r| !r.is_empty()).map(|r| r.start).min();
+    let hi = bins.iter().map(|r| r.end).max().unwrap_or(0);
+    let span = lo.map_or(0..0, |lo| lo..hi);
     with_plan(n, |plan| {
-        let k = plan.accumulate(x);
+        let k = plan.accumulate(x, span);
         // P[m]·fs/N = c_m · acc[m] / (U · K · N).
         let scale = 1.0 / (plan.u * k as f64 * n as f64);
         for (range, o) in bins.iter().zip(out.iter_mut()) {
@@ -189,7 +193,8 @@ struct Plan {
     input: Vec<f64>,
     spectrum: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
-    /// Σ over segments of |X[m]|², m = 0..=N/2, of the last [`Plan::accumulate`].
+    /// Σ over segments of |X[m]|², m = 0..=N/2, of the last [`Plan::accumulate`] (only
+    /// the bins it was asked for; the others are 0).
     acc: Vec<f64>,
 }
 
@@ -215,7 +220,8 @@ impl Plan {
     }
 
     /// Sums |X_k[m]|² over the segments k of `x` into `self.acc`; returns their number K.
-    fn accumulate(&mut self, x: &[f64]) -> usize {
+    /// Only the bins of `span` are summed: a band power needs no others.
+    fn accumulate(&mut self, x: &[f64], span: core::ops::Range<usize>) -> usize {
         let n = self.window.len();
         let Plan {
             window,
@@ -237,7 +243,7 @@ impl Plan {
             // The bins 0..=N/2 of the real input's DFT; the others are their conjugates.
             fft.process_with_scratch(input, spectrum, scratch)
                 .expect("buffers made by the plan have its lengths");
-            for (a, b) in acc.iter_mut().zip(spectrum.iter()) {
+            for (a, b) in acc[span.clone()].iter_mut().zip(&spectrum[span.clone()]) {
                 *a += b.norm_sqr();
             }
         }
@@ -246,7 +252,7 @@ impl Plan {
 
     fn asd(&mut self, x: &[f64], fs: f64) -> (Vec<f64>, Vec<f64>) {
         let n = self.window.len();
-        let k = self.accumulate(x);
+        let k = self.accumulate(x, 0..n / 2 + 1);
         let scale = 1.0 / (fs * self.u * k as f64);
         let asd = self
             .acc
