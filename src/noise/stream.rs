@@ -413,20 +413,11 @@ impl MrgNormal<f64> {
     }
 }
 
-/// [`box_muller_batch`] on one stream, with FMA where detected.
-fn scalar_batch(mrg: &mut Mrg32k3a<f64>) -> [f64; 2 * BATCH] {
-    #[cfg(target_arch = "x86_64")]
-    if is_x86_feature_detected!("fma") {
-        // SAFETY: FMA was detected just above.
-        return unsafe { scalar_batch_fma(mrg) };
+crate::real::fma_dispatch! {
+    /// [`box_muller_batch`] on one stream, with FMA where detected.
+    fn scalar_batch(mrg: &mut Mrg32k3a<f64>) -> [f64; 2 * BATCH] {
+        box_muller_batch(mrg)
     }
-    box_muller_batch(mrg)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "fma")]
-fn scalar_batch_fma(mrg: &mut Mrg32k3a<f64>) -> [f64; 2 * BATCH] {
-    box_muller_batch(mrg)
 }
 
 /// `BATCH` values of `T` as one [`Real`]: each operation applied to each, in order, so that

@@ -27,6 +27,32 @@ pub(crate) mod simd;
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
+/// Defines a scalar (`f64`) function whose body is compiled twice: with FMA, taken when the
+/// CPU has it, and for the baseline target. With FMA, [`Real::mul_add`] is one instruction
+/// instead of a call into libm; both are the correctly rounded fused operation, so the
+/// results are the same bits. The body must be `#[inline(always)]` code: only inlined code
+/// inherits the instruction set, and a function value or closure would not.
+macro_rules! fma_dispatch {
+    (
+        $(#[$attr:meta])*
+        $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block
+    ) => {
+        $(#[$attr])*
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "fma")]
+            fn with_fma($($arg: $ty),*) $(-> $ret)? $body
+            #[cfg(target_arch = "x86_64")]
+            if is_x86_feature_detected!("fma") {
+                // SAFETY: FMA was detected just above.
+                return unsafe { with_fma($($arg),*) };
+            }
+            $body
+        }
+    };
+}
+pub(crate) use fma_dispatch;
+
 /// A real scalar, or a lane of reals computed in lock-step.
 pub trait Real:
     Copy

@@ -1153,22 +1153,13 @@ fn run_group<T: Real>(preps: Vec<Prep>) -> Vec<PairResult> {
     g.finish()
 }
 
-/// [`run_group`] on the scalar path: compiled with FMA where the CPU has it, so that
-/// [`Real::mul_add`] is one instruction instead of a call into libm. Both give the same
-/// correctly rounded result.
-fn run_group_scalar(preps: Vec<Prep>) -> Vec<PairResult> {
-    #[cfg(target_arch = "x86_64")]
-    if is_x86_feature_detected!("fma") {
-        // SAFETY: FMA was detected just above.
-        return unsafe { run_group_fma(preps) };
+crate::real::fma_dispatch! {
+    /// [`run_group`] on the scalar path: compiled with FMA where the CPU has it, so that
+    /// [`Real::mul_add`] is one instruction instead of a call into libm. Both give the
+    /// same correctly rounded result.
+    fn run_group_scalar(preps: Vec<Prep>) -> Vec<PairResult> {
+        run_group::<f64>(preps)
     }
-    run_group::<f64>(preps)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "fma")]
-fn run_group_fma(preps: Vec<Prep>) -> Vec<PairResult> {
-    run_group::<f64>(preps)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1334,10 +1325,8 @@ mod tests {
                 for &integrator in integrators {
                     let prep = || prepare(&setup, integrator).expect("prepares");
                     let library = run_group::<f64>(vec![prep()]).pop().expect("one lane");
-                    // SAFETY: FMA was detected above.
-                    let hardware = unsafe { run_group_fma(vec![prep()]) }
-                        .pop()
-                        .expect("one lane");
+                    // FMA was detected above, so the scalar path takes its FMA build.
+                    let hardware = run_group_scalar(vec![prep()]).pop().expect("one lane");
                     assert_eq!(library.status, Status::Ok);
                     for (x, y) in library.metrics.iter().zip(&hardware.metrics) {
                         assert_eq!(x.nrmse.to_bits(), y.nrmse.to_bits());

@@ -332,24 +332,17 @@ pub fn run_pair(setup: &PairSetup) -> PairResult {
     lanes::run_pair_with(setup, crate::discretize::Integrator::Rk4)
 }
 
-/// The stage-by-stage loop: RK4 stages as written, metrics per step. It is the reference
-/// the lane kernel is tested against, for the ideal plant and the physical testbed.
-///
-/// Compiled with FMA where the CPU has it, as the scalar path of the kernel is, so that
-/// `mul_add` is an instruction rather than a call; the results are the same either way.
-pub fn run_pair_staged(setup: &PairSetup) -> PairResult {
-    #[cfg(target_arch = "x86_64")]
-    if is_x86_feature_detected!("fma") {
-        // SAFETY: FMA was detected just above.
-        return unsafe { staged_fma(setup) };
+crate::real::fma_dispatch! {
+    /// The stage-by-stage loop: RK4 stages as written, metrics per step. It is the
+    /// reference the lane kernel is tested against, for the ideal plant and the physical
+    /// testbed.
+    ///
+    /// Compiled with FMA where the CPU has it, as the scalar path of the kernel is, so
+    /// that `mul_add` is an instruction rather than a call; the results are the same
+    /// either way.
+    pub fn run_pair_staged(setup: &PairSetup) -> PairResult {
+        staged(setup)
     }
-    staged(setup)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "fma")]
-fn staged_fma(setup: &PairSetup) -> PairResult {
-    staged(setup)
 }
 
 /// [`run_pair_staged`]'s loop, inlined into each instruction-set wrapper.

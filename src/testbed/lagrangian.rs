@@ -590,38 +590,26 @@ impl PhysicalTestbed {
     /// M is solved by blocks (see "Solving for q̈" in this module). The same code as a lane
     /// of testbeds would run (`Model::accelerations` at `T = f64`).
     pub fn accelerations(&self, x: &[f64; NX], u: &Input<f64>) -> [f64; NQ] {
-        #[cfg(target_arch = "x86_64")]
-        if is_x86_feature_detected!("fma") {
-            // SAFETY: FMA was detected just above.
-            return unsafe { fma::accelerations(&self.model, x, u) };
-        }
-        self.model.accelerations(x, u)
+        scalar_accelerations(&self.model, x, u)
     }
 
     /// One RK4 step of the scalar model (see [`PhysicalTestbed::rk4_step`]).
     pub(super) fn model_rk4_step(&self, x: &mut [f64; NX], u: &Input<f64>, h: f64) {
-        #[cfg(target_arch = "x86_64")]
-        if is_x86_feature_detected!("fma") {
-            // SAFETY: FMA was detected just above.
-            return unsafe { fma::rk4_step(&self.model, x, u, h) };
-        }
-        self.model.rk4_step(x, u, h)
+        scalar_rk4_step(&self.model, x, u, h)
     }
 }
 
-/// The scalar model compiled with FMA, so that a single testbed's `mul_add` is an
-/// instruction rather than a call into libm (the same correctly rounded result).
-#[cfg(target_arch = "x86_64")]
-mod fma {
-    use super::{Input, Model, NQ, NX};
-
-    #[target_feature(enable = "fma")]
-    pub(super) fn accelerations(m: &Model<f64>, x: &[f64; NX], u: &Input<f64>) -> [f64; NQ] {
+// The scalar model compiled with FMA where the CPU has it, so that a single testbed's
+// `mul_add` is an instruction rather than a call into libm (the same correctly rounded
+// result).
+crate::real::fma_dispatch! {
+    fn scalar_accelerations(m: &Model<f64>, x: &[f64; NX], u: &Input<f64>) -> [f64; NQ] {
         m.accelerations(x, u)
     }
+}
 
-    #[target_feature(enable = "fma")]
-    pub(super) fn rk4_step(m: &Model<f64>, x: &mut [f64; NX], u: &Input<f64>, h: f64) {
+crate::real::fma_dispatch! {
+    fn scalar_rk4_step(m: &Model<f64>, x: &mut [f64; NX], u: &Input<f64>, h: f64) {
         m.rk4_step(x, u, h)
     }
 }
