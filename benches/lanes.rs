@@ -1,4 +1,5 @@
-//! Paired runs per lane width and integrator: 16 paper runs (8 of Group 1, 8 of Group 2), 16
+//! Paired runs per lane width and integrator: 16 paper runs (8 of Group 1, 8 of Group 2, one
+//! prototype, which later groups read from its trace; and stepped in every group), 16
 //! noisy runs (with either noise generator) or 16 runs of the physical testbed per
 //! iteration, so the time per paired run
 //! is the median over 16. Setup of the runs (map folding, matrix exponential, noise
@@ -8,7 +9,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use dfsim::campaign::Campaign;
 use dfsim::discretize::Integrator;
 use dfsim::sim::PairSetup;
-use dfsim::sim::lanes::{LaneWidth, run_pairs_with};
+use dfsim::sim::lanes::{LaneWidth, Prototypes, run_pairs_as, run_pairs_with};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -53,6 +54,11 @@ fn lanes(c: &mut Criterion) {
         for (integrator, name) in [(Integrator::Rk4, "rk4"), (Integrator::Exact, "exact")] {
             g.bench_function(format!("paper_{name}_{}", width.as_str()), |b| {
                 b.iter(|| run_pairs_with(black_box(&paper), integrator, width))
+            });
+            // The same runs with the shared prototype stepped in every group, as in a
+            // campaign whose prototypes never repeat.
+            g.bench_function(format!("paper_{name}_stepped_{}", width.as_str()), |b| {
+                b.iter(|| run_pairs_as(black_box(&paper), integrator, width, Prototypes::Stepped))
             });
         }
         g.bench_function(format!("noise_rk4_{}", width.as_str()), |b| {

@@ -584,6 +584,17 @@ impl Allocator {
         self.max_thrust_n
     }
 
+    /// Appends the bits of what the kernel reads (A, A⁺, A⁻ and the saturation) to `out`:
+    /// two allocators with the same fingerprint allocate the same thrusts, bit for bit.
+    pub fn fingerprint(&self, out: &mut Vec<u64>) {
+        out.push(self.thruster_count() as u64);
+        for m in [&self.a, &self.a_plus, &self.a_minus] {
+            out.extend(m.iter().map(|v| v.to_bits()));
+        }
+        out.push(self.max_thrust_n.map_or(u64::MAX, f64::to_bits));
+        out.push(u64::from(self.max_thrust_n.is_some()));
+    }
+
     /// How each column was obtained, in [`Demand::ALL`] order.
     pub fn columns(&self) -> &[ColumnReport] {
         &self.columns

@@ -98,6 +98,20 @@ impl<T: Real> Default for PidState<T> {
     }
 }
 
+impl Controller<f64> {
+    /// Appends every coefficient's bits to `out`, in a fixed order: two controllers with
+    /// the same fingerprint compute the same numbers, bit for bit (unlike `==`, which
+    /// equates −0 and +0).
+    pub fn fingerprint(&self, out: &mut Vec<u64>) {
+        let rows = [self.kp, self.ki, self.kd, self.setpoint].into_iter();
+        let values = rows
+            .chain(self.n_inv)
+            .flatten()
+            .chain([self.period_s, self.inv_period]);
+        out.extend(values.map(f64::to_bits));
+    }
+}
+
 impl<T: Real> Controller<T> {
     /// Builds a controller from gains, the period Ts (s), N⁻¹ and the setpoints
     /// (x1d m, x2d m, φd rad).

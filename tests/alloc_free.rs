@@ -63,6 +63,15 @@ const PAPER: &str = include_str!("../campaigns/paper.toml");
 const NOISE: &str = include_str!("../campaigns/noise.toml");
 const MRG: &[(&str, &str)] = &[("noise.generator", "mrg32k3a")];
 
+/// Runs `probe`'s loop, which must end `ok` without allocating.
+fn assert_loop_allocates_nothing(mut probe: SteppingProbe, what: &str) {
+    let before = allocations();
+    probe.run();
+    let during = allocations() - before;
+    assert_eq!(probe.finish().status, Status::Ok, "{what}");
+    assert_eq!(during, 0, "{what}: {during} allocations");
+}
+
 /// The scalar loop, noise-free and noisy (either generator), under both integrators: zero
 /// allocations.
 #[test]
@@ -74,13 +83,29 @@ fn stepping_loop_allocates_nothing() {
     ] {
         for integrator in [Integrator::Rk4, Integrator::Exact] {
             for s in setups(text, 100.0, over) {
-                let mut probe = SteppingProbe::new(&s, integrator).expect("valid");
-                let before = allocations();
-                probe.run();
-                let during = allocations() - before;
-                let r = probe.finish();
-                assert_eq!(r.status, Status::Ok);
-                assert_eq!(during, 0, "{name} {integrator:?}: {during} allocations");
+                let probe = SteppingProbe::new(&s, integrator).expect("valid");
+                assert_loop_allocates_nothing(probe, &format!("{name} {integrator:?}"));
+            }
+        }
+    }
+}
+
+/// Recording a prototype's trace and reading a trace instead of stepping the prototype
+/// allocate nothing in the loop either.
+#[test]
+fn traced_prototype_loops_allocate_nothing() {
+    for integrator in [Integrator::Rk4, Integrator::Exact] {
+        for s in setups(PAPER, 100.0, &[]) {
+            for (name, probe) in [
+                ("recording", SteppingProbe::recording(&s, integrator)),
+                ("traced", SteppingProbe::traced(&s, integrator)),
+            ] {
+                let probe = probe.expect("valid");
+                assert!(
+                    probe.uses_trace(),
+                    "{name}: the paper's prototype is traced"
+                );
+                assert_loop_allocates_nothing(probe, &format!("{name} {integrator:?}"));
             }
         }
     }

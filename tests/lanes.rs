@@ -4,7 +4,7 @@
 use dfsim::campaign::{Campaign, Params};
 use dfsim::discretize::Integrator;
 use dfsim::metrics::Channel;
-use dfsim::sim::lanes::{LaneWidth, run_pair_with, run_pairs_with};
+use dfsim::sim::lanes::{LaneWidth, Prototypes, run_pair_with, run_pairs_as, run_pairs_with};
 use dfsim::sim::{PairResult, PairSetup, Recording, Status};
 
 fn campaign(text: &str) -> Campaign {
@@ -144,6 +144,58 @@ fn a_diverging_lane_is_masked_not_fatal() {
     let alone = run_pair_with(&setups[2], Integrator::Rk4);
     assert_ne!(alone.status, Status::Ok, "{:?}", alone.message);
     check_bit_identity(&setups, Integrator::Rk4);
+}
+
+/// Runs sharing one prototype read it from a trace once earlier groups ran it (five
+/// AVX-512 groups: stepped, recorded, then read three times), and their results are the
+/// stepped ones bit for bit: at every width, under both integrators, for the ideal model and
+/// the physical testbed.
+#[test]
+fn traced_prototypes_are_bit_identical_to_stepped_ones() {
+    let c = paper();
+    // λ_M, λ_t and the model's own gains vary; the prototype does not.
+    let paper: Vec<PairSetup> = (0..40)
+        .map(|i| {
+            let mut p: Params = c.base().clone();
+            p.lambda[0] = [0.2, 0.5, 1.0, 2.0][i % 4];
+            p.lambda[3] = [1.0, 0.1, 0.5, 0.2, 1.0][i % 5];
+            if i % 7 == 3 {
+                p.model.gains[1][0] = Some(50.0 * i as f64);
+            }
+            c.setup_params(&p).expect("valid parameters")
+        })
+        .collect();
+    let testbed = campaign(include_str!("../campaigns/testbed.toml"));
+    let physical: Vec<PairSetup> = (0..testbed.len())
+        .map(|id| testbed.setup(&testbed.run(id)).expect("valid"))
+        .filter(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
+        .take(40)
+        .collect();
+    assert_eq!(physical.len(), 40);
+    for (setups, integrators, name) in [
+        (&paper, &[Integrator::Rk4, Integrator::Exact][..], "paper"),
+        (&physical, &[Integrator::Rk4][..], "physical"),
+    ] {
+        for w in widths() {
+            for &integrator in integrators {
+                let stepped = run_pairs_as(setups, integrator, w, Prototypes::Stepped).unwrap();
+                let traced = run_pairs_as(setups, integrator, w, Prototypes::Traced).unwrap();
+                for (i, (a, b)) in stepped.iter().zip(&traced).enumerate() {
+                    assert_same(
+                        a,
+                        b,
+                        &format!("{name} {} run {i} {integrator:?}", w.as_str()),
+                    );
+                }
+            }
+        }
+    }
+    // And the traced path is the run computed alone.
+    for i in [0, 17, 39] {
+        let alone = run_pair_with(&paper[i], Integrator::Exact);
+        let lanes = run_pairs_with(&paper, Integrator::Exact, LaneWidth::detect()).unwrap();
+        assert_same(&alone, &lanes[i], &format!("paper run {i} alone"));
+    }
 }
 
 /// A run that cannot start is Invalid without disturbing a group.

@@ -28,6 +28,9 @@
 //! or times out is finished at that instant (its metrics frozen, its status set) and masked
 //! for the rest of the group; the other lanes go on.
 //!
+//! A group whose lanes all run one noise-free prototype that earlier groups ran too reads it
+//! from a trace instead of stepping it (the `sim::trace` module), and steps only the models.
+//!
 //! Dispatch: [`LaneWidth::detect`] picks AVX-512 or AVX2 (with FMA) once by
 //! `is_x86_feature_detected!`, and the generic kernel is instantiated inside
 //! `#[target_feature]` wrappers, so one binary stays portable; the scalar path is compiled
@@ -35,6 +38,7 @@
 //! it inherits the wrapper's instruction set. The loop allocates nothing
 //! (`tests/alloc_free.rs`).
 
+use super::trace::{self, Plan, PrototypeTrace};
 use super::{PairResult, PairSetup, RunStats, Status, Trajectory};
 use crate::allocation::{AllocationKernel, Allocator};
 use crate::campaign::NoiseConfig;
@@ -48,6 +52,7 @@ use crate::scenario::{Scenario, Timing};
 use crate::testbed::lagrangian::Model;
 use crate::testbed::{PhysicalTestbed, Readout};
 use rand_chacha::ChaCha8Rng;
+use std::rc::Rc;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -186,6 +191,32 @@ impl Prep {
             1 | (t.force_frame() as u64) << 1 | (t.monitor() as u64) << 3
         });
         k
+    }
+
+    /// The bits of everything the prototype side's trajectory depends on, or `None` when it
+    /// is not traced (noise, or too long): its timing, step map, controller, allocator,
+    /// pulse and divergence bound. Equal keys step to equal bits.
+    fn prototype_key(&self) -> Option<Vec<u64>> {
+        let p = &self.sides[0];
+        let noisy = self.noise.is_some()
+            || !p.thrust_noise.is_empty()
+            || p.sensor_noise.iter().any(Option::is_some);
+        if noisy || p.timing.steps > trace::MAX_TRACE_STEPS {
+            return None;
+        }
+        let t = &p.timing;
+        let mut key = vec![
+            t.steps,
+            t.steps_per_control,
+            t.pulse_start_step,
+            t.pulse_end_step,
+            self.bound.to_bits(),
+        ];
+        key.extend(p.pulse.map(f64::to_bits));
+        p.map.fingerprint(&mut key);
+        p.ctrl.fingerprint(&mut key);
+        p.allocator.fingerprint(&mut key);
+        Some(key)
     }
 }
 
@@ -793,6 +824,8 @@ pub(crate) struct Group<T: Real> {
     scale: Vec<[f64; 6]>,
     dt_s: Vec<[f64; 2]>,
     started: Instant,
+    /// The prototype every lane runs, read instead of stepped (see [`super::trace`]).
+    trace: Option<Rc<PrototypeTrace>>,
 }
 
 impl<T: Real> Group<T> {
@@ -861,32 +894,51 @@ impl<T: Real> Group<T> {
                 .map(|p| [p.sides[0].dt_s, p.sides[1].dt_s])
                 .collect(),
             started: Instant::now(),
+            trace: None,
         }
     }
 
     /// The stepping loop: every plant update of both sides, metrics after each. Allocates
-    /// nothing.
+    /// nothing. `plan` says whether the prototype side is stepped, stepped and recorded,
+    /// or read from a trace.
     #[inline(always)]
-    fn run(&mut self) {
-        if self.sides[1].physical.is_some() {
-            self.run_as::<true>()
-        } else {
-            self.run_as::<false>()
+    fn run(&mut self, plan: &mut Plan) {
+        let phys = self.sides[1].physical.is_some();
+        match plan {
+            Plan::Replay(t) => {
+                self.trace = Some(t.clone());
+                if phys {
+                    self.run_as::<true, true>(None)
+                } else {
+                    self.run_as::<false, true>(None)
+                }
+            }
+            Plan::Record(_, t) if phys => self.run_as::<true, false>(Some(t)),
+            Plan::Record(_, t) => self.run_as::<false, false>(Some(t)),
+            Plan::Step if phys => self.run_as::<true, false>(None),
+            Plan::Step => self.run_as::<false, false>(None),
         }
     }
 
-    /// [`Group::run`] with the model side's dynamics fixed at compile time.
+    /// [`Group::run`] with the model side's dynamics fixed at compile time, and with the
+    /// prototype read from `self.trace` (`TRACED`) or stepped, and then recorded from lane 0
+    /// into `recording` when given.
     #[inline(always)]
-    fn run_as<const PHYS: bool>(&mut self) {
+    fn run_as<const PHYS: bool, const TRACED: bool>(
+        &mut self,
+        mut recording: Option<&mut PrototypeTrace>,
+    ) {
+        let trace = self.trace.clone().filter(|_| TRACED);
         let steps = self.sides[0].timing.steps;
         let spc = self.sides[0].timing.steps_per_control;
         let spectra = self.noise[0].is_some();
-        let recording = self.traj.iter().any(Option::is_some);
+        let traj_recording = self.traj.iter().any(Option::is_some);
         let spc_m = self.sides[1].timing.steps_per_control;
         let n_thr = self.sides[0].thrust.len().min(self.sides[1].thrust.len()) as u64;
         let min_limit = self.time_limit.iter().flatten().min().copied();
         // Eq. (60) makes every thrust ≥ 0; only thruster noise makes one negative.
         let thrust_nonneg = self.sides.iter().all(|s| s.thrust_noise.is_empty());
+        debug_assert!(!TRACED || thrust_nonneg, "a traced prototype is noise-free");
         // The next step at which either side's thrusts change (a control instant).
         let mut next_change = 0;
         // Steps left until the next health check (one per prototype control period).
@@ -894,10 +946,28 @@ impl<T: Real> Group<T> {
         for k in 0..steps {
             let active = self.active;
             let [p, m] = &mut self.sides;
-            p.step::<false>(k, &active, spectra, None);
-            m.step::<PHYS>(k, &active, spectra, Some(p));
+            if TRACED {
+                m.step::<PHYS>(k, &active, spectra, None);
+            } else {
+                p.step::<false>(k, &active, spectra, None);
+                m.step::<PHYS>(k, &active, spectra, Some(p));
+            }
             let [p, m] = &self.sides;
-            let (cp, cm) = (p.coords_as::<false>(), m.coords_as::<PHYS>());
+            let cp = match &trace {
+                // Written out: a lane operation inside `map`'s closure would be an outlined call.
+                Some(t) if TRACED => {
+                    let c = t.coords(k);
+                    [
+                        T::splat(c[0]),
+                        T::splat(c[1]),
+                        T::splat(c[2]),
+                        T::splat(c[3]),
+                        T::splat(c[4]),
+                    ]
+                }
+                _ => p.coords_as::<false>(),
+            };
+            let cm = m.coords_as::<PHYS>();
             for c in 0..5 {
                 self.sums[c].add(cp[c], cm[c], self.inv_scale[c]);
             }
@@ -909,7 +979,12 @@ impl<T: Real> Group<T> {
                 next_change = next_change.min((k / spc_m + 1) * spc_m).min(steps);
                 let held = next_change - k;
                 let count = T::splat(held as f64);
-                if thrust_nonneg {
+                if let Some(t) = trace.as_ref().filter(|_| TRACED) {
+                    for (tp, tm) in t.thrust_n(k).iter().zip(&m.thrust) {
+                        let tp = T::splat(*tp);
+                        self.sums[5].add_held_nonneg(tp, *tm, self.inv_scale[5], count, held == 1);
+                    }
+                } else if thrust_nonneg {
                     for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
                         self.sums[5].add_held_nonneg(*tp, *tm, self.inv_scale[5], count, held == 1);
                     }
@@ -920,17 +995,25 @@ impl<T: Real> Group<T> {
                 }
                 self.n_thrust += held * n_thr;
             }
+            if let Some(r) = recording.as_deref_mut() {
+                r.push(k, &cp, &p.thrust, p.clipped);
+            }
             let done = k + 1;
-            if recording {
-                self.record(done, steps);
+            if traj_recording {
+                self.record(done, steps, &cp);
             }
             // Health checks once per prototype control period keep them out of the hot path;
             // the lane-wise screen goes to the per-lane check only when a lane may fail.
             to_check -= 1;
             if to_check == 0 || done == steps {
                 to_check = spc;
+                if let Some(r) = recording.as_deref_mut()
+                    && !self.prototype_lane0_healthy()
+                {
+                    r.mark_unhealthy();
+                }
                 let timed_out = min_limit.is_some_and(|l| self.started.elapsed() > l);
-                if (timed_out || self.suspicious()) && self.check(done, timed_out) {
+                if (timed_out || self.suspicious::<TRACED>()) && self.check(done, timed_out) {
                     break;
                 }
             }
@@ -944,15 +1027,18 @@ impl<T: Real> Group<T> {
 
     /// False when no lane can fail [`Group::check`]: every state finite and within its
     /// bound. Conservative: a lane already masked keeps it true, which only costs time.
+    /// A `TRACED` prototype passed every check when it was recorded, so only the model
+    /// side is screened then.
     #[inline(always)]
-    fn suspicious(&self) -> bool {
+    fn suspicious<const TRACED: bool>(&self) -> bool {
         let zero = T::zero();
         let inf = T::splat(f64::INFINITY);
         // Σ |x| is finite when every state is finite (an overflow only makes the screen
         // more cautious), and (Σ |x|)·0 is then 0, NaN otherwise. Four partial sums keep
         // the chain of dependent additions short: with the exact map this runs every step.
+        let first = usize::from(TRACED);
         let mut parts = [zero; 4];
-        for side in &self.sides {
+        for side in &self.sides[first..] {
             for (i, v) in side.x.iter().enumerate() {
                 parts[i % 4] += v.abs();
             }
@@ -961,7 +1047,7 @@ impl<T: Real> Group<T> {
         // Plain loops, not closures: a closure is compiled without the kernel's instruction
         // set, and every lane operation in it would be an outlined call.
         let mut big = [zero; 2];
-        for (b, side) in big.iter_mut().zip(&self.sides) {
+        for (b, side) in big[first..].iter_mut().zip(&self.sides[first..]) {
             for v in side.coords() {
                 *b = b.max_acc(v.abs());
             }
@@ -971,8 +1057,25 @@ impl<T: Real> Group<T> {
         !bad.all_finite()
     }
 
-    fn record(&mut self, done: u64, steps: u64) {
-        let cp = self.sides[0].coords_lanes();
+    /// Lane 0's prototype is finite and within its bound: the prototype part of
+    /// [`Group::check`], for a recording of it.
+    fn prototype_lane0_healthy(&self) -> bool {
+        let p = &self.sides[0];
+        let finite = p.x.iter().all(|v| v.lane(0).is_finite());
+        let big = p
+            .coords()
+            .iter()
+            .fold(0.0_f64, |a, v| a.max(v.lane(0).abs()));
+        finite && big <= self.bound[0]
+    }
+
+    /// Appends the trajectory sample after `done` updates to each recording lane; `proto`
+    /// is the prototype's (x, y, φ, x1, x2), stepped or traced.
+    fn record(&mut self, done: u64, steps: u64, proto: &[T; 5]) {
+        let mut cp = [[0.0; MAX_LANES]; 5];
+        for (v, o) in proto.iter().zip(cp.iter_mut()) {
+            v.write_lanes(o);
+        }
         let cm = self.sides[1].coords_lanes();
         for (l, t) in self.traj.iter_mut().enumerate() {
             if let Some(t) = t
@@ -989,8 +1092,10 @@ impl<T: Real> Group<T> {
 
     /// Finishes every lane that failed a check; true when no lane is left.
     fn check(&mut self, done: u64, timed_out: bool) -> bool {
+        // A traced prototype is not stepped (its state stays at rest) and passed every check.
+        let first = usize::from(self.trace.is_some());
         let mut xs = [[[0.0; MAX_LANES]; NX]; 2];
-        for (s, side) in self.sides.iter().enumerate() {
+        for (s, side) in self.sides.iter().enumerate().skip(first) {
             for (j, v) in side.x.iter().enumerate() {
                 v.write_lanes(&mut xs[s][j]);
             }
@@ -1046,7 +1151,13 @@ impl<T: Real> Group<T> {
                 let n = if c == 5 { self.n_thrust } else { self.n };
                 self.sums[c].finish(l, n, self.inv_scale[c].lane(l))
             }),
-            clipped: [self.sides[0].clipped.lane(l), self.sides[1].clipped.lane(l)],
+            clipped: [
+                match &self.trace {
+                    Some(t) => t.clipped_after(done),
+                    None => self.sides[0].clipped.lane(l),
+                },
+                self.sides[1].clipped.lane(l),
+            ],
             wall_time_s: self.started.elapsed().as_secs_f64() / T::LANES as f64,
         });
     }
@@ -1145,11 +1256,12 @@ impl Recordings {
     }
 }
 
-/// Runs one group of `T::LANES` prepared runs: gather, loop, scatter.
+/// Runs one group of `T::LANES` prepared runs: gather, loop, scatter. `plan` is what to do
+/// with the prototype side ([`super::trace`]).
 #[inline(always)]
-fn run_group<T: Real>(preps: Vec<Prep>) -> Vec<PairResult> {
+fn run_group<T: Real>(preps: Vec<Prep>, plan: &mut Plan) -> Vec<PairResult> {
     let mut g = Group::<T>::new(preps);
-    g.run();
+    g.run(plan);
     g.finish()
 }
 
@@ -1157,36 +1269,89 @@ crate::real::fma_dispatch! {
     /// [`run_group`] on the scalar path: compiled with FMA where the CPU has it, so that
     /// [`Real::mul_add`] is one instruction instead of a call into libm. Both give the
     /// same correctly rounded result.
-    fn run_group_scalar(preps: Vec<Prep>) -> Vec<PairResult> {
-        run_group::<f64>(preps)
+    fn run_group_scalar(preps: Vec<Prep>, plan: &mut Plan) -> Vec<PairResult> {
+        run_group::<f64>(preps, plan)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn run_group_avx2(preps: Vec<Prep>) -> Vec<PairResult> {
-    run_group::<crate::real::simd::F64x4>(preps)
+fn run_group_avx2(preps: Vec<Prep>, plan: &mut Plan) -> Vec<PairResult> {
+    run_group::<crate::real::simd::F64x4>(preps, plan)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn run_group_avx512(preps: Vec<Prep>) -> Vec<PairResult> {
-    run_group::<crate::real::simd::F64x8>(preps)
+fn run_group_avx512(preps: Vec<Prep>, plan: &mut Plan) -> Vec<PairResult> {
+    run_group::<crate::real::simd::F64x8>(preps, plan)
 }
 
-/// Runs one group at `width`; the caller has checked that the CPU supports it.
-fn dispatch(width: LaneWidth, preps: Vec<Prep>) -> Vec<PairResult> {
+/// What a group of `preps` does with its prototype side: step it unless every lane runs
+/// one traceable prototype, and then what [`trace::plan`] says.
+fn plan(preps: &[Prep], prototypes: Prototypes) -> Plan {
+    if prototypes == Prototypes::Stepped {
+        return Plan::Step;
+    }
+    let Some(key) = preps[0].prototype_key() else {
+        return Plan::Step;
+    };
+    if preps[1..]
+        .iter()
+        .any(|p| p.prototype_key().as_ref() != Some(&key))
+    {
+        return Plan::Step;
+    }
+    let p = &preps[0].sides[0];
+    let t = p.timing;
+    trace::plan(
+        key,
+        t.steps,
+        t.steps_per_control,
+        p.allocator.thruster_count(),
+    )
+}
+
+/// Runs one group at `width` under `plan`.
+///
+/// # Panics
+/// If this CPU lacks `width`.
+fn run_at(width: LaneWidth, preps: Vec<Prep>, plan: &mut Plan) -> Vec<PairResult> {
+    assert!(width.is_available(), "{} is not available", width.as_str());
     match width {
-        LaneWidth::Scalar => run_group_scalar(preps),
+        LaneWidth::Scalar => run_group_scalar(preps, plan),
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `run_pairs_with` runs this width only when `is_available` said so.
-        LaneWidth::Avx2 => unsafe { run_group_avx2(preps) },
+        // SAFETY: checked above.
+        LaneWidth::Avx2 => unsafe { run_group_avx2(preps, plan) },
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        LaneWidth::Avx512 => unsafe { run_group_avx512(preps) },
+        // SAFETY: checked above.
+        LaneWidth::Avx512 => unsafe { run_group_avx512(preps, plan) },
         #[cfg(not(target_arch = "x86_64"))]
         _ => unreachable!("no SIMD width is available off x86_64"),
     }
+}
+
+/// Runs one group at `width`, tracing its prototype as [`trace::plan`] says.
+fn dispatch(width: LaneWidth, preps: Vec<Prep>, prototypes: Prototypes) -> Vec<PairResult> {
+    let mut plan = plan(&preps, prototypes);
+    let results = run_at(width, preps, &mut plan);
+    if let Plan::Record(key, trace) = plan {
+        trace::keep(key, trace);
+    }
+    results
+}
+
+/// Whether groups may read a prototype that earlier groups ran from a trace
+/// (the `sim::trace` module) instead of stepping it. Both give the same results, bit for
+/// bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Prototypes {
+    /// Trace a noise-free prototype shared by every lane of a group and read it in later
+    /// groups (what campaigns run).
+    #[default]
+    Traced,
+    /// Step every prototype (the reference, and the cost of campaigns whose prototypes
+    /// never repeat).
+    Stepped,
 }
 
 /// True when the model side runs on the physical testbed, which is nonlinear and so has no
@@ -1198,7 +1363,9 @@ pub fn is_physical(setup: &PairSetup) -> bool {
 /// Runs one paired run alone on the scalar path (`T = f64`, one lane).
 pub fn run_pair_with(setup: &PairSetup, integrator: Integrator) -> PairResult {
     match prepare(setup, integrator) {
-        Ok(p) => run_group_scalar(vec![p]).pop().expect("one lane"),
+        Ok(p) => run_group_scalar(vec![p], &mut Plan::Step)
+            .pop()
+            .expect("one lane"),
         Err(invalid) => *invalid,
     }
 }
@@ -1212,16 +1379,28 @@ pub fn run_pairs(setups: &[PairSetup], integrator: Integrator) -> Vec<PairResult
 type KeyedGroup = ([u64; 16], Vec<(usize, Prep)>);
 
 /// Runs every setup at `width`, or `None` when this CPU lacks it; results in input order.
+/// Shared prototypes are traced ([`Prototypes::Traced`]).
+pub fn run_pairs_with(
+    setups: &[PairSetup],
+    integrator: Integrator,
+    width: LaneWidth,
+) -> Option<Vec<PairResult>> {
+    run_pairs_as(setups, integrator, width, Prototypes::Traced)
+}
+
+/// Runs every setup at `width` with `prototypes` traced or stepped, or `None` when this
+/// CPU lacks the width; results in input order.
 ///
 /// Runs that cannot start are reported as [`Status::Invalid`] without entering a lane.
 /// The others are grouped by their loop structure (timing, thruster count, noise sources),
 /// in input order, and each group runs in chunks of `width.lanes()`; a short last chunk is
 /// padded with copies of its first run, whose results are dropped. A lane's result does not
 /// depend on its neighbours, so grouping and padding change no result.
-pub fn run_pairs_with(
+pub fn run_pairs_as(
     setups: &[PairSetup],
     integrator: Integrator,
     width: LaneWidth,
+    prototypes: Prototypes,
 ) -> Option<Vec<PairResult>> {
     if !width.is_available() {
         return None;
@@ -1251,7 +1430,7 @@ pub fn run_pairs_with(
                 // Preparing is deterministic, so a fresh copy runs the same, independently.
                 preps.push(prepare(&setups[ids[0]], integrator).expect("prepared once"));
             }
-            for (i, r) in ids.iter().zip(dispatch(width, preps)) {
+            for (i, r) in ids.iter().zip(dispatch(width, preps, prototypes)) {
                 out[*i] = Some(r);
             }
         }
@@ -1266,21 +1445,70 @@ pub fn run_pairs_with(
 /// A scalar run split into its phases, so a test can watch the stepping loop alone.
 pub struct SteppingProbe {
     group: Group<f64>,
+    plan: Plan,
 }
 
 impl SteppingProbe {
     /// Sets the run up (this allocates), or says why it cannot start.
     pub fn new(setup: &PairSetup, integrator: Integrator) -> Result<Self, Box<PairResult>> {
+        Self::with_plan(setup, integrator, |_| Plan::Step)
+    }
+
+    /// [`SteppingProbe::new`], with the loop recording the prototype into a trace (when it
+    /// can be traced: noise-free).
+    pub fn recording(setup: &PairSetup, integrator: Integrator) -> Result<Self, Box<PairResult>> {
+        Self::with_plan(setup, integrator, Self::recording_plan)
+    }
+
+    /// [`SteppingProbe::new`], with the prototype read from a trace that a first run of the
+    /// same setup recorded here, outside the probed loop (when it can be traced).
+    pub fn traced(setup: &PairSetup, integrator: Integrator) -> Result<Self, Box<PairResult>> {
+        let mut plan = Self::recording_plan(&prepare(setup, integrator)?);
+        if let Plan::Record(..) = plan {
+            run_group_scalar(vec![prepare(setup, integrator)?], &mut plan);
+        }
+        Self::with_plan(setup, integrator, |_| match plan {
+            Plan::Record(_, t) if t.is_complete() => Plan::Replay(Rc::new(t)),
+            _ => Plan::Step,
+        })
+    }
+
+    /// True when the probed loop records or reads a trace.
+    pub fn uses_trace(&self) -> bool {
+        !matches!(self.plan, Plan::Step)
+    }
+
+    fn recording_plan(p: &Prep) -> Plan {
+        match p.prototype_key() {
+            Some(key) => {
+                let s = &p.sides[0];
+                let (t, n) = (s.timing, s.allocator.thruster_count());
+                Plan::Record(
+                    key,
+                    PrototypeTrace::with_capacity(t.steps, t.steps_per_control, n),
+                )
+            }
+            None => Plan::Step,
+        }
+    }
+
+    fn with_plan(
+        setup: &PairSetup,
+        integrator: Integrator,
+        plan: impl FnOnce(&Prep) -> Plan,
+    ) -> Result<Self, Box<PairResult>> {
         let p = prepare(setup, integrator)?;
+        let plan = plan(&p);
         Ok(Self {
             group: Group::new(vec![p]),
+            plan,
         })
     }
 
     /// The stepping loop, the part that must not allocate. (A lane that fails formats its
     /// status message when it fails; a run that ends `ok` allocates nothing here.)
     pub fn run(&mut self) {
-        self.group.run();
+        self.group.run(&mut self.plan);
     }
 
     /// The result.
@@ -1324,9 +1552,13 @@ mod tests {
                 let setup = c.setup(&c.run(id)).expect("setup");
                 for &integrator in integrators {
                     let prep = || prepare(&setup, integrator).expect("prepares");
-                    let library = run_group::<f64>(vec![prep()]).pop().expect("one lane");
+                    let library = run_group::<f64>(vec![prep()], &mut Plan::Step)
+                        .pop()
+                        .expect("one lane");
                     // FMA was detected above, so the scalar path takes its FMA build.
-                    let hardware = run_group_scalar(vec![prep()]).pop().expect("one lane");
+                    let hardware = run_group_scalar(vec![prep()], &mut Plan::Step)
+                        .pop()
+                        .expect("one lane");
                     assert_eq!(library.status, Status::Ok);
                     for (x, y) in library.metrics.iter().zip(&hardware.metrics) {
                         assert_eq!(x.nrmse.to_bits(), y.nrmse.to_bits());
@@ -1365,8 +1597,12 @@ mod tests {
             }
             let mut drawing = prepare(&setup, Integrator::Rk4).expect("prepares");
             drawing.sides[1].replays_prototype = false;
-            let a = run_group::<f64>(vec![replaying]).pop().expect("one lane");
-            let b = run_group::<f64>(vec![drawing]).pop().expect("one lane");
+            let a = run_group::<f64>(vec![replaying], &mut Plan::Step)
+                .pop()
+                .expect("one lane");
+            let b = run_group::<f64>(vec![drawing], &mut Plan::Step)
+                .pop()
+                .expect("one lane");
             assert_eq!(a.status, Status::Ok);
             for (x, y) in a.metrics.iter().zip(&b.metrics) {
                 assert_eq!(x.nrmse.to_bits(), y.nrmse.to_bits());
@@ -1429,5 +1665,152 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Runs that share the paper's prototype and differ in their models (λ_M, λ_t, the
+    /// model's own gains), and one model whose gains make it diverge. With `max_thrust_n`
+    /// the thrusts saturate on both sides.
+    fn shared_prototype(max_thrust_n: Option<f64>) -> Vec<PairSetup> {
+        let c = Campaign::from_toml(include_str!("../../campaigns/paper.toml"), "paper.toml")
+            .expect("the shipped campaign loads");
+        let mut out = Vec::new();
+        for i in 0..17 {
+            let mut p = c.base().clone();
+            // Saturation declared on the prototype's thrusters, so that it is one prototype.
+            p.max_thrust_n = max_thrust_n;
+            p.thrusters_on_model = max_thrust_n.is_none();
+            p.lambda[0] = [0.2, 0.5, 1.0, 2.0][i % 4];
+            p.lambda[3] = [1.0, 0.1, 0.5][i % 3];
+            if i % 5 == 2 {
+                p.model.gains[0][0] = Some(1e3 * (i + 1) as f64);
+            }
+            if i == 9 {
+                p.model.gains[2] = [Some(-5e4); 3];
+            }
+            out.push(c.setup_params(&p).expect("valid parameters"));
+        }
+        out
+    }
+
+    /// A result with its wall time cleared, as text: `Debug` prints each float's shortest
+    /// round-trip form, so equal text is equal bits.
+    fn bits(r: &PairResult) -> String {
+        let mut r = r.clone();
+        r.stats.wall_time_s = 0.0;
+        format!("{r:?}")
+    }
+
+    /// A group that records its prototype, and a group that reads the recording instead of
+    /// stepping it, give the stepped group's results bit for bit: at every lane width, under
+    /// both integrators, with trajectories recorded, with saturation, and with a model lane
+    /// that diverges (its metrics and saturation counts frozen mid-run).
+    #[test]
+    fn a_traced_prototype_gives_the_stepped_results() {
+        let (mut traced, mut saturated, mut diverged) = (0, false, false);
+        for max_thrust_n in [None, Some(5e-5)] {
+            let mut setups = shared_prototype(max_thrust_n);
+            for s in &mut setups[..8] {
+                s.recording = Some(crate::sim::Recording { every: 3 });
+            }
+            for width in [LaneWidth::Scalar, LaneWidth::Avx2, LaneWidth::Avx512] {
+                if !width.is_available() {
+                    continue;
+                }
+                for integrator in [Integrator::Rk4, Integrator::Exact] {
+                    for chunk in setups.chunks_exact(width.lanes()) {
+                        let preps = || -> Vec<Prep> {
+                            chunk
+                                .iter()
+                                .map(|s| prepare(s, integrator).expect("prepares"))
+                                .collect()
+                        };
+                        let first = preps();
+                        let key = first[0].prototype_key().expect("noise-free");
+                        assert!(
+                            first
+                                .iter()
+                                .all(|p| p.prototype_key().as_ref() == Some(&key))
+                        );
+                        let p = &first[0].sides[0];
+                        let (t, n) = (p.timing, p.allocator.thruster_count());
+                        let stepped = run_at(width, first, &mut Plan::Step);
+                        let mut plan = Plan::Record(
+                            key,
+                            PrototypeTrace::with_capacity(t.steps, t.steps_per_control, n),
+                        );
+                        let recorded = run_at(width, preps(), &mut plan);
+                        for (l, s) in stepped.iter().enumerate() {
+                            let what = format!("{} {integrator:?} lane {l}", width.as_str());
+                            assert_eq!(bits(s), bits(&recorded[l]), "{what}, recording");
+                        }
+                        let Plan::Record(_, trace) = plan else {
+                            unreachable!()
+                        };
+                        // A group stops when its last lane fails: the recording is cut short.
+                        if stepped.iter().all(|r| r.status != Status::Ok) {
+                            assert!(!trace.is_complete());
+                            continue;
+                        }
+                        assert!(trace.is_complete());
+                        let mut plan = Plan::Replay(Rc::new(trace));
+                        let replayed = run_at(width, preps(), &mut plan);
+                        for (l, s) in stepped.iter().enumerate() {
+                            let what = format!("{} {integrator:?} lane {l}", width.as_str());
+                            assert_eq!(bits(s), bits(&replayed[l]), "{what}, replayed");
+                            saturated |= s.stats.saturation_hits_prototype > 0;
+                            diverged |= s.status == Status::Diverged;
+                        }
+                        traced += 1;
+                    }
+                }
+            }
+        }
+        assert!(traced >= 4 * 2, "{traced} groups compared");
+        assert!(saturated && diverged, "the cases are covered");
+    }
+
+    /// A prototype that first exceeds its divergence bound at the last check fails its lanes
+    /// there, and its recording is not kept: a group reading it would skip that check.
+    #[test]
+    fn a_prototype_failing_its_last_check_is_not_kept() {
+        // 1 s into the disturbance pulse, which starts from rest: the displacement grows.
+        let c = Campaign::from_toml(include_str!("../../campaigns/paper.toml"), "paper.toml")
+            .expect("the shipped campaign loads");
+        let mut p = c.base().clone();
+        p.duration_s = 1.0;
+        let mut setup = c.setup_params(&p).expect("valid parameters");
+        setup.recording = Some(crate::sim::Recording { every: 1 });
+        let integrator = Integrator::Rk4;
+        let free = run_pair_with(&setup, integrator);
+        assert_eq!(free.status, Status::Ok);
+        let traj = free.trajectory.expect("recorded");
+        let spc = prepare(&setup, integrator).expect("prepares").sides[0]
+            .timing
+            .steps_per_control;
+        let big = |k: usize| {
+            traj.prototype[k]
+                .iter()
+                .fold(0.0_f64, |a, v| a.max(v.abs()))
+        };
+        let last = traj.prototype.len() - 1;
+        let before = (1..last)
+            .filter(|k| *k as u64 % spc == 0)
+            .map(big)
+            .fold(0.0, f64::max);
+        assert!(
+            big(last) > before,
+            "the response grows into the last control period"
+        );
+        setup.divergence_bound = 0.5 * (before + big(last));
+        setup.recording = None;
+        let prep = prepare(&setup, integrator).expect("prepares");
+        let mut plan = SteppingProbe::recording_plan(&prep);
+        let r = run_at(LaneWidth::Scalar, vec![prep], &mut plan).remove(0);
+        assert_eq!(r.status, Status::Diverged, "{:?}", r.message);
+        assert_eq!(r.stats.steps, last as u64, "it fails at the last check");
+        let Plan::Record(_, trace) = plan else {
+            panic!("a noise-free prototype is recorded")
+        };
+        assert!(!trace.is_complete());
     }
 }

@@ -13,6 +13,7 @@
 
 pub mod batch;
 pub mod lanes;
+mod trace;
 
 use crate::allocation::{AllocationKernel, Allocator};
 use crate::campaign::NoiseConfig;
