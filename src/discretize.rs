@@ -194,9 +194,7 @@ impl StepMap<f64> {
         let tm = self.gamma_tm.iter().flatten();
         out.extend(phi.chain(gamma).chain(tm).map(|v| v.to_bits()));
     }
-}
 
-impl StepMap<f64> {
     /// The exact zero-order-hold map over `h_s` (s), block by block: for each pair b,
     /// exp([A_b B_b; 0 0] h) = [Φ_b Γ_b; 0 I] with the 2 × 2 block A_b and its 2 × 3 inputs
     /// B_b. Five 5 × 5 exponentials instead of one 13 × 13 ([`LinearMap::exact`], the

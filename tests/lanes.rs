@@ -191,9 +191,9 @@ fn traced_prototypes_are_bit_identical_to_stepped_ones() {
         }
     }
     // And the traced path is the run computed alone.
+    let lanes = run_pairs_with(&paper, Integrator::Exact, LaneWidth::detect()).unwrap();
     for i in [0, 17, 39] {
         let alone = run_pair_with(&paper[i], Integrator::Exact);
-        let lanes = run_pairs_with(&paper, Integrator::Exact, LaneWidth::detect()).unwrap();
         assert_same(&alone, &lanes[i], &format!("paper run {i} alone"));
     }
 }
