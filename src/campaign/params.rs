@@ -80,6 +80,63 @@ pub struct Params {
     pub testbed: Option<TestbedParams>,
 }
 
+impl Params {
+    /// A hash of the parameters a run's prototype can depend on: all but the model's own
+    /// (λ_M, λ_t, the model overrides, the testbed) and the noise. λ_x and λ_x1 are kept,
+    /// since the prototype's thrusters follow λ_x when they are declared on the model, and
+    /// so are λ_M and λ_t when a declared maximum thrust is seen through the laws too.
+    ///
+    /// The engine only schedules runs with equal hashes together (`sim::batch`): whether a
+    /// prototype is shared is decided on its exact bits (`sim::lanes`), so a collision, or
+    /// a hash that separates runs sharing a prototype, costs time and never changes a
+    /// result.
+    pub fn prototype_hash(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::hash::DefaultHasher::new();
+        let mut put = |v: f64| v.to_bits().hash(&mut h);
+        let lambda = if self.thrusters_on_model && self.max_thrust_n.is_some() {
+            &self.lambda[..]
+        } else {
+            &self.lambda[1..3]
+        };
+        lambda.iter().copied().for_each(&mut put);
+        [
+            self.mass_kg,
+            self.inertia_kg_m2,
+            self.period_s,
+            self.gain_scale,
+        ]
+        .into_iter()
+        .for_each(&mut put);
+        for t in &self.tm {
+            [
+                t.mass_kg,
+                t.stiffness_per_s2,
+                t.x_m,
+                t.y_m,
+                t.axis_angle_deg,
+            ]
+            .into_iter()
+            .for_each(&mut put);
+        }
+        self.gains.iter().flatten().copied().for_each(&mut put);
+        self.setpoint.into_iter().for_each(&mut put);
+        self.disturbance.into_iter().for_each(&mut put);
+        [
+            self.max_thrust_n.unwrap_or(f64::NAN),
+            self.disturbance_start_s,
+            self.disturbance_duration_s,
+            self.duration_s,
+            self.step_s,
+            self.divergence_bound,
+        ]
+        .into_iter()
+        .for_each(&mut put);
+        (self.max_thrust_n.is_some(), self.thrusters_on_model).hash(&mut h);
+        h.finish()
+    }
+}
+
 /// The physical testbed's free parameters; k_i, L_i and d_i follow from eqs. (49)/(50).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TestbedParams {

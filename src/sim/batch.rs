@@ -10,6 +10,7 @@
 use super::{PairResult, Status, run_pair};
 use crate::campaign::{Campaign, RunSpec};
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -181,6 +182,37 @@ pub fn run_block(
         .collect()
 }
 
+/// `chunk`'s run ids with the runs that likely share a prototype made adjacent (stably,
+/// by [`crate::campaign::Params::prototype_hash`]), and whether that changed the order.
+///
+/// A lane group reads a prototype from a trace only when all its lanes run it
+/// (`sim::lanes`), so a campaign whose model factors vary fastest would otherwise never
+/// trace. Noisy prototypes are never traced, so a noisy campaign keeps its order. The
+/// results do not depend on which runs share a group, and the caller restores run_id
+/// order before the sink sees them.
+fn by_prototype<'a>(campaign: &Campaign, chunk: &'a [u64]) -> (Cow<'a, [u64]>, bool) {
+    if campaign.noise.is_some() {
+        return (Cow::Borrowed(chunk), false);
+    }
+    let mut keyed: Vec<(u64, u64)> = chunk
+        .iter()
+        .map(|&id| (campaign.params(&campaign.run(id)).prototype_hash(), id))
+        .collect();
+    // Stable: runs of one prototype keep their run_id order.
+    keyed.sort_by_key(|&(hash, _)| hash);
+    // Only a prototype with a block's worth of runs can fill lane groups; without one the
+    // order stays, and with it the runs that share plants, and so step maps.
+    let fills = keyed
+        .chunk_by(|a, b| a.0 == b.0)
+        .any(|runs| runs.len() >= LANE_BLOCK);
+    if !fills {
+        return (Cow::Borrowed(chunk), false);
+    }
+    let ids: Vec<u64> = keyed.into_iter().map(|(_, id)| id).collect();
+    let reordered = ids.as_slice() != chunk;
+    (Cow::Owned(ids), reordered)
+}
+
 /// Runs the given run_ids (ascending) of `campaign` on the current rayon pool.
 ///
 /// `progress` is called from the caller's thread after each chunk with the number of runs
@@ -209,10 +241,14 @@ pub fn run_campaign(
                 summary.stopped_early = true;
                 break;
             }
-            let records: Vec<RunRecord> = chunk
+            let (ids, reordered) = by_prototype(campaign, chunk);
+            let mut records: Vec<RunRecord> = ids
                 .par_chunks(LANE_BLOCK)
                 .flat_map_iter(|ids| run_block(campaign, ids, options.time_limit))
                 .collect();
+            if reordered {
+                records.sort_unstable_by_key(|r| r.run.run_id);
+            }
             let mut failed = false;
             for r in &records {
                 *summary.per_status.entry(r.result.status).or_default() += 1;
@@ -233,4 +269,110 @@ pub fn run_campaign(
         writer.join().expect("the writer thread does not panic")
     })?;
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's scenario with the prototype's gain factor as the fastest axis: every
+    /// run's neighbours have other prototypes.
+    fn interleaved() -> Campaign {
+        let text = include_str!("../../campaigns/paper.toml");
+        let axes = text.find("[[axis]]").expect("paper.toml has an axis");
+        let text = format!(
+            "{}{}",
+            &text[..axes],
+            r#"[[axis]]
+param = "scaling.lambda_m"
+linspace = { start = 0.1, stop = 2.0, num = 20 }
+
+[[axis]]
+param = "controller.gain_scale"
+values = [0.8, 1.0, 1.25]
+"#
+        );
+        Campaign::from_toml(&text, "interleaved.toml").expect("valid campaign")
+    }
+
+    struct Collect(Vec<RunRecord>);
+
+    impl Sink for Collect {
+        fn accept(
+            &mut self,
+            records: &[RunRecord],
+        ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+            self.0.extend_from_slice(records);
+            Ok(())
+        }
+    }
+
+    /// Runs of one prototype are made adjacent, in run_id order; a chunk whose prototypes
+    /// cannot fill a block, or a noisy campaign, keeps its order.
+    #[test]
+    fn runs_are_scheduled_by_prototype() {
+        let c = interleaved();
+        let ids: Vec<u64> = (0..c.len()).collect();
+        let hash = |id: u64| c.params(&c.run(id)).prototype_hash();
+        let (order, reordered) = by_prototype(&c, &ids);
+        assert!(reordered);
+        let mut sorted = order.to_vec();
+        sorted.sort_unstable();
+        assert_eq!(sorted, ids, "every run once");
+        let groups: Vec<&[u64]> = order.chunk_by(|a, b| hash(*a) == hash(*b)).collect();
+        assert_eq!(groups.len(), 3, "one group per gain factor");
+        for g in groups {
+            assert_eq!(g.len(), 20);
+            assert!(
+                g.windows(2).all(|w| w[0] < w[1]),
+                "run_id order within a group"
+            );
+        }
+        // 3 runs per prototype cannot fill a block of 16.
+        let (order, reordered) = by_prototype(&c, &ids[..9]);
+        assert!(!reordered && *order == ids[..9]);
+        let noise = Campaign::from_toml(include_str!("../../campaigns/noise.toml"), "noise.toml")
+            .expect("valid campaign");
+        let ids: Vec<u64> = (0..noise.len()).collect();
+        let (order, reordered) = by_prototype(&noise, &ids);
+        assert!(!reordered && *order == ids[..]);
+    }
+
+    /// Scheduled by prototype, the sink still receives every run once, in run_id order, and
+    /// each result is the run computed alone.
+    #[test]
+    fn scheduling_by_prototype_changes_no_record() {
+        let c = interleaved();
+        let ids: Vec<u64> = (0..c.len()).collect();
+        let mut sink = Collect(Vec::new());
+        let options = BatchOptions {
+            chunk: 48,
+            ..BatchOptions::default()
+        };
+        let summary = run_campaign(
+            &c,
+            &ids,
+            &options,
+            &mut sink,
+            &mut |_| {},
+            &AtomicBool::new(false),
+        )
+        .expect("the sink does not fail");
+        assert_eq!(summary.runs, c.len());
+        let got: Vec<u64> = sink.0.iter().map(|r| r.run.run_id).collect();
+        assert_eq!(got, ids);
+        let text = |r: &RunRecord| {
+            let mut r = r.result.clone();
+            r.stats.wall_time_s = 0.0;
+            format!("{r:?}")
+        };
+        for r in &sink.0 {
+            assert_eq!(
+                text(r),
+                text(&run_one(&c, r.run.clone())),
+                "run {}",
+                r.run.run_id
+            );
+        }
+    }
 }
