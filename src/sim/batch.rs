@@ -10,7 +10,6 @@
 use super::{PairResult, Status, run_pair};
 use crate::campaign::{Campaign, RunSpec};
 use rayon::prelude::*;
-use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -183,16 +182,16 @@ pub fn run_block(
 }
 
 /// `chunk`'s run ids with the runs that likely share a prototype made adjacent (stably,
-/// by [`crate::campaign::Params::prototype_hash`]), and whether that changed the order.
+/// by [`crate::campaign::Params::prototype_hash`]), or `None` when the order stays.
 ///
 /// A lane group reads a prototype from a trace only when all its lanes run it
 /// (`sim::lanes`), so a campaign whose model factors vary fastest would otherwise never
 /// trace. Noisy prototypes are never traced, so a noisy campaign keeps its order. The
 /// results do not depend on which runs share a group, and the caller restores run_id
 /// order before the sink sees them.
-fn by_prototype<'a>(campaign: &Campaign, chunk: &'a [u64]) -> (Cow<'a, [u64]>, bool) {
+fn by_prototype(campaign: &Campaign, chunk: &[u64]) -> Option<Vec<u64>> {
     if campaign.noise.is_some() {
-        return (Cow::Borrowed(chunk), false);
+        return None;
     }
     let mut keyed: Vec<(u64, u64)> = chunk
         .iter()
@@ -205,12 +204,8 @@ fn by_prototype<'a>(campaign: &Campaign, chunk: &'a [u64]) -> (Cow<'a, [u64]>, b
     let fills = keyed
         .chunk_by(|a, b| a.0 == b.0)
         .any(|runs| runs.len() >= LANE_BLOCK);
-    if !fills {
-        return (Cow::Borrowed(chunk), false);
-    }
     let ids: Vec<u64> = keyed.into_iter().map(|(_, id)| id).collect();
-    let reordered = ids.as_slice() != chunk;
-    (Cow::Owned(ids), reordered)
+    (fills && ids != chunk).then_some(ids)
 }
 
 /// Runs the given run_ids (ascending) of `campaign` on the current rayon pool.
@@ -241,12 +236,14 @@ pub fn run_campaign(
                 summary.stopped_early = true;
                 break;
             }
-            let (ids, reordered) = by_prototype(campaign, chunk);
-            let mut records: Vec<RunRecord> = ids
+            let reordered = by_prototype(campaign, chunk);
+            let mut records: Vec<RunRecord> = reordered
+                .as_deref()
+                .unwrap_or(chunk)
                 .par_chunks(LANE_BLOCK)
                 .flat_map_iter(|ids| run_block(campaign, ids, options.time_limit))
                 .collect();
-            if reordered {
+            if reordered.is_some() {
                 records.sort_unstable_by_key(|r| r.run.run_id);
             }
             let mut failed = false;
@@ -314,9 +311,8 @@ values = [0.8, 1.0, 1.25]
         let c = interleaved();
         let ids: Vec<u64> = (0..c.len()).collect();
         let hash = |id: u64| c.params(&c.run(id)).prototype_hash();
-        let (order, reordered) = by_prototype(&c, &ids);
-        assert!(reordered);
-        let mut sorted = order.to_vec();
+        let order = by_prototype(&c, &ids).expect("the order changes");
+        let mut sorted = order.clone();
         sorted.sort_unstable();
         assert_eq!(sorted, ids, "every run once");
         let groups: Vec<&[u64]> = order.chunk_by(|a, b| hash(*a) == hash(*b)).collect();
@@ -329,13 +325,11 @@ values = [0.8, 1.0, 1.25]
             );
         }
         // 3 runs per prototype cannot fill a block of 16.
-        let (order, reordered) = by_prototype(&c, &ids[..9]);
-        assert!(!reordered && *order == ids[..9]);
+        assert_eq!(by_prototype(&c, &ids[..9]), None);
         let noise = Campaign::from_toml(include_str!("../../campaigns/noise.toml"), "noise.toml")
             .expect("valid campaign");
         let ids: Vec<u64> = (0..noise.len()).collect();
-        let (order, reordered) = by_prototype(&noise, &ids);
-        assert!(!reordered && *order == ids[..]);
+        assert_eq!(by_prototype(&noise, &ids), None);
     }
 
     /// Scheduled by prototype, the sink still receives every run once, in run_id order, and
