@@ -17,7 +17,9 @@
 //! ```text
 //! exp( [A B; 0 0] h ) = [Φ Γ; 0 I]
 //! ```
-//! with nalgebra's scaling-and-squaring Padé exponential.
+//! with nalgebra's scaling-and-squaring Padé exponential; [`StepMap::exact`], what runs use,
+//! evaluates the same exponential block by block, in closed form for the ideal plant's
+//! blocks.
 //!
 //! Both maps are block diagonal in the coordinate/velocity pairs b = (`x[b]`, `x[b + NQ]`): the
 //! platform axes are double integrators driven by their own wrench component, and each test
@@ -197,8 +199,10 @@ impl StepMap<f64> {
 
     /// The exact zero-order-hold map over `h_s` (s), block by block: for each pair b,
     /// exp([A_b B_b; 0 0] h) = [Φ_b Γ_b; 0 I] with the 2 × 2 block A_b and its 2 × 3 inputs
-    /// B_b. Five 5 × 5 exponentials instead of one 13 × 13 ([`LinearMap::exact`], the
-    /// reference); `None` when A couples pairs (not the ideal plant).
+    /// B_b: five 5 × 5 exponentials instead of one 13 × 13 ([`LinearMap::exact`], the
+    /// reference). Blocks of the ideal plant's form take the closed form of
+    /// `oscillator_zoh`, any other the Padé exponential; `None` when A couples pairs (not
+    /// the ideal plant).
     pub fn exact(plant: &Plant<f64>, h_s: f64) -> Option<Self> {
         let (a, b) = LinearMap::continuous(plant);
         let mut phi = SMatrix::<f64, NX, NX>::zeros();
@@ -221,7 +225,17 @@ impl StepMap<f64> {
                     m[(i, 2 + k)] = b[(r, k)] * h_s;
                 }
             }
-            let e = m.exp();
+            let (q, v) = (blk, blk + NQ);
+            let input = core::array::from_fn(|k| b[(v, k)]);
+            let oscillator = a[(q, q)] == 0.0
+                && a[(q, v)] == 1.0
+                && a[(v, v)] == 0.0
+                && (0..NW).all(|k| b[(q, k)] == 0.0);
+            let e = if oscillator {
+                oscillator_zoh(a[(v, q)], input, h_s)
+            } else {
+                m.exp()
+            };
             for (i, &r) in rows.iter().enumerate() {
                 for (j, &c) in rows.iter().enumerate() {
                     phi[(r, c)] = e[(i, j)];
@@ -233,6 +247,48 @@ impl StepMap<f64> {
         }
         LinearMap { phi, gamma }.blocks()
     }
+}
+
+/// exp([A_b B_b; 0 0] h) in closed form for the ideal plant's blocks, A_b = [0 1; a 0] and
+/// B_b = [0; bᵀ]: the platform axes (a = 0, eq. 5) and the test masses (a = −K_i, eq. 7).
+///
+/// Since A_b² = a·I, with ω = √a and s = |ω|h,
+/// ```text
+/// e^{A_b h}        = [C, h·S; a·h·S, C],     C = cosh s, S = sinh(s)/s   (a > 0)
+///                                            C = cos s,  S = sin(s)/s    (a < 0)
+/// ∫₀^h e^{A_b t} dt B_b = [h²·G·bᵀ; h·S·bᵀ],  G = (C − 1)/(a h²) = ½·(S(s/2))²
+/// ```
+/// and C = S = 1, G = ½ at a = 0. G is written through the half angle because C − 1
+/// cancels for small s (s ≈ 1e-3 for the paper's test masses at Ts); every factor is then
+/// a libm function of a well-conditioned argument, a few ulp from the exact value. It
+/// replaces five Padé exponentials, which were most of a run's preparation in a
+/// campaign where every run brings a new model.
+fn oscillator_zoh(a: f64, input: [f64; NW], h: f64) -> SMatrix<f64, 5, 5> {
+    // sinh(x)/x or sin(x)/x: x = 0 only when a = 0 or h = 0, where the limit 1 holds.
+    let ratio = |x: f64| {
+        if x == 0.0 {
+            1.0
+        } else if a > 0.0 {
+            x.sinh() / x
+        } else {
+            x.sin() / x
+        }
+    };
+    let s = a.abs().sqrt() * h;
+    let c = if a > 0.0 { s.cosh() } else { s.cos() };
+    let ss = ratio(s);
+    let half = ratio(0.5 * s);
+    let g = 0.5 * half * half;
+    let mut e = SMatrix::<f64, 5, 5>::identity();
+    e[(0, 0)] = c;
+    e[(0, 1)] = h * ss;
+    e[(1, 0)] = a * h * ss;
+    e[(1, 1)] = c;
+    for (k, bk) in input.iter().enumerate() {
+        e[(0, 2 + k)] = bk * h * h * g;
+        e[(1, 2 + k)] = bk * h * ss;
+    }
+    e
 }
 
 /// Maps kept per thread: enough for the distinct parameter sets of a lane group and its
@@ -480,6 +536,70 @@ mod tests {
                     close(dense.gamma_tm[i][k], blocks.gamma_tm[i][k]),
                     "gamma {i} {k}"
                 );
+            }
+        }
+    }
+
+    /// The augmented matrix [A_b B_b; 0 0]·h of an ideal-plant block.
+    fn augmented(a: f64, input: [f64; NW], h: f64) -> SMatrix<f64, 5, 5> {
+        let mut m = SMatrix::<f64, 5, 5>::zeros();
+        m[(0, 1)] = h;
+        m[(1, 0)] = a * h;
+        for (k, bk) in input.iter().enumerate() {
+            m[(1, 2 + k)] = bk * h;
+        }
+        m
+    }
+
+    /// The closed form against nalgebra's Padé exponential of the same matrix, for double
+    /// integrators, oscillators and unstable masses with ‖M‖₁ ≤ 1, where the Padé
+    /// approximant needs no squaring and its backward error is below ε. Both are then
+    /// within a few ulp of exact: the closed form composes libm functions (≤ 1 ulp) with
+    /// at most three roundings.
+    #[test]
+    fn closed_form_blocks_are_the_pade_exponential() {
+        let input = [0.3, -0.7, 1.0];
+        for a in [0.0, 1.5e-4, -1.5e-4, 1e-10, -1e-10, 0.5, -0.5, 1.0, -1.0] {
+            for h in [0.01, 0.1, 1.0] {
+                let pade = augmented(a, input, h).exp();
+                let closed = oscillator_zoh(a, input, h);
+                for i in 0..5 {
+                    for j in 0..5 {
+                        let (p, c) = (pade[(i, j)], closed[(i, j)]);
+                        assert!(
+                            (p - c).abs() <= 8.0 * f64::EPSILON * p.abs(),
+                            "a = {a}, h = {h}, ({i}, {j}): Padé {p:e}, closed form {c:e}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Beyond the Padé's unsquared range (s = |ω|h up to 6), the closed form keeps the
+    /// semigroup law of the exact map: one step of 2h is two steps of h,
+    /// e^{2Ah} = (e^{Ah})² and Γ(2h) = e^{Ah}Γ(h) + Γ(h). The bound is the rounding of the
+    /// composition, γ₃·Σ|pᵢ||qᵢ| per entry, plus a few ulp of each closed form.
+    #[test]
+    fn closed_form_blocks_compose_like_the_exponential() {
+        let input = [0.3, -0.7, 1.1];
+        for a in [0.25, -0.25, 2.0, -2.0, 9.0, -9.0] {
+            let h = 1.0;
+            let one = oscillator_zoh(a, input, h);
+            let two = oscillator_zoh(a, input, 2.0 * h);
+            let abs = one.abs();
+            let composed = one * one;
+            let size = abs * abs;
+            for i in 0..2 {
+                for j in 0..5 {
+                    let tol = 8.0 * f64::EPSILON * (size[(i, j)] + two[(i, j)].abs());
+                    assert!(
+                        (composed[(i, j)] - two[(i, j)]).abs() <= tol,
+                        "a = {a}, ({i}, {j}): two steps {:e}, one step of 2h {:e}",
+                        composed[(i, j)],
+                        two[(i, j)]
+                    );
+                }
             }
         }
     }
