@@ -64,11 +64,28 @@ fn round<T: Real>(v: T) -> T {
 
 /// (sin x, cos x), within 2 ulp of the correctly rounded values for |x| ≤ 10⁴ (tested
 /// against the platform's libm); the same operations in every lane.
+///
+/// When k = 0 in every lane (|x| below about π/4, as for the testbed's attitude and
+/// pendulum angles), the reduction would return y = x + 0 and ŷ = +0 exactly, and the
+/// quadrant step would keep (s, c): both are skipped, with the same result to the bit. A
+/// NaN lane has k = NaN and takes the general path.
 #[inline(always)]
 pub(crate) fn sin_cos<T: Real>(x: T) -> (T, T) {
+    let k = round(x * T::splat(INV_PIO2));
+    let zero = T::zero();
+    let reduce = k.abs().select_gt(zero, T::splat(f64::INFINITY), k * zero);
+    if reduce.all_finite() {
+        kernels(x + zero, zero)
+    } else {
+        reduced(x, k)
+    }
+}
+
+/// [`sin_cos`] through the reduction and the quadrant step, whatever k is.
+#[inline(always)]
+fn reduced<T: Real>(x: T, k: T) -> (T, T) {
     let half = T::splat(0.5);
     let one = T::one();
-    let k = round(x * T::splat(INV_PIO2));
     // Cody–Waite reduction to y + yy = x − k π/2.
     let t = x - k * T::splat(P1);
     let w = -(k * T::splat(P2));
@@ -78,7 +95,29 @@ pub(crate) fn sin_cos<T: Real>(x: T) -> (T, T) {
     let tail = (e - k * T::splat(P3)) - k * T::splat(P3T);
     let y = r + tail;
     let yy = tail - (y - r);
+    let (s, c) = kernels(y, yy);
 
+    // Quadrant n = k mod 4 as q = k − 4 round(k/4) ∈ {−2, −1, 0, 1, 2} (±2 both mean 2).
+    let q = k - T::splat(4.0) * round(k * T::splat(0.25));
+    let odd = half.select_gt((q.abs() - one).abs(), one, T::zero());
+    let (s_, c_) = (
+        odd.select_gt(half, c, s), // n odd: sin from the cos kernel
+        odd.select_gt(half, s, c),
+    );
+    // sin < 0 for n = 2, 3 (q ∈ {−2, −1, 2}); cos < 0 for n = 1, 2 (q ∈ {−2, 1, 2}).
+    let neg_sin = (-half).select_gt(q, one, q.select_gt(T::splat(1.5), one, T::zero()));
+    let neg_cos = half.select_gt(q, T::splat(-1.5).select_gt(q, one, T::zero()), one);
+    (
+        neg_sin.select_gt(half, -s_, s_),
+        neg_cos.select_gt(half, -c_, c_),
+    )
+}
+
+/// fdlibm's kernels at the reduced argument y + ŷ, |y| ≤ π/4: (sin, cos) of quadrant 0.
+#[inline(always)]
+fn kernels<T: Real>(y: T, yy: T) -> (T, T) {
+    let half = T::splat(0.5);
+    let one = T::one();
     let z = y * y;
     // sin(y + yy), fdlibm __kernel_sin with the tail.
     let v = z * y;
@@ -98,26 +137,12 @@ pub(crate) fn sin_cos<T: Real>(x: T) -> (T, T) {
     let hz = half * z;
     let wc = one - hz;
     let c = wc + (((one - wc) - hz) + (z * rc - y * yy));
-
-    // Quadrant n = k mod 4 as q = k − 4 round(k/4) ∈ {−2, −1, 0, 1, 2} (±2 both mean 2).
-    let q = k - T::splat(4.0) * round(k * T::splat(0.25));
-    let odd = half.select_gt((q.abs() - one).abs(), one, T::zero());
-    let (s_, c_) = (
-        odd.select_gt(half, c, s), // n odd: sin from the cos kernel
-        odd.select_gt(half, s, c),
-    );
-    // sin < 0 for n = 2, 3 (q ∈ {−2, −1, 2}); cos < 0 for n = 1, 2 (q ∈ {−2, 1, 2}).
-    let neg_sin = (-half).select_gt(q, one, q.select_gt(T::splat(1.5), one, T::zero()));
-    let neg_cos = half.select_gt(q, T::splat(-1.5).select_gt(q, one, T::zero()), one);
-    (
-        neg_sin.select_gt(half, -s_, s_),
-        neg_cos.select_gt(half, -c_, c_),
-    )
+    (s, c)
 }
 
 #[cfg(test)]
 mod tests {
-    use super::sin_cos;
+    use super::{INV_PIO2, reduced, round, sin_cos};
 
     /// Distance in units in the last place of `want`, with ulp(0) taken as that of the
     /// smallest normal.
@@ -183,6 +208,40 @@ mod tests {
             "worst ulp: uniform {:.3} at {:e}, log-uniform {:.3} at {:e}, near kπ/4 {:.3} at {:e}",
             uniform.0, uniform.1, log.0, log.1, near.0, near.1
         );
+    }
+
+    /// The small-angle path is the general one to the bit: signed zeros, subnormals,
+    /// log-uniform magnitudes, and the doubles on either side of the first k = ±1.
+    #[test]
+    fn skipping_the_reduction_changes_no_bit() {
+        let general = |x: f64| reduced(x, round(x * INV_PIO2));
+        let same = |x: f64| {
+            let (a, b) = (sin_cos(x), general(x));
+            a.0.to_bits() == b.0.to_bits() && a.1.to_bits() == b.1.to_bits()
+        };
+        let mut u = stream(0x5eed_0fa1_15a1_e000);
+        let mut xs = vec![0.0, -0.0, 5e-324, -5e-324, f64::MIN_POSITIVE];
+        xs.extend((0..100_000).map(|_| {
+            let sign = if u() < 0.5 { -1.0 } else { 1.0 };
+            sign * 10f64.powf(-300.0 + 300.1 * u())
+        }));
+        // The largest |x| with k = 0 and its neighbours.
+        let edge = 0.5 / INV_PIO2;
+        let mut near = vec![edge, -edge];
+        let (mut lo, mut hi) = (edge, edge);
+        for _ in 0..64 {
+            lo = f64::from_bits(lo.to_bits() - 1);
+            hi = f64::from_bits(hi.to_bits() + 1);
+            near.extend([lo, hi, -lo, -hi]);
+        }
+        xs.extend(near);
+        let mut paths = [0, 0];
+        for x in xs {
+            assert!(same(x), "x = {x:e}");
+            paths[usize::from(round(x * INV_PIO2) == 0.0)] += 1;
+        }
+        // Both paths were taken, the general one at least by the 128 doubles beyond ±edge.
+        assert!(paths[0] >= 128 && paths[1] >= 99_000, "{paths:?}");
     }
 
     #[test]
