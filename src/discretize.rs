@@ -553,9 +553,9 @@ mod tests {
 
     /// The closed form against nalgebra's Padé exponential of the same matrix, for double
     /// integrators, oscillators and unstable masses with ‖M‖₁ ≤ 1, where the Padé
-    /// approximant needs no squaring and its backward error is below ε. Both are then
-    /// within a few ulp of exact: the closed form composes libm functions (≤ 1 ulp) with
-    /// at most three roundings.
+    /// approximant needs no squaring and its backward error is below ε. The closed form is
+    /// within 5ε of exact (see the next test) and the Padé within about 3ε (its backward
+    /// error and the rounding of its few products and solve), so they agree to 8ε.
     #[test]
     fn closed_form_blocks_are_the_pade_exponential() {
         let input = [0.3, -0.7, 1.0];
@@ -578,8 +578,10 @@ mod tests {
 
     /// Beyond the Padé's unsquared range (s = |ω|h up to 6), the closed form keeps the
     /// semigroup law of the exact map: one step of 2h is two steps of h,
-    /// e^{2Ah} = (e^{Ah})² and Γ(2h) = e^{Ah}Γ(h) + Γ(h). The bound is the rounding of the
-    /// composition, γ₃·Σ|pᵢ||qᵢ| per entry, plus a few ulp of each closed form.
+    /// e^{2Ah} = (e^{Ah})² and Γ(2h) = e^{Ah}Γ(h) + Γ(h). Each closed-form entry is within
+    /// δ = 5ε (at most ten roundings of ε/2: libm's sinh, a division, the square, three
+    /// products), so an entry of the product, a sum of at most three terms pᵢqᵢ, is within
+    /// (3ε + 2δ)·Σ|pᵢ||qᵢ| of exact, and the one step of 2h within δ of it.
     #[test]
     fn closed_form_blocks_compose_like_the_exponential() {
         let input = [0.3, -0.7, 1.1];
@@ -592,7 +594,9 @@ mod tests {
             let size = abs * abs;
             for i in 0..2 {
                 for j in 0..5 {
-                    let tol = 8.0 * f64::EPSILON * (size[(i, j)] + two[(i, j)].abs());
+                    let delta = 5.0 * f64::EPSILON;
+                    let tol = (3.0 * f64::EPSILON + 2.0 * delta) * size[(i, j)]
+                        + delta * two[(i, j)].abs();
                     assert!(
                         (composed[(i, j)] - two[(i, j)]).abs() <= tol,
                         "a = {a}, ({i}, {j}): two steps {:e}, one step of 2h {:e}",

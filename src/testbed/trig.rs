@@ -225,7 +225,7 @@ mod tests {
             let sign = if u() < 0.5 { -1.0 } else { 1.0 };
             sign * 10f64.powf(-300.0 + 300.1 * u())
         }));
-        // The largest |x| with k = 0 and its neighbours.
+        // |x| ≈ π/4, where k turns from 0 to ±1, and its neighbours.
         let edge = 0.5 / INV_PIO2;
         let mut near = vec![edge, -edge];
         let (mut lo, mut hi) = (edge, edge);
