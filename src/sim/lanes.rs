@@ -740,10 +740,17 @@ struct LaneSums<T> {
 impl<T: Real> LaneSums<T> {
     #[inline(always)]
     fn add(&mut self, proto: T, model: T, inv_scale: T) {
+        self.add_traced(proto, model, inv_scale);
+        self.max_abs_proto = self.max_abs_proto.max_acc(proto.abs());
+    }
+
+    /// [`LaneSums::add`] without the prototype's peak, which a traced prototype's trace
+    /// holds already ([`PrototypeTrace::peaks_after`]).
+    #[inline(always)]
+    fn add_traced(&mut self, proto: T, model: T, inv_scale: T) {
         let e = model.mul_add(inv_scale, -proto);
         self.sum_sq_err = e.mul_add(e, self.sum_sq_err);
         self.max_abs_err = self.max_abs_err.max_acc(e.abs());
-        self.max_abs_proto = self.max_abs_proto.max_acc(proto.abs());
         self.max_abs_model = self.max_abs_model.max_acc(model.abs());
     }
 
@@ -765,11 +772,18 @@ impl<T: Real> LaneSums<T> {
     /// count's product is skipped then.
     #[inline(always)]
     fn add_held_nonneg(&mut self, proto: T, model: T, inv_scale: T, count: T, once: bool) {
+        self.add_held_nonneg_traced(proto, model, inv_scale, count, once);
+        self.max_abs_proto = self.max_abs_proto.max_acc(proto);
+    }
+
+    /// [`LaneSums::add_held_nonneg`] without the prototype's peak (see
+    /// [`LaneSums::add_traced`]).
+    #[inline(always)]
+    fn add_held_nonneg_traced(&mut self, proto: T, model: T, inv_scale: T, count: T, once: bool) {
         let e = model.mul_add(inv_scale, -proto);
         let ce = if once { e } else { count * e };
         self.sum_sq_err = ce.mul_add(e, self.sum_sq_err);
         self.max_abs_err = self.max_abs_err.max_acc(e.abs());
-        self.max_abs_proto = self.max_abs_proto.max_acc(proto);
         self.max_abs_model = self.max_abs_model.max_acc(model);
     }
 
@@ -777,13 +791,15 @@ impl<T: Real> LaneSums<T> {
     /// The scaled peak max |m·s| is max |m| times s: rounding is monotone, so for s > 0 the
     /// largest rounded product is the rounded product of the largest |m|, to the bit, and
     /// the loop need not track it.
-    fn finish(&self, l: usize, n: u64, inv_scale: f64) -> ChannelMetrics {
+    ///
+    /// `proto_peak` is the prototype's peak when a trace holds it instead of these sums.
+    fn finish(&self, l: usize, n: u64, inv_scale: f64, proto_peak: Option<f64>) -> ChannelMetrics {
         let max_abs_model = self.max_abs_model.lane(l);
         ChannelMetrics::from_sums(
             [
                 self.sum_sq_err.lane(l),
                 self.max_abs_err.lane(l),
-                self.max_abs_proto.lane(l),
+                proto_peak.unwrap_or_else(|| self.max_abs_proto.lane(l)),
                 max_abs_model,
                 max_abs_model * inv_scale,
             ],
@@ -969,7 +985,11 @@ impl<T: Real> Group<T> {
             };
             let cm = m.coords_as::<PHYS>();
             for c in 0..5 {
-                self.sums[c].add(cp[c], cm[c], self.inv_scale[c]);
+                if TRACED {
+                    self.sums[c].add_traced(cp[c], cm[c], self.inv_scale[c]);
+                } else {
+                    self.sums[c].add(cp[c], cm[c], self.inv_scale[c]);
+                }
             }
             self.n += 1;
             // Thrusts are held between control instants, so each held sample is added once
@@ -982,7 +1002,14 @@ impl<T: Real> Group<T> {
                 if let Some(t) = trace.as_ref().filter(|_| TRACED) {
                     for (tp, tm) in t.thrust_n(k).iter().zip(&m.thrust) {
                         let tp = T::splat(*tp);
-                        self.sums[5].add_held_nonneg(tp, *tm, self.inv_scale[5], count, held == 1);
+                        let once = held == 1;
+                        self.sums[5].add_held_nonneg_traced(
+                            tp,
+                            *tm,
+                            self.inv_scale[5],
+                            count,
+                            once,
+                        );
                     }
                 } else if thrust_nonneg {
                     for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
@@ -996,7 +1023,15 @@ impl<T: Real> Group<T> {
                 self.n_thrust += held * n_thr;
             }
             if let Some(r) = recording.as_deref_mut() {
-                r.push(k, &cp, &p.thrust, p.clipped);
+                let peaks = [
+                    self.sums[0].max_abs_proto,
+                    self.sums[1].max_abs_proto,
+                    self.sums[2].max_abs_proto,
+                    self.sums[3].max_abs_proto,
+                    self.sums[4].max_abs_proto,
+                    self.sums[5].max_abs_proto,
+                ];
+                r.push(k, &cp, &p.thrust, p.clipped, &peaks);
             }
             let done = k + 1;
             if traj_recording {
@@ -1143,13 +1178,15 @@ impl<T: Real> Group<T> {
     /// Freezes lane `l`'s outcome now and masks it.
     fn end(&mut self, l: usize, status: Status, message: Option<String>, done: u64) {
         self.active[l] = false;
+        // A traced prototype's peaks are the trace's, not accumulated in the sums.
+        let peaks = self.trace.as_ref().map(|t| t.peaks_after(done));
         self.ended[l] = Some(Ended {
             status,
             message,
             done,
             metrics: core::array::from_fn(|c| {
                 let n = if c == 5 { self.n_thrust } else { self.n };
-                self.sums[c].finish(l, n, self.inv_scale[c].lane(l))
+                self.sums[c].finish(l, n, self.inv_scale[c].lane(l), peaks.map(|p| p[c]))
             }),
             clipped: [
                 match &self.trace {
