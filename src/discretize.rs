@@ -216,24 +216,23 @@ impl StepMap<f64> {
         }
         for blk in 0..NQ {
             let rows = [blk, blk + NQ];
-            let mut m = SMatrix::<f64, 5, 5>::zeros();
-            for (i, &r) in rows.iter().enumerate() {
-                for (j, &c) in rows.iter().enumerate() {
-                    m[(i, j)] = a[(r, c)] * h_s;
-                }
-                for k in 0..NW {
-                    m[(i, 2 + k)] = b[(r, k)] * h_s;
-                }
-            }
-            let (q, v) = (blk, blk + NQ);
-            let input = core::array::from_fn(|k| b[(v, k)]);
+            let [q, v] = rows;
             let oscillator = a[(q, q)] == 0.0
                 && a[(q, v)] == 1.0
                 && a[(v, v)] == 0.0
                 && (0..NW).all(|k| b[(q, k)] == 0.0);
             let e = if oscillator {
-                oscillator_zoh(a[(v, q)], input, h_s)
+                oscillator_zoh(a[(v, q)], core::array::from_fn(|k| b[(v, k)]), h_s)
             } else {
+                let mut m = SMatrix::<f64, 5, 5>::zeros();
+                for (i, &r) in rows.iter().enumerate() {
+                    for (j, &c) in rows.iter().enumerate() {
+                        m[(i, j)] = a[(r, c)] * h_s;
+                    }
+                    for k in 0..NW {
+                        m[(i, 2 + k)] = b[(r, k)] * h_s;
+                    }
+                }
                 m.exp()
             };
             for (i, &r) in rows.iter().enumerate() {

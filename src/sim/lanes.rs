@@ -1023,15 +1023,7 @@ impl<T: Real> Group<T> {
                 self.n_thrust += held * n_thr;
             }
             if let Some(r) = recording.as_deref_mut() {
-                let peaks = [
-                    self.sums[0].max_abs_proto,
-                    self.sums[1].max_abs_proto,
-                    self.sums[2].max_abs_proto,
-                    self.sums[3].max_abs_proto,
-                    self.sums[4].max_abs_proto,
-                    self.sums[5].max_abs_proto,
-                ];
-                r.push(k, &cp, &p.thrust, p.clipped, &peaks);
+                r.push(k, &cp, &p.thrust, p.clipped);
             }
             let done = k + 1;
             if traj_recording {

@@ -22,9 +22,8 @@ use std::cell::RefCell;
 use std::collections::VecDeque;
 use std::rc::Rc;
 
-/// Longest prototype traced (plant updates): 2.6 MB of coordinates and as much of their
-/// running peaks. Longer runs step their prototype as usual, so that a thread's traces
-/// stay within about 22 MB.
+/// Longest prototype traced (plant updates): 2.6 MB of coordinates. Longer runs step
+/// their prototype as usual, so that a thread's traces stay within about 11 MB.
 pub(crate) const MAX_TRACE_STEPS: u64 = 1 << 16;
 
 /// Traces a thread keeps.
@@ -49,11 +48,8 @@ pub(crate) struct PrototypeTrace {
     thrust_n: Vec<f64>,
     /// Saturation hits summed over control instants 0 … c.
     clipped: Vec<f64>,
-    /// The running peaks max |c'| of (x, y, φ, x1, x2) after each plant update k, as the
-    /// metric sums hold them.
-    coord_peak: Vec<[f64; 5]>,
-    /// The running peak of the thrusts over control instants 0 … c.
-    thrust_peak: Vec<f64>,
+    /// max |c'| of (x, y, φ, x1, x2) and max T' over the updates recorded so far.
+    peaks: [f64; 6],
     /// False once the prototype failed a health check while recorded.
     healthy: bool,
 }
@@ -70,8 +66,7 @@ impl PrototypeTrace {
             coords: Vec::with_capacity(steps as usize),
             thrust_n: Vec::with_capacity(instants * thrusters),
             clipped: Vec::with_capacity(instants),
-            coord_peak: Vec::with_capacity(steps as usize),
-            thrust_peak: Vec::with_capacity(instants),
+            peaks: [0.0; 6],
             healthy: true,
         }
     }
@@ -98,49 +93,55 @@ impl PrototypeTrace {
         }
     }
 
-    /// The prototype's running peaks after `done` plant updates, channels (x, y, φ, x1, x2,
-    /// thrust): what a group stepping this prototype would hold in its metric sums then.
-    /// Each is a maximum of the same values in another order, and a running maximum that
-    /// starts at +0 takes the same bits in any order (the values are finite, and only ±0
-    /// compare equal with different bits, which never displace the starting +0).
+    /// The prototype's peaks after `done` plant updates, channels (x, y, φ, x1, x2,
+    /// thrust): what a group stepping this prototype would hold in its metric sums then,
+    /// max |c'| over the updates and max T' over the control instants among them (thrusts
+    /// without noise are ≥ 0). The sums take the same maxima in another order, with the
+    /// held thrusts repeated, and a running maximum that starts at +0 has the same bits in
+    /// any order: the values are finite, and only ±0 compare equal with different bits,
+    /// which never displace the starting +0.
+    ///
+    /// A whole run's peaks are kept as it is recorded; a lane that ended early (its model
+    /// failed) scans the updates it ran.
     pub(crate) fn peaks_after(&self, done: u64) -> [f64; 6] {
-        match done {
-            0 => [0.0; 6],
-            d => {
-                let c = &self.coord_peak[(d - 1) as usize];
-                let t = self.thrust_peak[((d - 1) / self.steps_per_control) as usize];
-                [c[0], c[1], c[2], c[3], c[4], t]
-            }
+        if done == self.steps {
+            return self.peaks;
+        }
+        let mut p = [0.0; 6];
+        for c in &self.coords[..done as usize] {
+            Self::add_coords(&mut p, c);
+        }
+        let instants = done.div_ceil(self.steps_per_control) as usize;
+        for t in &self.thrust_n[..instants * self.thrusters] {
+            p[5] = p[5].max_acc(*t);
+        }
+        p
+    }
+
+    /// max |c| per coordinate into `p`, as the metric sums take it.
+    fn add_coords(p: &mut [f64; 6], c: &[f64; 5]) {
+        for (p, v) in p.iter_mut().zip(c) {
+            *p = p.max_acc(v.abs());
         }
     }
 
-    /// Records lane 0 of update `k`'s coordinates and running peaks, and of `thrust_n`,
-    /// the running saturation count and the thrust peak when `k` is a control instant
-    /// (they are ignored otherwise). `peaks` are the group's running max |c'| per channel
-    /// after update `k`.
+    /// Records lane 0 of update `k`'s coordinates, and of `thrust_n` and the running
+    /// saturation count when `k` is a control instant (they are ignored otherwise).
     #[inline(always)]
-    pub(crate) fn push<T: Real>(
-        &mut self,
-        k: u64,
-        coords: &[T; 5],
-        thrust_n: &[T],
-        clipped: T,
-        peaks: &[T; 6],
-    ) {
+    pub(crate) fn push<T: Real>(&mut self, k: u64, coords: &[T; 5], thrust_n: &[T], clipped: T) {
         let mut c = [0.0; 5];
-        let mut p = [0.0; 5];
-        for ((c, p), (v, q)) in c.iter_mut().zip(&mut p).zip(coords.iter().zip(peaks)) {
+        for (c, v) in c.iter_mut().zip(coords) {
             *c = v.lane(0);
-            *p = q.lane(0);
         }
+        Self::add_coords(&mut self.peaks, &c);
         self.coords.push(c);
-        self.coord_peak.push(p);
         if k % self.steps_per_control == 0 {
             for t in thrust_n {
-                self.thrust_n.push(t.lane(0));
+                let t = t.lane(0);
+                self.peaks[5] = self.peaks[5].max_acc(t);
+                self.thrust_n.push(t);
             }
             self.clipped.push(clipped.lane(0));
-            self.thrust_peak.push(peaks[5].lane(0));
         }
     }
 
@@ -231,14 +232,7 @@ mod tests {
         for k in 0..7u64 {
             let c = [k as f64, 0.0, 0.0, 0.0, -(k as f64)];
             let instant = (k / 3) as f64;
-            let peaks = [k as f64, 0.0, 0.0, 0.0, k as f64, 10.0 + instant];
-            t.push(
-                k,
-                &c,
-                &[instant, 10.0 + instant],
-                2.0 * instant + 1.0,
-                &peaks,
-            );
+            t.push(k, &c, &[instant, 10.0 + instant], 2.0 * instant + 1.0);
         }
         assert!(t.is_complete());
         assert_eq!(t.coords(4)[0], 4.0);
@@ -251,7 +245,8 @@ mod tests {
         assert_eq!(t.clipped_after(3), 1.0);
         assert_eq!(t.clipped_after(4), 3.0);
         assert_eq!(t.clipped_after(7), 5.0);
-        // Peaks: the coordinates' after the last update, the thrusts' after its instant.
+        // Peaks: the coordinates' up to the last update, the thrusts' up to its instant;
+        // the whole run's kept as recorded, the others scanned.
         assert_eq!(t.peaks_after(0), [0.0; 6]);
         assert_eq!(t.peaks_after(3), [2.0, 0.0, 0.0, 0.0, 2.0, 10.0]);
         assert_eq!(t.peaks_after(4), [3.0, 0.0, 0.0, 0.0, 3.0, 11.0]);
@@ -269,7 +264,7 @@ mod tests {
         let Plan::Record(k, mut t) = plan(key.clone(), 2, 1, 1) else {
             panic!("the second group records");
         };
-        t.push(0, &[1.0; 5], &[0.5], 0.0, &[0.0; 6]);
+        t.push(0, &[1.0; 5], &[0.5], 0.0);
         keep(k, t);
         assert!(
             matches!(plan(key.clone(), 2, 1, 1), Plan::Step),
@@ -278,8 +273,8 @@ mod tests {
         let Plan::Record(k, mut t) = plan(key.clone(), 2, 1, 1) else {
             panic!("the key's next group records again");
         };
-        t.push(0, &[1.0; 5], &[0.5], 0.0, &[0.0; 6]);
-        t.push(1, &[2.0; 5], &[0.25], 1.0, &[0.0; 6]);
+        t.push(0, &[1.0; 5], &[0.5], 0.0);
+        t.push(1, &[2.0; 5], &[0.25], 1.0);
         keep(k, t);
         let Plan::Replay(t) = plan(key, 2, 1, 1) else {
             panic!("a kept trace is replayed");
