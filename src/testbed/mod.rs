@@ -40,6 +40,29 @@ pub(crate) mod lagrangian;
 mod linear;
 mod trig;
 
+/// Which ground model a run simulates: the ideal scaled plant the laws describe, or the
+/// physical testbed (air-bearing platform and two real pendulums, section 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Fidelity {
+    /// The ideal model: the prototype's equations with every quantity scaled by the laws
+    /// (the default, as in `[testbed]` without `fidelity`).
+    #[default]
+    Ideal,
+    /// The physical testbed, designed per run by eqs. (49)/(50).
+    Physical,
+}
+
+impl Fidelity {
+    /// The name used in configuration (`"ideal"`, `"physical"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Fidelity::Ideal => "ideal",
+            Fidelity::Physical => "physical",
+        }
+    }
+}
+
 pub use design::{DesignError, DesignReport, DesignTarget, PendulumDesign, PendulumGeometry};
 pub use linear::{AccelerationForm, Linearization};
 
