@@ -37,7 +37,11 @@ fn lanes(c: &mut Criterion) {
             Campaign::from_toml(include_str!("../campaigns/testbed.toml"), "testbed.toml").unwrap();
         let all: Vec<PairSetup> = (0..c.len())
             .map(|i| c.setup(&c.run(i)).unwrap())
-            .filter(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
+            .filter(|s| {
+                s.testbed
+                    .as_ref()
+                    .is_some_and(|t| t.fidelity == dfsim::testbed::Fidelity::Physical)
+            })
             .collect();
         let stride = all.len() / 16;
         all.into_iter().step_by(stride).take(16).collect::<Vec<_>>()

@@ -27,7 +27,7 @@ fn testbed(c: &mut Criterion) {
     let tb = setup
         .testbed
         .as_ref()
-        .filter(|t| t.physical)
+        .filter(|t| t.fidelity == dfsim::testbed::Fidelity::Physical)
         .expect("a physical run")
         .testbed
         .clone();

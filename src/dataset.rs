@@ -448,7 +448,7 @@ fn write_run(
     if testbed {
         match &r.testbed {
             Some(t) => row.extend([
-                Cell::Str(if t.physical { "physical" } else { "ideal" }),
+                Cell::Str(t.fidelity.as_str()),
                 Cell::F64(t.mass_ratio),
                 Cell::F64(t.reports[0].stiffness_margin_ppm),
                 Cell::F64(t.reports[1].stiffness_margin_ppm),

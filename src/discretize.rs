@@ -36,7 +36,9 @@ use nalgebra::{DMatrix, SMatrix};
 pub const NW: usize = 3;
 
 /// How the plant is advanced between samples.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Integrator {
     /// Classical RK4 at the scenario's step, folded into one linear map per parameter set;

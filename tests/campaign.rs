@@ -898,3 +898,168 @@ fn a_bad_compare_rule_is_located() {
     assert_eq!(e.line, line, "{e}");
     assert!(e.message.contains("abs"), "{e}");
 }
+
+const TESTBED: &str = include_str!("../campaigns/testbed.toml");
+
+/// The testbed campaign with its `[[axis]]` tables replaced by `tail`.
+fn testbed_with(tail: &str) -> String {
+    format!("{}{tail}", &TESTBED[..TESTBED.find("[[axis]]").unwrap()])
+}
+
+/// `[[grid]]` with one axis over `param`, its values written as TOML.
+fn grid_over(param: &str, values: &[String]) -> String {
+    format!(
+        "[[grid]]\n[[grid.axis]]\nparam = \"{param}\"\nvalues = [{}]\n\n",
+        values.join(", ")
+    )
+}
+
+/// A value as TOML: a float keeps its point, a word its quotes.
+fn toml_value(v: &Value) -> String {
+    match v {
+        Value::Num(x) => format!("{x:?}"),
+        Value::Word(w) => format!("\"{w}\""),
+    }
+}
+
+/// Every axis value a run shows is the value the run has, never NaN where the run has
+/// one, on every run of every grid.
+fn assert_axes_show_the_run(c: &Campaign) {
+    for id in 0..c.len() {
+        let run = c.run(id);
+        let p = c.params(&run);
+        for (axis, shown) in c.axes().iter().zip(&run.values) {
+            if let Some(actual) = p.get(&axis.param) {
+                assert_eq!(shown, &actual, "run {id}, axis {}", axis.param);
+            }
+        }
+    }
+}
+
+/// Regression: a `testbed.*` axis that one grid lacks showed NaN on that grid's runs,
+/// although the base defines it.
+#[test]
+fn a_testbed_axis_a_grid_lacks_shows_the_base_value() {
+    let t = testbed_with(&format!(
+        "{}{}",
+        grid_over(
+            "testbed.stiffness_error_ppm",
+            &["0.0".into(), "10.0".into()]
+        ),
+        grid_over("scaling.lambda_t", &["1.0".into(), "0.1".into()])
+    ));
+    let c = ok(&t);
+    let pos = c
+        .axes()
+        .iter()
+        .position(|a| a.param == "testbed.stiffness_error_ppm")
+        .unwrap();
+    assert_eq!(c.len(), 4);
+    for id in 2..4 {
+        assert_eq!(c.run(id).values[pos], Value::Num(0.0), "run {id}");
+    }
+    assert_axes_show_the_run(&c);
+}
+
+/// Regression: `[derived]` refused a `testbed.*` source as having no value.
+#[test]
+fn a_testbed_parameter_is_a_derived_source() {
+    let t = testbed_with(
+        "[derived]\n\"testbed.damping_rot_n_m_s_per_rad\" = { of = \"testbed.pendulum_mass_kg\", times = 0.01 }\n\n[[axis]]\nparam = \"scaling.lambda_t\"\nvalues = [1.0, 0.1]\n",
+    );
+    let c = ok(&t);
+    for id in 0..c.len() {
+        let tb = c.params(&c.run(id)).testbed.expect("a testbed");
+        assert_eq!(tb.damping_rot_n_m_s_per_rad, 0.01 * 0.5, "run {id}");
+    }
+}
+
+mod registry_walk {
+    use super::*;
+    use dfsim::campaign::registry::{self, Kind, PARAMS, ParamDef};
+    use proptest::prelude::*;
+
+    /// A value `d` may take on the testbed base: its own, or for one the base leaves unset,
+    /// the law's (a `model.*` value) or a generous maximum thrust.
+    fn valid_value(base: &dfsim::campaign::Params, d: &ParamDef) -> Value {
+        base.get(d.path).unwrap_or_else(|| match d.path {
+            "thrusters.max_thrust_n" => Value::Num(1.0e3),
+            p => Value::Num(base.law_value(p).expect("an unset path is a model.* value")),
+        })
+    }
+
+    /// A grid over another path, so that `d`'s own grid is not every grid.
+    fn other_grid(d: &ParamDef) -> String {
+        if d.path == "controller.gain_scale" {
+            grid_over("sim.divergence_bound", &["1000.0".into(), "2000.0".into()])
+        } else {
+            grid_over("controller.gain_scale", &["1.0".into(), "2.0".into()])
+        }
+    }
+
+    #[test]
+    fn every_path_is_an_axis_a_set_and_where_real_a_draw() {
+        let base = ok(&testbed_with("")).base().clone();
+        for d in PARAMS {
+            let v = valid_value(&base, d);
+            let axis = testbed_with(&format!(
+                "{}{}",
+                grid_over(d.path, &[toml_value(&v)]),
+                other_grid(d)
+            ));
+            let c = Campaign::from_toml(&axis, "c.toml")
+                .unwrap_or_else(|e| panic!("{} as an axis: {e}", d.path));
+            assert_axes_show_the_run(&c);
+            set_on(&axis, &[(d.path, &v.to_string())])
+                .unwrap_or_else(|e| panic!("{} by --set: {e}", d.path));
+            if !d.is_drawable() {
+                continue;
+            }
+            let Value::Num(x) = v else {
+                panic!("{} is drawable but takes a word", d.path)
+            };
+            let drawn = testbed_with(&format!(
+                "[montecarlo]\nsamples = 2\n[montecarlo.param.\"{}\"]\ndist = \"normal\"\nmean = {x:?}\nstd = {:?}\n\n{}",
+                d.path,
+                1e-9 * x.abs().max(1.0),
+                other_grid(d)
+            ));
+            let c = Campaign::from_toml(&drawn, "c.toml")
+                .unwrap_or_else(|e| panic!("{} as a draw: {e}", d.path));
+            assert_axes_show_the_run(&c);
+        }
+    }
+
+    #[test]
+    fn an_unknown_path_lists_every_registered_one() {
+        let e = err(&testbed_with(&grid_over(
+            "testbed.stiffness",
+            &["1.0".into()],
+        )));
+        for d in PARAMS {
+            assert!(e.message.contains(d.path), "{} missing from: {e}", d.path);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn set_then_get_returns_the_value(
+            i in 0..PARAMS.len(),
+            x in -1.0e6f64..1.0e6,
+            w in 0usize..8,
+        ) {
+            let d = &PARAMS[i];
+            let mut p = ok(&testbed_with("")).base().clone();
+            let v = match d.kind {
+                Kind::Word(words) => Value::Word(words()[w % words().len()].to_string()),
+                Kind::Seed => Value::Num(x.abs().floor()),
+                Kind::Scalar | Kind::Factor => Value::Num(x),
+            };
+            p.set_value(d.path, &v).unwrap();
+            prop_assert_eq!(p.get(d.path), Some(v));
+            prop_assert!(registry::find(d.path).is_some());
+        }
+    }
+}

@@ -168,7 +168,11 @@ fn traced_prototypes_are_bit_identical_to_stepped_ones() {
     let testbed = campaign(include_str!("../campaigns/testbed.toml"));
     let physical: Vec<PairSetup> = (0..testbed.len())
         .map(|id| testbed.setup(&testbed.run(id)).expect("valid"))
-        .filter(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
+        .filter(|s| {
+            s.testbed
+                .as_ref()
+                .is_some_and(|t| t.fidelity == dfsim::testbed::Fidelity::Physical)
+        })
         .take(40)
         .collect();
     assert_eq!(physical.len(), 40);
@@ -365,17 +369,18 @@ fn physical_testbed_lanes_are_bit_identical() {
         .step_by(7)
         .map(|id| c.setup(&c.run(id)).expect("valid"))
         .collect();
-    assert!(
-        setups
-            .iter()
-            .any(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
-    );
+    assert!(setups.iter().any(|s| {
+        s.testbed
+            .as_ref()
+            .is_some_and(|t| t.fidelity == dfsim::testbed::Fidelity::Physical)
+    }));
     check_bit_identity(&setups, Integrator::Rk4);
     // The physical model has no exact map: it runs RK4 whatever the integrator.
-    for s in setups
-        .iter()
-        .filter(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
-    {
+    for s in setups.iter().filter(|s| {
+        s.testbed
+            .as_ref()
+            .is_some_and(|t| t.fidelity == dfsim::testbed::Fidelity::Physical)
+    }) {
         assert_same(
             &run_pair_with(s, Integrator::Rk4),
             &run_pair_with(s, Integrator::Exact),
@@ -397,7 +402,12 @@ fn physical_lanes_match_the_stage_by_stage_reference() {
     let mut checked = 0;
     for id in 0..c.len() {
         let s = c.setup(&c.run(id)).expect("valid");
-        if !s.testbed.as_ref().is_some_and(|t| t.physical) || id % 5 != 0 {
+        if !s
+            .testbed
+            .as_ref()
+            .is_some_and(|t| t.fidelity == dfsim::testbed::Fidelity::Physical)
+            || id % 5 != 0
+        {
             continue;
         }
         let old = dfsim::sim::run_pair_staged(&s);

@@ -3,25 +3,18 @@
 //! can be counted and capped before it is expanded.
 
 use super::Value;
-use super::spec::{AxisSpec, AxisValueSpec, GridModeSpec};
+use super::spec::{AxisSpec, AxisValueSpec};
 use std::ops::Range;
 
-/// How the axes of a grid combine.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How the axes of a grid combine (`[[grid]] mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "lowercase")]
 pub enum GridMode {
-    /// Every combination, first axis slowest (mixed radix).
+    /// Every combination (Cartesian product), first axis slowest (mixed radix).
+    #[default]
     Product,
-    /// The i-th value of every axis together.
+    /// The i-th value of every axis together; all axes have the same length.
     Zip,
-}
-
-impl From<GridModeSpec> for GridMode {
-    fn from(m: GridModeSpec) -> Self {
-        match m {
-            GridModeSpec::Product => GridMode::Product,
-            GridModeSpec::Zip => GridMode::Zip,
-        }
-    }
 }
 
 /// One grid of a campaign: its axes and where its runs sit in the run-id space.

@@ -187,7 +187,7 @@ impl Distribution {
 /// One dispersed parameter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dispersion {
-    /// The parameter path (one of [`super::PATHS`], numeric).
+    /// The parameter path (one of [`super::PARAMS`], drawable).
     pub param: String,
     /// Its distribution.
     pub dist: Distribution,

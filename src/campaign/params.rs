@@ -1,13 +1,17 @@
 //! The flat numeric parameter set of one run, addressable by path.
 //!
-//! Grid axes (and later `--set`) name a scalar by its path, e.g. `scaling.lambda_t`.
-//! The paths mirror the TOML keys. Setting goes through one `match`, so an axis costs a
-//! string compare at expansion, never a re-parse of the file.
+//! Grid axes, `--set`, draws and `[derived]` name a parameter by its path, e.g.
+//! `scaling.lambda_t`; the paths mirror the TOML keys. Each path is declared once, in
+//! [`super::registry`], and reading or writing one is a table look-up, never a re-parse
+//! of the file.
 
 use crate::controller::{PidGains, sensor_inverse};
 use crate::plant::{Plant, TestMass};
 use crate::scaling::Factors;
 use crate::scenario::{Pulse, Scenario};
+use crate::testbed::Fidelity;
+
+use super::registry::{self, Bound, Prototype};
 
 /// Test-mass parameters of the prototype, as declared.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,68 +84,11 @@ pub struct Params {
     pub testbed: Option<TestbedParams>,
 }
 
-impl Params {
-    /// A hash of the parameters a run's prototype can depend on: all but the model's own
-    /// (λ_M, λ_t, the model overrides, the testbed) and the noise. λ_x and λ_x1 are kept,
-    /// since the prototype's thrusters follow λ_x when they are declared on the model, and
-    /// so are λ_M and λ_t when a declared maximum thrust is seen through the laws too.
-    ///
-    /// The engine only schedules runs with equal hashes together (`sim::batch`): whether a
-    /// prototype is shared is decided on its exact bits (`sim::lanes`), so a collision, or
-    /// a hash that separates runs sharing a prototype, costs time and never changes a
-    /// result.
-    pub fn prototype_hash(&self) -> u64 {
-        use std::hash::{Hash, Hasher};
-        let mut h = std::hash::DefaultHasher::new();
-        let mut put = |v: f64| v.to_bits().hash(&mut h);
-        let lambda = if self.thrusters_on_model && self.max_thrust_n.is_some() {
-            &self.lambda[..]
-        } else {
-            &self.lambda[1..3]
-        };
-        lambda.iter().copied().for_each(&mut put);
-        [
-            self.mass_kg,
-            self.inertia_kg_m2,
-            self.period_s,
-            self.gain_scale,
-        ]
-        .into_iter()
-        .for_each(&mut put);
-        for t in &self.tm {
-            [
-                t.mass_kg,
-                t.stiffness_per_s2,
-                t.x_m,
-                t.y_m,
-                t.axis_angle_deg,
-            ]
-            .into_iter()
-            .for_each(&mut put);
-        }
-        self.gains.iter().flatten().copied().for_each(&mut put);
-        self.setpoint.into_iter().for_each(&mut put);
-        self.disturbance.into_iter().for_each(&mut put);
-        [
-            self.max_thrust_n.unwrap_or(f64::NAN),
-            self.disturbance_start_s,
-            self.disturbance_duration_s,
-            self.duration_s,
-            self.step_s,
-            self.divergence_bound,
-        ]
-        .into_iter()
-        .for_each(&mut put);
-        (self.max_thrust_n.is_some(), self.thrusters_on_model).hash(&mut h);
-        h.finish()
-    }
-}
-
 /// The physical testbed's free parameters; k_i, L_i and d_i follow from eqs. (49)/(50).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TestbedParams {
-    /// Simulate the physical model (true) or the ideal one (false).
-    pub physical: bool,
+    /// Simulate the physical model or the ideal one.
+    pub fidelity: Fidelity,
     /// m_i (kg).
     pub pendulum_mass_kg: f64,
     /// e_i (m).
@@ -176,77 +123,6 @@ impl std::fmt::Display for Value {
     }
 }
 
-/// Paths whose values are words, with the words they take.
-pub const WORD_PATHS: &[(&str, &[&str])] = &[
-    ("noise.pairing", &["homologous", "independent"]),
-    ("testbed.fidelity", &["ideal", "physical"]),
-];
-
-/// Every settable path, for error messages and documentation.
-pub const PATHS: &[&str] = &[
-    "scaling.lambda_m",
-    "scaling.lambda_x",
-    "scaling.lambda_x1",
-    "scaling.lambda_t",
-    "prototype.mass_kg",
-    "prototype.inertia_kg_m2",
-    "prototype.test_mass.mass_kg",
-    "prototype.test_mass.stiffness_per_s2",
-    "prototype.test_mass.1.mass_kg",
-    "prototype.test_mass.1.stiffness_per_s2",
-    "prototype.test_mass.1.x_m",
-    "prototype.test_mass.1.y_m",
-    "prototype.test_mass.1.axis_angle_deg",
-    "prototype.test_mass.2.mass_kg",
-    "prototype.test_mass.2.stiffness_per_s2",
-    "prototype.test_mass.2.x_m",
-    "prototype.test_mass.2.y_m",
-    "prototype.test_mass.2.axis_angle_deg",
-    "controller.period_s",
-    "controller.kp_x",
-    "controller.ki_x",
-    "controller.kd_x",
-    "controller.kp_y",
-    "controller.ki_y",
-    "controller.kd_y",
-    "controller.kp_phi",
-    "controller.ki_phi",
-    "controller.kd_phi",
-    "controller.gain_scale",
-    "controller.setpoint_x1_m",
-    "controller.setpoint_x2_m",
-    "controller.setpoint_phi_rad",
-    "thrusters.max_thrust_n",
-    "disturbance.force_x_n",
-    "disturbance.force_y_n",
-    "disturbance.torque_z_n_m",
-    "disturbance.start_s",
-    "disturbance.duration_s",
-    "sim.duration_s",
-    "sim.step_s",
-    "sim.divergence_bound",
-    "model.period_s",
-    "model.kp_x",
-    "model.ki_x",
-    "model.kd_x",
-    "model.kp_y",
-    "model.ki_y",
-    "model.kd_y",
-    "model.kp_phi",
-    "model.ki_phi",
-    "model.kd_phi",
-    "noise.seed",
-    "noise.pairing",
-    "testbed.fidelity",
-    "testbed.pendulum_mass_kg",
-    "testbed.com_distance_m",
-    "testbed.bar_length_m",
-    "testbed.gravity_m_per_s2",
-    "testbed.stiffness_error_ppm",
-    "testbed.damping_n_s_per_m",
-    "testbed.damping_rot_n_m_s_per_rad",
-];
-
 /// A parameter value that cannot make a scenario.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{path}: {message}")]
@@ -268,130 +144,52 @@ impl Params {
     /// Sets `path` to `value`, or says why it cannot be: an unknown path, a word for a
     /// numeric path or the reverse, or a seed that is not a whole number.
     pub fn set_value(&mut self, path: &str, value: &Value) -> Result<(), String> {
-        if path.starts_with("testbed.") && self.testbed.is_none() {
-            return Err(format!("{path} needs a [testbed] table in the campaign"));
-        }
-        match (path, value) {
-            ("testbed.fidelity", Value::Word(w)) => {
-                let t = self.testbed.as_mut().expect("checked above");
-                t.physical = match w.as_str() {
-                    "ideal" => false,
-                    "physical" => true,
-                    _ => {
-                        return Err(format!(
-                            "testbed.fidelity is 'ideal' or 'physical', not '{w}'"
-                        ));
-                    }
-                };
-                Ok(())
-            }
-            ("noise.pairing", Value::Word(w)) => {
-                self.noise_pairing = match w.as_str() {
-                    "homologous" => crate::noise::Pairing::Homologous,
-                    "independent" => crate::noise::Pairing::Independent,
-                    _ => {
-                        return Err(format!(
-                            "noise.pairing is 'homologous' or 'independent', not '{w}'"
-                        ));
-                    }
-                };
-                Ok(())
-            }
-            ("noise.seed", Value::Num(v)) => {
-                if !(v.fract() == 0.0 && *v >= 0.0 && *v < 2f64.powi(53)) {
-                    return Err(format!("noise.seed must be a whole number ≥ 0, got {v}"));
-                }
-                self.noise_seed = *v as u64;
-                Ok(())
-            }
-            (p, Value::Word(w)) => match WORD_PATHS.iter().find(|(wp, _)| *wp == p) {
-                Some(_) => Err(format!("{p} takes a word, not '{w}'")),
-                None if PATHS.contains(&p) => {
-                    Err(format!("{p} takes a number, not the word '{w}'"))
-                }
-                None => Err(format!(
-                    "unknown parameter path '{p}'; expected one of: {}",
-                    PATHS.join(", ")
-                )),
-            },
-            ("testbed.fidelity", Value::Num(v)) => Err(format!(
-                "testbed.fidelity takes a word (ideal, physical), not {v}"
-            )),
-            ("noise.pairing", Value::Num(v)) => Err(format!(
-                "noise.pairing takes a word (homologous, independent), not {v}"
-            )),
-            (p, Value::Num(v)) => {
-                if self.set(p, *v) {
-                    Ok(())
-                } else {
-                    Err(format!(
-                        "unknown parameter path '{p}'; expected one of: {}",
-                        PATHS.join(", ")
-                    ))
-                }
-            }
-        }
+        let def = registry::find(path).ok_or_else(|| registry::unknown_path(path))?;
+        (def.set)(self, value)
     }
 
     /// The value at `path`: `None` for an unknown path, or for one the base leaves unset
-    /// (a `model.*` value that follows the laws, no `thrusters.max_thrust_n`).
+    /// (a `model.*` value that follows the laws, no `thrusters.max_thrust_n`, a
+    /// `testbed.*` value without `[testbed]`).
     pub fn get(&self, path: &str) -> Option<Value> {
-        let tm = |t: &TmParams, field: &str| match field {
-            "mass_kg" => Some(t.mass_kg),
-            "stiffness_per_s2" => Some(t.stiffness_per_s2),
-            "x_m" => Some(t.x_m),
-            "y_m" => Some(t.y_m),
-            "axis_angle_deg" => Some(t.axis_angle_deg),
-            _ => None,
-        };
-        let (head, rest) = path.split_once('.').unwrap_or((path, ""));
-        let v = match (head, rest) {
-            ("noise", "pairing") => {
-                return Some(Value::Word(
-                    match self.noise_pairing {
-                        crate::noise::Pairing::Homologous => "homologous",
-                        crate::noise::Pairing::Independent => "independent",
-                    }
-                    .into(),
-                ));
-            }
-            ("noise", "seed") => Some(self.noise_seed as f64),
-            ("scaling", "lambda_m") => Some(self.lambda[0]),
-            ("scaling", "lambda_x") => Some(self.lambda[1]),
-            ("scaling", "lambda_x1") => Some(self.lambda[2]),
-            ("scaling", "lambda_t") => Some(self.lambda[3]),
-            ("prototype", "mass_kg") => Some(self.mass_kg),
-            ("prototype", "inertia_kg_m2") => Some(self.inertia_kg_m2),
-            ("prototype", r) if r.starts_with("test_mass.") => {
-                let r = &r["test_mass.".len()..];
-                match r.split_once('.') {
-                    Some(("1", f)) => tm(&self.tm[0], f),
-                    Some(("2", f)) => tm(&self.tm[1], f),
-                    // Both masses: the first one's value stands for the pair.
-                    None if r == "mass_kg" || r == "stiffness_per_s2" => tm(&self.tm[0], r),
-                    _ => None,
+        registry::find(path).and_then(|d| (d.get)(self))
+    }
+
+    /// Sets the scalar at `path`; false if no such numeric path exists here.
+    pub fn set(&mut self, path: &str, v: f64) -> bool {
+        self.set_value(path, &Value::Num(v)).is_ok()
+    }
+
+    /// A hash of the parameters a run's prototype can depend on: those the registry marks
+    /// [`Prototype::Yes`], and [`Prototype::ViaModelThrust`] ones (λ_M, λ_t) when a
+    /// declared maximum thrust on the model side reaches the prototype through λ_F. The
+    /// model's own values, the testbed and the noise are left out: a noisy prototype is
+    /// never traced (`sim::batch`).
+    ///
+    /// The engine only schedules runs with equal hashes together (`sim::batch`): whether a
+    /// prototype is shared is decided on its exact bits (`sim::lanes`), so a collision, or
+    /// a hash that separates runs sharing a prototype, costs time and never changes a
+    /// result.
+    pub fn prototype_hash(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::hash::DefaultHasher::new();
+        let via_thrust = self.thrusters_on_model && self.max_thrust_n.is_some();
+        for d in registry::PARAMS {
+            let hashed = match d.prototype {
+                Prototype::Yes => true,
+                Prototype::ViaModelThrust => via_thrust,
+                Prototype::No => false,
+            };
+            if hashed {
+                match (d.get)(self) {
+                    Some(Value::Num(v)) => v.to_bits().hash(&mut h),
+                    Some(Value::Word(w)) => w.hash(&mut h),
+                    None => f64::NAN.to_bits().hash(&mut h),
                 }
             }
-            ("controller", "period_s") => Some(self.period_s),
-            ("controller", "gain_scale") => Some(self.gain_scale),
-            ("controller", "setpoint_x1_m") => Some(self.setpoint[0]),
-            ("controller", "setpoint_x2_m") => Some(self.setpoint[1]),
-            ("controller", "setpoint_phi_rad") => Some(self.setpoint[2]),
-            ("controller", g) => gain_index(g).map(|(k, a)| self.gains[k][a]),
-            ("thrusters", "max_thrust_n") => self.max_thrust_n,
-            ("disturbance", "force_x_n") => Some(self.disturbance[0]),
-            ("disturbance", "force_y_n") => Some(self.disturbance[1]),
-            ("disturbance", "torque_z_n_m") => Some(self.disturbance[2]),
-            ("disturbance", "start_s") => Some(self.disturbance_start_s),
-            ("disturbance", "duration_s") => Some(self.disturbance_duration_s),
-            ("sim", "duration_s") => Some(self.duration_s),
-            ("sim", "step_s") => Some(self.step_s),
-            ("sim", "divergence_bound") => Some(self.divergence_bound),
-            ("model", "period_s") => self.model.period_s,
-            ("model", g) => gain_index(g).and_then(|(k, a)| self.model.gains[k][a]),
-            _ => None,
-        };
-        v.map(Value::Num)
+        }
+        (self.max_thrust_n.is_some(), self.thrusters_on_model).hash(&mut h);
+        h.finish()
     }
 
     /// The value the scaling laws give the `model.*` parameter at `path` (a gain or the
@@ -414,81 +212,6 @@ impl Params {
         })
     }
 
-    /// Sets the scalar at `path`; false if no such path exists.
-    pub fn set(&mut self, path: &str, v: f64) -> bool {
-        let tm_field = |tm: &mut TmParams, field: &str, v: f64| -> bool {
-            match field {
-                "mass_kg" => tm.mass_kg = v,
-                "stiffness_per_s2" => tm.stiffness_per_s2 = v,
-                "x_m" => tm.x_m = v,
-                "y_m" => tm.y_m = v,
-                "axis_angle_deg" => tm.axis_angle_deg = v,
-                _ => return false,
-            }
-            true
-        };
-        let (head, rest) = path.split_once('.').unwrap_or((path, ""));
-        match (head, rest) {
-            ("scaling", "lambda_m") => self.lambda[0] = v,
-            ("scaling", "lambda_x") => self.lambda[1] = v,
-            ("scaling", "lambda_x1") => self.lambda[2] = v,
-            ("scaling", "lambda_t") => self.lambda[3] = v,
-            ("prototype", "mass_kg") => self.mass_kg = v,
-            ("prototype", "inertia_kg_m2") => self.inertia_kg_m2 = v,
-            ("prototype", r) if r.starts_with("test_mass.") => {
-                let r = &r["test_mass.".len()..];
-                return match r.split_once('.') {
-                    Some(("1", f)) => tm_field(&mut self.tm[0], f, v),
-                    Some(("2", f)) => tm_field(&mut self.tm[1], f, v),
-                    None if r == "mass_kg" || r == "stiffness_per_s2" => {
-                        tm_field(&mut self.tm[0], r, v) && tm_field(&mut self.tm[1], r, v)
-                    }
-                    _ => false,
-                };
-            }
-            ("controller", "period_s") => self.period_s = v,
-            ("controller", "gain_scale") => self.gain_scale = v,
-            ("controller", "setpoint_x1_m") => self.setpoint[0] = v,
-            ("controller", "setpoint_x2_m") => self.setpoint[1] = v,
-            ("controller", "setpoint_phi_rad") => self.setpoint[2] = v,
-            ("controller", g) => match gain_index(g) {
-                Some((k, a)) => self.gains[k][a] = v,
-                None => return false,
-            },
-            ("thrusters", "max_thrust_n") => self.max_thrust_n = Some(v),
-            ("disturbance", "force_x_n") => self.disturbance[0] = v,
-            ("disturbance", "force_y_n") => self.disturbance[1] = v,
-            ("disturbance", "torque_z_n_m") => self.disturbance[2] = v,
-            ("disturbance", "start_s") => self.disturbance_start_s = v,
-            ("disturbance", "duration_s") => self.disturbance_duration_s = v,
-            ("sim", "duration_s") => self.duration_s = v,
-            ("sim", "step_s") => self.step_s = v,
-            ("sim", "divergence_bound") => self.divergence_bound = v,
-            ("model", "period_s") => self.model.period_s = Some(v),
-            ("model", g) => match gain_index(g) {
-                Some((k, a)) => self.model.gains[k][a] = Some(v),
-                None => return false,
-            },
-            ("testbed", f) => {
-                let Some(t) = self.testbed.as_mut() else {
-                    return false;
-                };
-                match f {
-                    "pendulum_mass_kg" => t.pendulum_mass_kg = v,
-                    "com_distance_m" => t.com_distance_m = v,
-                    "bar_length_m" => t.bar_length_m = v,
-                    "gravity_m_per_s2" => t.gravity_m_per_s2 = v,
-                    "stiffness_error_ppm" => t.stiffness_error_ppm = v,
-                    "damping_n_s_per_m" => t.damping_n_s_per_m = v,
-                    "damping_rot_n_m_s_per_rad" => t.damping_rot_n_m_s_per_rad = v,
-                    _ => return false,
-                }
-            }
-            _ => return false,
-        }
-        true
-    }
-
     /// The basic factors, checked.
     pub fn factors(&self) -> Result<Factors, ParamError> {
         let [m, x, x1, t] = self.lambda;
@@ -508,84 +231,35 @@ impl Params {
     /// The model is the prototype scaled by the laws, then the explicit `[model]` values.
     pub fn scenarios(&self) -> Result<(Scenario, Scenario, Factors), ParamError> {
         let f = self.factors()?;
-        let err = |path: &'static str, message: String| ParamError { path, message };
-        let positive = |path: &'static str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(err(path, format!("must be finite and > 0, got {v}")))
-            }
-        };
-        let finite = |path: &'static str, v: f64| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err(err(path, format!("must be finite, got {v}")))
-            }
-        };
-        positive("prototype.mass_kg", self.mass_kg)?;
-        positive("prototype.inertia_kg_m2", self.inertia_kg_m2)?;
-        const TM: [[&str; 5]; 2] = [
-            [
-                "prototype.test_mass.1.mass_kg",
-                "prototype.test_mass.1.stiffness_per_s2",
-                "prototype.test_mass.1.x_m",
-                "prototype.test_mass.1.y_m",
-                "prototype.test_mass.1.axis_angle_deg",
-            ],
-            [
-                "prototype.test_mass.2.mass_kg",
-                "prototype.test_mass.2.stiffness_per_s2",
-                "prototype.test_mass.2.x_m",
-                "prototype.test_mass.2.y_m",
-                "prototype.test_mass.2.axis_angle_deg",
-            ],
-        ];
-        for (t, p) in self.tm.iter().zip(TM) {
-            positive(p[0], t.mass_kg)?;
-            finite(p[1], t.stiffness_per_s2)?;
-            finite(p[2], t.x_m)?;
-            finite(p[3], t.y_m)?;
-            finite(p[4], t.axis_angle_deg)?;
-        }
-        positive("controller.gain_scale", self.gain_scale)?;
-        for (k, names) in [
-            ["controller.kp_x", "controller.kp_y", "controller.kp_phi"],
-            ["controller.ki_x", "controller.ki_y", "controller.ki_phi"],
-            ["controller.kd_x", "controller.kd_y", "controller.kd_phi"],
-        ]
-        .iter()
-        .enumerate()
-        {
-            for (a, name) in names.iter().enumerate() {
-                finite(name, self.gains[k][a])?;
-            }
-        }
-        for (i, name) in [
-            "controller.setpoint_x1_m",
-            "controller.setpoint_x2_m",
-            "controller.setpoint_phi_rad",
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            finite(name, self.setpoint[i])?;
-        }
-        if let Some(t) = self.max_thrust_n {
-            positive("thrusters.max_thrust_n", t)?;
-        }
-        for (i, name) in [
-            "disturbance.force_x_n",
-            "disturbance.force_y_n",
-            "disturbance.torque_z_n_m",
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            finite(name, self.disturbance[i])?;
-        }
-        positive("sim.divergence_bound", self.divergence_bound)?;
+        self.check_bounds()?;
+        let prototype = self.prototype(&f)?;
+        let model = self.model(&prototype, &f)?;
+        Ok((prototype, model, f))
+    }
 
+    /// Checks every value against its registered [`Bound`], in registry order.
+    fn check_bounds(&self) -> Result<(), ParamError> {
+        for d in registry::PARAMS {
+            let Some(Value::Num(v)) = (d.get)(self) else {
+                continue;
+            };
+            let message = match d.bound {
+                Bound::Positive if !(v.is_finite() && v > 0.0) => {
+                    format!("must be finite and > 0, got {v}")
+                }
+                Bound::Finite if !v.is_finite() => format!("must be finite, got {v}"),
+                _ => continue,
+            };
+            return Err(ParamError {
+                path: d.path,
+                message,
+            });
+        }
+        Ok(())
+    }
+
+    /// The prototype scenario (its values already bounded), its sensors and timing checked.
+    fn prototype(&self, f: &Factors) -> Result<Scenario, ParamError> {
         let test_mass = |t: &TmParams| {
             let a = t.axis_angle_deg.to_radians();
             TestMass {
@@ -602,8 +276,10 @@ impl Params {
             inertia_kg_m2: self.inertia_kg_m2,
             test_masses: [test_mass(&self.tm[0]), test_mass(&self.tm[1])],
         };
-        sensor_inverse(&plant.test_masses)
-            .map_err(|e| err("prototype.test_mass.2.axis_angle_deg", e.to_string()))?;
+        sensor_inverse(&plant.test_masses).map_err(|e| ParamError {
+            path: "prototype.test_mass.2.axis_angle_deg",
+            message: e.to_string(),
+        })?;
         let g = self.gain_scale;
         let prototype = Scenario {
             plant,
@@ -644,10 +320,21 @@ impl Params {
                     _ => "disturbance.duration_s",
                 },
             };
-            err(path, e.to_string())
+            ParamError {
+                path,
+                message: e.to_string(),
+            }
         })?;
+        Ok(prototype)
+    }
 
-        let mut model = prototype.scaled(&f);
+    /// The model: the prototype scaled by the laws, then the explicit `[model]` values.
+    fn model(&self, prototype: &Scenario, f: &Factors) -> Result<Scenario, ParamError> {
+        let err = |message: String| ParamError {
+            path: "model.period_s",
+            message,
+        };
+        let mut model = prototype.scaled(f);
         let o = &self.model;
         if o.unscaled_gains {
             model.gains = prototype.gains;
@@ -667,21 +354,22 @@ impl Params {
             }
         }
         if let Some(p) = o.period_s {
-            positive("model.period_s", p)?;
+            if !(p.is_finite() && p > 0.0) {
+                return Err(err(format!("must be finite and > 0, got {p}")));
+            }
             model.control_period_s = p;
         }
-        model
-            .timing()
-            .map_err(|e| err("model.period_s", e.to_string()))?;
-        Ok((prototype, model, f))
+        model.timing().map_err(|e| err(e.to_string()))?;
+        Ok(model)
     }
 }
 
 /// The designed physical testbed of one run, and how well it meets the design conditions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TestbedSetup {
-    /// Simulate it (true) or only report its design (false: the run uses the ideal model).
-    pub physical: bool,
+    /// Simulate it ([`Fidelity::Physical`]) or only report its design (the run uses the
+    /// ideal model).
+    pub fidelity: Fidelity,
     /// Platform and pendulums, model units.
     pub testbed: crate::testbed::PhysicalTestbed,
     /// Eqs. (49)/(50) per pendulum, after the stiffness error.
@@ -758,7 +446,7 @@ impl Params {
         let reports = [0, 1]
             .map(|i| DesignReport::of(&pendulums[i], &targets[i], factors, t.gravity_m_per_s2));
         Ok(Some(TestbedSetup {
-            physical: t.physical,
+            fidelity: t.fidelity,
             testbed,
             reports,
             mass_ratio: t.pendulum_mass_kg / platform.mass_kg,

@@ -272,8 +272,8 @@ pub struct SimSpec {
     /// (zero-order-hold discretisation over each control period, metrics at the control
     /// instants; the ideal model only).
     #[serde(default)]
-    #[schemars(with = "Option<String>")]
-    pub integrator: Option<Spanned<String>>,
+    #[schemars(schema_with = "integrator_schema")]
+    pub integrator: Option<Spanned<crate::discretize::Integrator>>,
 }
 
 /// `[model]`: explicit model-side values. Each one breaks the similarity the laws would
@@ -355,16 +355,20 @@ pub struct NoiseTableSpec {
     pub seed: u64,
     /// Every thruster's force noise (N/√Hz), each thruster its own stream.
     #[serde(default)]
-    pub thrust: Option<crate::noise::NoiseSpec>,
+    #[schemars(with = "Option<crate::noise::NoiseSpec>")]
+    pub thrust: Option<Spanned<crate::noise::NoiseSpec>>,
     /// The x1 sensor noise (m/√Hz).
     #[serde(default)]
-    pub x1: Option<crate::noise::NoiseSpec>,
+    #[schemars(with = "Option<crate::noise::NoiseSpec>")]
+    pub x1: Option<Spanned<crate::noise::NoiseSpec>>,
     /// The x2 sensor noise (m/√Hz).
     #[serde(default)]
-    pub x2: Option<crate::noise::NoiseSpec>,
+    #[schemars(with = "Option<crate::noise::NoiseSpec>")]
+    pub x2: Option<Spanned<crate::noise::NoiseSpec>>,
     /// The φ sensor noise (rad/√Hz).
     #[serde(default)]
-    pub phi: Option<crate::noise::NoiseSpec>,
+    #[schemars(with = "Option<crate::noise::NoiseSpec>")]
+    pub phi: Option<Spanned<crate::noise::NoiseSpec>>,
     /// Prototype frequency bands `[lo, hi]` (Hz) over which the ASD ratio is averaged.
     #[serde(default)]
     #[schemars(with = "Option<Vec<[f64; 2]>>")]
@@ -383,8 +387,8 @@ pub struct TestbedSpec {
     /// `ideal` (eqs. 14/16, default) or `physical` (the Lagrangian model); a word axis as
     /// `testbed.fidelity`.
     #[serde(default)]
-    #[schemars(with = "Option<String>")]
-    pub fidelity: Option<Spanned<String>>,
+    #[schemars(schema_with = "fidelity_schema")]
+    pub fidelity: Option<Spanned<crate::testbed::Fidelity>>,
     /// m_i, each pendulum's mass (kg).
     #[schemars(with = "f64")]
     pub pendulum_mass_kg: Spanned<f64>,
@@ -473,24 +477,13 @@ pub struct SpaceSpec {
     pub num: u64,
 }
 
-/// How the axes of one grid combine.
-#[derive(Debug, Deserialize, JsonSchema, Clone, Copy, PartialEq, Eq, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum GridModeSpec {
-    /// Every combination (Cartesian product), first axis slowest.
-    #[default]
-    Product,
-    /// The i-th value of every axis together; all axes have the same length.
-    Zip,
-}
-
 /// `[[grid]]`: one grid of axes.
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GridSpec {
     /// `product` (default) or `zip`.
     #[serde(default)]
-    pub mode: GridModeSpec,
+    pub mode: super::GridMode,
     /// `[[grid.axis]]`: the grid's axes, at least one.
     #[serde(default)]
     pub axis: Vec<AxisSpec>,
@@ -576,8 +569,91 @@ pub enum DistSpec {
     },
 }
 
+/// The schema of an optional word: one of the serde names of `T`'s variants.
+fn word_schema<T: serde::de::DeserializeOwned>() -> schemars::Schema {
+    let mut words: Vec<serde_json::Value> = super::registry::words_of::<T>()
+        .iter()
+        .map(|w| (*w).into())
+        .collect();
+    words.push(serde_json::Value::Null);
+    schemars::json_schema!({ "type": ["string", "null"], "enum": words })
+}
+
+fn integrator_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+    word_schema::<crate::discretize::Integrator>()
+}
+
+fn fidelity_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+    word_schema::<crate::testbed::Fidelity>()
+}
+
+/// The schema definition and key of a registered parameter the file gives, if it does.
+fn schema_place(d: &super::registry::ParamDef) -> Option<(&'static str, &'static str)> {
+    use super::registry::Kind;
+    if d.spec.is_none() && !matches!(d.kind, Kind::Seed | Kind::Word(_)) {
+        return None;
+    }
+    let (table, key) = d.path.rsplit_once('.')?;
+    let def = match table {
+        "scaling" => "ScalingSpec",
+        "prototype" => "PrototypeSpec",
+        "prototype.test_mass.1" | "prototype.test_mass.2" => "TestMassSpec",
+        "controller" => "ControllerSpec",
+        "thrusters" => "ThrustersSpec",
+        "disturbance" => "DisturbanceSpec",
+        "sim" => "SimSpec",
+        "model" => "ModelSpec",
+        "noise" => "NoiseTableSpec",
+        "testbed" => "TestbedSpec",
+        _ => return None,
+    };
+    Some((def, key))
+}
+
 /// The JSON Schema of campaign files, as committed in `schemas/campaign.schema.json`.
+///
+/// The parameters' descriptions come from the registry, and every place that names a
+/// parameter path (an axis, a `[derived]` key or source, a dispersed parameter) lists
+/// the registered paths.
 pub fn json_schema() -> String {
-    let schema = schemars::schema_for!(CampaignSpec);
+    let mut schema = schemars::schema_for!(CampaignSpec);
+    for d in super::registry::PARAMS {
+        if let Some((def, key)) = schema_place(d)
+            && let Some(field) = schema.pointer_mut(&format!("/$defs/{def}/properties/{key}"))
+        {
+            field["description"] = d.description().into();
+        }
+    }
+    let paths: Vec<serde_json::Value> = super::registry::paths().map(Into::into).collect();
+    let defs = schema
+        .pointer_mut("/$defs")
+        .and_then(|d| d.as_object_mut())
+        .expect("the schema has definitions");
+    defs.insert(
+        "ParamPath".into(),
+        serde_json::json!({
+            "description": "A campaign parameter path (one entry of the parameter registry).",
+            "type": "string",
+            "enum": paths,
+        }),
+    );
+    let path_ref = serde_json::json!({ "$ref": "#/$defs/ParamPath" });
+    for (at, key) in [
+        ("/$defs/AxisSpec/properties/param", None),
+        ("/$defs/DerivedSpec/properties/of", None),
+        ("/properties/derived", Some("propertyNames")),
+        (
+            "/$defs/MonteCarloSpec/properties/param",
+            Some("propertyNames"),
+        ),
+    ] {
+        let field = schema
+            .pointer_mut(at)
+            .expect("the spec names parameters here");
+        match key {
+            None => field["$ref"] = path_ref["$ref"].clone(),
+            Some(key) => field[key] = path_ref.clone(),
+        }
+    }
     serde_json::to_string_pretty(&schema).expect("a schema serialises") + "\n"
 }

@@ -282,7 +282,7 @@ fn prepare(setup: &PairSetup, integrator: Integrator) -> Result<Prep, Box<PairRe
     let physical = setup
         .testbed
         .as_ref()
-        .filter(|t| t.physical)
+        .filter(|t| t.fidelity == crate::testbed::Fidelity::Physical)
         .map(|t| &t.testbed);
     // The physical testbed is nonlinear and has no step map: it runs RK4 stage by stage
     // whatever the integrator, and its prototype with it so that the samples stay
@@ -1386,7 +1386,10 @@ pub enum Prototypes {
 /// True when the model side runs on the physical testbed, which is nonlinear and so has no
 /// step map: its lanes step it by RK4 stage by stage, whatever the integrator.
 pub fn is_physical(setup: &PairSetup) -> bool {
-    setup.testbed.as_ref().is_some_and(|t| t.physical)
+    setup
+        .testbed
+        .as_ref()
+        .is_some_and(|t| t.fidelity == crate::testbed::Fidelity::Physical)
 }
 
 /// Runs one paired run alone on the scalar path (`T = f64`, one lane).

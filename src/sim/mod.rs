@@ -353,7 +353,7 @@ fn staged(setup: &PairSetup) -> PairResult {
     let physical = setup
         .testbed
         .as_ref()
-        .filter(|t| t.physical)
+        .filter(|t| t.fidelity == crate::testbed::Fidelity::Physical)
         .map(|t| &t.testbed);
     let (mut p, mut m) = match (
         Runner::new(&setup.prototype, None),
