@@ -8,6 +8,7 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use dfsim::campaign::Campaign;
 use dfsim::discretize::Integrator;
+use dfsim::engine::CampaignSetup;
 use dfsim::sim::PairSetup;
 use dfsim::sim::lanes::{LaneWidth, Prototypes, run_pairs_as, run_pairs_with};
 use std::hint::black_box;

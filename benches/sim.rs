@@ -3,6 +3,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use dfsim::campaign::Campaign;
+use dfsim::engine::CampaignSetup;
 use dfsim::plant::Input;
 use dfsim::sim::{run_pair, run_pair_staged};
 use std::hint::black_box;

@@ -10,12 +10,10 @@ use crate::metrics::Channel;
 use crate::output::{
     Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartWriter, TableLayout,
 };
-use crate::sim::batch::{RunRecord, Sink};
+use crate::record::{RunRecord, Sink};
 use std::path::Path;
 
-/// Columns that describe effort rather than results: they differ between machines and
-/// thread counts, and are excluded from bit-for-bit comparisons.
-pub const TIMING_COLUMNS: &[&str] = &["wall_time_s"];
+pub use crate::metrics::TIMING_COLUMNS;
 
 /// The metrics layout of `campaign`: fixed columns, then one `axis_*` column per grid axis,
 /// then the metrics and statistics.

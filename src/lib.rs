@@ -18,9 +18,14 @@
 //!    [`testbed`] replaces the ideal model with the physical one, and [`discretize`] folds or
 //!    solves the linear steps.
 //! 4. [`metrics`]: nrmse, maximum error and peaks per channel, streamed as the pair runs.
-//! 5. [`dataset`] and [`output`]: one row per pair into Parquet parts, staged and renamed;
-//!    [`resume`], [`shard`] and [`merge`] make long and distributed campaigns safe;
-//!    [`golden`] compares slices with recorded data, and [`plot`] draws them.
+//! 5. [`engine`]: above [`campaign`] and [`sim`], which know nothing of each other, it
+//!    turns a run into a [`sim::PairSetup`] ([`engine::CampaignSetup`]), runs a campaign in
+//!    parallel into one [`record::Sink`], and applies an output folder's resume policy.
+//! 6. [`dataset`] and [`output`]: one row per [`record::RunRecord`] into Parquet parts,
+//!    staged and renamed; [`resume`], [`shard`] and [`merge`] make long and distributed
+//!    campaigns safe; [`golden`] compares slices with recorded data, and [`plot`] draws them.
+//!
+//! [`config`] holds the `file:line:col` error every configuration reader shares.
 //!
 //! The library does no terminal I/O; the `dfsim` binary parses arguments and prints.
 #![warn(missing_docs)]
@@ -28,10 +33,12 @@
 pub mod allocation;
 pub mod audit;
 pub mod campaign;
+pub mod config;
 pub mod controller;
 pub mod dataset;
 pub mod dimensions;
 pub mod discretize;
+pub mod engine;
 pub mod golden;
 pub mod merge;
 pub mod metrics;
@@ -40,6 +47,7 @@ pub mod output;
 pub mod plant;
 pub mod plot;
 pub mod real;
+pub mod record;
 pub mod resume;
 pub mod scaling;
 pub mod scenario;

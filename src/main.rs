@@ -8,18 +8,18 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use dfsim::campaign::Campaign;
-use dfsim::campaign::sample::{SampleSize, sample as sample_runs};
-use dfsim::dataset::{ParquetSink, PartPolicy, metrics_layout, trajectories_layout};
-use dfsim::resume::{self, Manifest, RunState};
+use dfsim::campaign::sample::SampleSize;
+use dfsim::dataset::PartPolicy;
+use dfsim::engine::golden::{GoldenRequest, Recorded};
+use dfsim::engine::{Job, Resume, RunRequest, Summary};
+use dfsim::resume;
 use dfsim::shard::{Shard, ShardSource};
-use dfsim::sim::Recording;
-use dfsim::sim::batch::{BatchOptions, run_campaign};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 #[derive(Parser)]
 #[command(
@@ -258,44 +258,67 @@ fn load(path: &Path) -> Result<Campaign> {
     load_with(path, &[])
 }
 
-fn utc_now() -> String {
-    let secs = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
-}
-
 fn env(k: &str) -> Option<String> {
     std::env::var(k).ok()
 }
 
+/// `dfsim run`: warn about a distorted model, prepare the shard under the folder's resume
+/// policy, run it with a progress bar, report.
 fn run(args: &RunArgs) -> Result<ExitCode> {
-    let out = args.out.as_path();
-    let quiet = args.quiet;
-    let mut campaign = load_with(&args.campaign, &args.set)?;
+    let campaign = load_with(&args.campaign, &args.set)?;
     let audit = dfsim::audit::audit(&campaign);
-    if !quiet && !audit.is_consistent() {
+    if !args.quiet && !audit.is_consistent() {
         eprintln!(
             "dfsim: warning: distorted model; the runs go on\n{}",
             audit.to_text()
         );
     }
+    let (request, source) = run_request(args)?;
+    let job = Job::prepare(campaign, &request)?;
+    if !args.quiet {
+        for o in &job.orphans {
+            eprintln!(
+                "dfsim: removed {}: its metrics part was never committed, so its runs run again",
+                o.display()
+            );
+        }
+        if let Some(n) = job.retried {
+            eprintln!("dfsim: {n} failed runs to run again");
+        }
+    }
+    // A second Ctrl-C exits at once; what is committed stays committed.
+    ctrlc::set_handler(|| {
+        if CANCEL.swap(true, Ordering::SeqCst) {
+            std::process::exit(i32::from(EXIT_INTERRUPTED));
+        }
+    })
+    .context("cannot install the Ctrl-C handler")?;
+    let (name, total) = (job.campaign().name.clone(), job.campaign().len());
+    let t0 = Instant::now();
+    let outcome = with_progress(job, args.quiet, |todo, threads| {
+        let from = match source {
+            ShardSource::Whole => String::new(),
+            s => format!(", shard {} ({s:?})", request.shard),
+        };
+        format!(
+            "dfsim: campaign '{name}': {todo} of {total} paired runs to do{from}, on {threads} threads"
+        )
+    })?;
+    let interrupted = CANCEL.load(Ordering::SeqCst);
+    if !args.quiet {
+        report_run(&outcome, &request, t0.elapsed().as_secs_f64(), interrupted);
+    }
+    Ok(if interrupted {
+        ExitCode::from(EXIT_INTERRUPTED)
+    } else if outcome.failed > 0 || outcome.missing > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The engine's request for `args`, and where the shard came from.
+fn run_request(args: &RunArgs) -> Result<(RunRequest, ShardSource)> {
     let (shard, source) = Shard::detect(args.shard.as_deref(), args.shard_count, &env)?;
     let time_limit = args
         .run_time_limit
@@ -312,133 +335,42 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             args.part_seconds
         )
     })?;
-    let resume = args.resume || args.retry_failed;
-
-    if args.force {
-        resume::clear(out).with_context(|| format!("cannot clear {}", out.display()))?;
-    }
-    let manifest = resume::check_campaign(out, &campaign.source_hash)?;
-    let own_parts = dfsim::output::list_parts(&out.join("metrics"))?
-        .iter()
-        .any(|p| p.index == shard.index);
-    if own_parts && !resume {
-        anyhow::bail!(
-            "{} already holds results of shard {shard}; pass --resume to run only the missing runs, \
-             --retry-failed to also rerun the failed ones, or --force to start over",
-            out.join("metrics").display()
-        );
-    }
-    // Resume keeps the first choice of trajectories, so every run has them or none does.
-    let mut trajectories = args.trajectories || campaign.recording.is_some();
-    if let Some(m) = &manifest {
-        if m.trajectories && !trajectories {
-            trajectories = true;
-        } else if !m.trajectories && trajectories && own_parts {
-            anyhow::bail!(
-                "{} was started without trajectories; resume it without --trajectories, or start over with --force",
-                out.display()
-            );
-        }
-    }
-    if trajectories && campaign.recording.is_none() {
-        campaign.set_recording(Some(Recording { every: 1 }));
-    }
-    let (next_seq, orphans) = resume::recover(out, shard.index)?;
-    for o in &orphans {
-        if !quiet {
-            eprintln!(
-                "dfsim: removed {}: its metrics part was never committed, so its runs run again",
-                o.display()
-            );
-        }
-    }
-    if args.retry_failed {
-        let dropped = resume::drop_failed(
-            out,
-            shard,
-            &metrics_layout(&campaign),
-            &trajectories_layout(),
-        )?;
-        if !quiet {
-            eprintln!("dfsim: {} failed runs to run again", dropped.len());
-        }
-    }
-    let n = campaign.len();
-    let before = resume::scan(out, n)?;
-    // With --sample, the runs to do are the sampled ones of this shard.
-    let chosen: Option<Vec<u64>> = args.sample.map(|s| sample_runs(&campaign, s.count(n)));
-    let in_sample = |id: &u64| chosen.as_ref().is_none_or(|c| c.binary_search(id).is_ok());
-    let mut ids = before.ids(shard, &[RunState::Missing]);
-    ids.retain(in_sample);
-
-    let started_at = utc_now();
-    if manifest.is_none() {
-        resume::write_manifest(
-            out,
-            &Manifest {
-                campaign: campaign.name.clone(),
-                campaign_file: args.campaign.display().to_string(),
-                campaign_hash: campaign.source_hash.clone(),
-                dfsim_version: env!("CARGO_PKG_VERSION").to_string(),
-                seed: campaign.seed,
-                start_time: started_at.clone(),
-                runs_total: n,
-                shards: shard.count,
-                partition: "interleaved".into(),
-                trajectories,
-                runs: 0,
-                per_status: Default::default(),
-                overrides: args.set.iter().map(|(k, v)| format!("{k}={v}")).collect(),
-            },
-        )?;
-    }
-    let kv = vec![
-        (
-            "dfsim_version".to_string(),
-            env!("CARGO_PKG_VERSION").to_string(),
-        ),
-        ("campaign_name".to_string(), campaign.name.clone()),
-        ("campaign_hash".to_string(), campaign.source_hash.clone()),
-        ("campaign_seed".to_string(), campaign.seed.to_string()),
-        ("start_time".to_string(), started_at),
-        ("shard".to_string(), shard.to_string()),
-    ];
-    let mut kv = kv;
-    if let Some(noise) = &campaign.noise {
-        // Which random streams made the noise: rows of the two generators differ draw by draw.
-        let name = noise.decl.generator.name().to_string();
-        kv.push(("noise_generator".to_string(), name));
-    }
-    let policy = PartPolicy {
-        max_runs: args.part_runs.max(1),
-        max_age,
+    let resume = match (args.retry_failed, args.resume) {
+        (true, _) => Resume::RetryFailed,
+        (false, true) => Resume::Missing,
+        (false, false) => Resume::No,
     };
-    let mut sink = ParquetSink::create(
-        out,
-        shard.index,
-        next_seq,
-        &campaign,
-        kv,
-        trajectories,
-        policy,
-    );
-    let threads = args
-        .threads
-        .or_else(|| dfsim::shard::slurm_threads(&env))
-        .unwrap_or(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start worker threads")?;
-    // A second Ctrl-C exits at once; what is committed stays committed.
-    ctrlc::set_handler(|| {
-        if CANCEL.swap(true, Ordering::SeqCst) {
-            std::process::exit(i32::from(EXIT_INTERRUPTED));
-        }
-    })
-    .context("cannot install the Ctrl-C handler")?;
+    let request = RunRequest {
+        out: args.out.clone(),
+        campaign_file: args.campaign.display().to_string(),
+        overrides: args.set.clone(),
+        shard,
+        trajectories: args.trajectories,
+        force: args.force,
+        resume,
+        sample: args.sample,
+        parts: PartPolicy {
+            max_runs: args.part_runs.max(1),
+            max_age,
+        },
+        fail_fast: args.fail_fast,
+        time_limit,
+        threads: args
+            .threads
+            .or_else(|| dfsim::shard::slurm_threads(&env))
+            .unwrap_or(0),
+    };
+    Ok((request, source))
+}
 
-    let todo = ids.len() as u64;
+/// Runs `job` under a progress bar on a terminal, or with a start line (`start(todo,
+/// threads)`) and a log line every 10 s otherwise; nothing when `quiet`.
+fn with_progress(
+    job: Job,
+    quiet: bool,
+    start: impl FnOnce(u64, usize) -> String,
+) -> Result<dfsim::engine::Outcome> {
+    let todo = job.todo();
     let show_bar = !quiet && std::io::stderr().is_terminal();
     let bar = if show_bar {
         let b = ProgressBar::new(todo);
@@ -454,106 +386,69 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         ProgressBar::hidden()
     };
     if !quiet && !show_bar {
-        let from = match source {
-            ShardSource::Whole => String::new(),
-            s => format!(", shard {shard} ({s:?})"),
-        };
-        eprintln!(
-            "dfsim: campaign '{}': {todo} of {n} paired runs to do{from}, on {} threads",
-            campaign.name,
-            pool.current_num_threads()
-        );
+        eprintln!("{}", start(todo, job.threads()));
     }
-    let t0 = Instant::now();
     let mut last_log = Instant::now();
-    let options = BatchOptions {
-        fail_fast: args.fail_fast,
-        time_limit,
-        chunk: BatchOptions::default().chunk.min(policy.max_runs as usize),
-        ..BatchOptions::default()
-    };
-    let summary = pool.install(|| {
-        run_campaign(
-            &campaign,
-            &ids,
-            &options,
-            &mut sink,
-            &mut |done| {
-                bar.set_position(done);
-                if !quiet && !show_bar && (last_log.elapsed().as_secs() >= 10 || done == todo) {
-                    eprintln!("dfsim: {done}/{todo} runs");
-                    last_log = Instant::now();
-                }
-            },
-            &CANCEL,
-        )
-    })?;
+    let outcome = job.run(
+        &mut |done| {
+            bar.set_position(done);
+            if !quiet && !show_bar && (last_log.elapsed().as_secs() >= 10 || done == todo) {
+                eprintln!("dfsim: {done}/{todo} runs");
+                last_log = Instant::now();
+            }
+        },
+        &CANCEL,
+    )?;
     bar.finish_and_clear();
-    sink.finish()
-        .context("cannot commit the last Parquet part")?;
-    let secs = t0.elapsed().as_secs_f64();
+    Ok(outcome)
+}
 
-    let after = resume::scan(out, n)?;
-    let mut manifest =
-        resume::read_manifest(out)?.context("the manifest vanished during the run")?;
-    manifest.runs = after.rows();
-    manifest.per_status = after.per_status.clone();
-    resume::write_manifest(out, &manifest)?;
-    let (done, failed, missing) = match &chosen {
-        None => after.counts(shard),
-        Some(_) => {
-            let count = |states: &[RunState]| {
-                let mut v = after.ids(shard, states);
-                v.retain(in_sample);
-                v.len() as u64
-            };
-            let (failed, missing) = (count(&[RunState::Failed]), count(&[RunState::Missing]));
-            let mut all = after.ids(shard, &[RunState::Ok, RunState::Failed, RunState::Missing]);
-            all.retain(in_sample);
-            (all.len() as u64 - failed - missing, failed, missing)
-        }
-    };
-    let interrupted = CANCEL.load(Ordering::SeqCst);
-    if !quiet {
-        let counts: Vec<String> = summary
-            .per_status
-            .iter()
-            .map(|(s, c)| format!("{} {c}", s.as_str()))
-            .collect();
-        eprintln!(
-            "dfsim: {} runs in {secs:.2} s ({:.0} runs/s): {}{}",
-            summary.runs,
-            summary.runs as f64 / secs.max(1e-9),
-            if counts.is_empty() {
-                "none".to_string()
-            } else {
-                counts.join(", ")
-            },
-            if interrupted {
-                "; interrupted, finished runs committed"
-            } else {
-                ""
-            },
-        );
-        eprintln!(
-            "dfsim: shard {shard}: {done} of {} runs done, {failed} failed, {missing} missing; results in {}",
-            done + failed + missing,
-            out.join("metrics").display()
-        );
-        if missing > 0 {
-            eprintln!("dfsim: run again with --resume to finish");
-        }
-        if failed > 0 {
-            eprintln!("dfsim: --retry-failed runs the failed ones again");
-        }
+/// The closing lines of `dfsim run`: what this run did, then where the shard stands.
+fn report_run(
+    outcome: &dfsim::engine::Outcome,
+    request: &RunRequest,
+    secs: f64,
+    interrupted: bool,
+) {
+    let summary = &outcome.summary;
+    let counts = status_counts(summary);
+    eprintln!(
+        "dfsim: {} runs in {secs:.2} s ({:.0} runs/s): {}{}",
+        summary.runs,
+        summary.runs as f64 / secs.max(1e-9),
+        if counts.is_empty() {
+            "none".to_string()
+        } else {
+            counts.join(", ")
+        },
+        if interrupted {
+            "; interrupted, finished runs committed"
+        } else {
+            ""
+        },
+    );
+    let (done, failed, missing) = (outcome.done, outcome.failed, outcome.missing);
+    eprintln!(
+        "dfsim: shard {}: {done} of {} runs done, {failed} failed, {missing} missing; results in {}",
+        request.shard,
+        done + failed + missing,
+        request.out.join("metrics").display()
+    );
+    if missing > 0 {
+        eprintln!("dfsim: run again with --resume to finish");
     }
-    Ok(if interrupted {
-        ExitCode::from(EXIT_INTERRUPTED)
-    } else if failed > 0 || missing > 0 {
-        ExitCode::from(1)
-    } else {
-        ExitCode::SUCCESS
-    })
+    if failed > 0 {
+        eprintln!("dfsim: --retry-failed runs the failed ones again");
+    }
+}
+
+/// `ok 3, invalid 1`: a summary's runs per status.
+fn status_counts(summary: &Summary) -> Vec<String> {
+    summary
+        .per_status
+        .iter()
+        .map(|(s, c)| format!("{} {c}", s.as_str()))
+        .collect()
 }
 
 /// Records golden data: the sampled runs' metrics plus `golden.json` beside them.
@@ -564,79 +459,26 @@ fn golden(
     threads: Option<usize>,
     quiet: bool,
 ) -> Result<ExitCode> {
-    use dfsim::golden::{GoldenManifest, manifest::FORMAT, tolerance};
     let file = campaign_path.display().to_string();
     let text = std::fs::read_to_string(campaign_path)
         .with_context(|| format!("cannot read campaign file {file}"))?;
     let campaign = Campaign::from_toml(&text, &file)?;
-    let rules = tolerance::rules_from_toml(&text, &file)?;
-    if out.join(dfsim::golden::manifest::MANIFEST).exists()
-        || dfsim::output::list_parts(&out.join("metrics")).is_ok_and(|p| !p.is_empty())
-    {
-        anyhow::bail!(
-            "{} already holds golden data; remove it to record again",
-            out.display()
-        );
-    }
-    let ids = sample_runs(&campaign, sample.count(campaign.len()));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .context("cannot start worker threads")?;
-    // No start time in the footer: the same code records the same bytes.
-    let kv = vec![
-        ("dfsim_version".into(), env!("CARGO_PKG_VERSION").into()),
-        ("campaign_name".into(), campaign.name.clone()),
-        ("campaign_hash".into(), campaign.source_hash.clone()),
-        ("campaign_seed".into(), campaign.seed.to_string()),
-        ("sample".into(), sample.to_string()),
-    ];
-    let mut sink = ParquetSink::create(out, 0, 0, &campaign, kv, false, PartPolicy::default());
-    let summary = pool.install(|| {
-        run_campaign(
-            &campaign,
-            &ids,
-            &BatchOptions::default(),
-            &mut sink,
-            &mut |_| {},
-            &AtomicBool::new(false),
-        )
-    })?;
-    sink.finish().context("cannot finish the Parquet part")?;
-    // The staging folders are empty now; remove_dir leaves them if they are not.
-    if let Ok(staging) = dfsim::output::staging_dir(&out.join("metrics")) {
-        let _ = std::fs::remove_dir(&staging);
-        staging.parent().map(std::fs::remove_dir);
-    }
-    let manifest = GoldenManifest {
-        format: FORMAT,
-        campaign: campaign.name.clone(),
-        campaign_file: file,
-        campaign_hash: campaign.source_hash.clone(),
-        campaign_seed: campaign.seed,
-        campaign_runs: campaign.len(),
-        dfsim_version: env!("CARGO_PKG_VERSION").into(),
-        sample: sample.to_string(),
-        run_ids: ids,
-        tolerances: rules.iter().map(ToString::to_string).collect(),
-        default_tolerances: tolerance::default_rules()
-            .iter()
-            .map(ToString::to_string)
-            .collect(),
+    let rules = dfsim::golden::tolerance::rules_from_toml(&text, &file)?;
+    let request = GoldenRequest {
+        campaign_file: &file,
+        rules: &rules,
+        sample,
+        out,
+        threads: threads.unwrap_or(0),
     };
-    manifest.write(out)?;
+    let Recorded { summary, manifest } = dfsim::engine::golden::record(&campaign, &request)?;
     if !quiet {
-        let counts: Vec<String> = summary
-            .per_status
-            .iter()
-            .map(|(s, c)| format!("{} {c}", s.as_str()))
-            .collect();
         eprintln!(
             "dfsim: golden '{}': {} of {} runs ({}), run_ids {:?}; in {}",
             campaign.name,
             summary.runs,
             campaign.len(),
-            counts.join(", "),
+            status_counts(&summary).join(", "),
             manifest.run_ids,
             out.display()
         );

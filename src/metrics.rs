@@ -61,6 +61,10 @@ impl Channel {
     }
 }
 
+/// Columns of a run's row that measure effort rather than similarity: they differ between
+/// machines and thread counts, and are left out of bit-for-bit comparisons.
+pub const TIMING_COLUMNS: &[&str] = &["wall_time_s"];
+
 /// Metrics of one channel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChannelMetrics {
@@ -313,7 +317,7 @@ pub fn noise_metrics(
     model: SampleView<'_>,
     scale: [f64; 5],
     fs_hz: f64,
-    config: &crate::campaign::NoiseConfig,
+    config: &crate::noise::NoiseConfig,
 ) -> NoiseMetrics {
     let n = proto.len().min(model.len());
     let mut rms_prototype = [0.0; 5];

@@ -73,6 +73,13 @@ pub enum TimingError {
     },
 }
 
+/// Which integration steps a run keeps as its trajectory; the steps are [`Timing`]'s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Recording {
+    /// Record every n-th integration step (n ≥ 1); step 0 is always recorded.
+    pub every: u64,
+}
+
 /// Integer timing of a scenario: every event falls on an integration step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Timing {

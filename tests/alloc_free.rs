@@ -6,6 +6,7 @@
 
 use dfsim::campaign::Campaign;
 use dfsim::discretize::Integrator;
+use dfsim::engine::CampaignSetup;
 use dfsim::sim::lanes::{LaneWidth, SteppingProbe, run_pairs_with};
 use dfsim::sim::{PairSetup, Status};
 use std::alloc::{GlobalAlloc, Layout, System};

@@ -3,6 +3,7 @@
 use assert_cmd::Command;
 use dfsim::audit::{audit, pi_max_rel_error};
 use dfsim::campaign::Campaign;
+use dfsim::engine::CampaignSetup;
 use serde_json::Value;
 
 fn dfsim() -> Command {
@@ -157,7 +158,8 @@ fn pi_max_rel_error_is_the_worst_departure_of_a_run() {
         ("tests/data/split_lengths.toml", 0, 1.0),
     ] {
         let c = load(file);
-        let e = pi_max_rel_error(&c.setup(&c.run(run_id)).unwrap());
+        let s = c.setup(&c.run(run_id)).unwrap();
+        let e = pi_max_rel_error(&s.prototype.scenario, &s.model.scenario, &s.factors);
         assert!(
             (e - expect).abs() <= 1e-12 * expect.max(1.0),
             "{file} run {run_id}: {e}"

@@ -2,6 +2,7 @@
 //! its own `file:line:col` and a message that says how to fix it.
 
 use dfsim::campaign::{Campaign, ConfigError, Value, plan};
+use dfsim::engine::CampaignSetup;
 
 const PAPER: &str = include_str!("../campaigns/paper.toml");
 

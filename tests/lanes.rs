@@ -3,6 +3,7 @@
 
 use dfsim::campaign::{Campaign, Params};
 use dfsim::discretize::Integrator;
+use dfsim::engine::CampaignSetup;
 use dfsim::metrics::Channel;
 use dfsim::sim::lanes::{LaneWidth, Prototypes, run_pair_with, run_pairs_as, run_pairs_with};
 use dfsim::sim::{PairResult, PairSetup, Recording, Status};

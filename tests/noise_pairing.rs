@@ -2,7 +2,7 @@
 //! noise makes it statistical with the right spectrum.
 
 use dfsim::campaign::{Campaign, Value};
-use dfsim::sim::batch::run_one;
+use dfsim::engine::batch::run_one;
 
 fn noise() -> Campaign {
     Campaign::from_toml(

@@ -1,6 +1,7 @@
 //! The paired closed loop against what the theory says it must do.
 
 use dfsim::campaign::{Campaign, Params};
+use dfsim::engine::CampaignSetup;
 use dfsim::metrics::Channel;
 use dfsim::sim::{PairResult, Recording, Status, run_pair};
 
@@ -206,7 +207,7 @@ fn the_exact_integrator_is_selectable_and_keeps_similarity() {
     let text = PAPER.replace("step_s = 0.01", "step_s = 0.01\nintegrator = \"exact\"");
     let exact = Campaign::from_toml(&text, "paper-exact.toml").unwrap();
     for id in 0..2 {
-        let a = dfsim::sim::batch::run_block(&exact, &[id], None)
+        let a = dfsim::engine::batch::run_block(&exact, &[id], None)
             .remove(0)
             .result;
         assert_eq!(a.status, Status::Ok, "{:?}", a.message);

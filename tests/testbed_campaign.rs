@@ -2,8 +2,8 @@
 //! and its design conditions are reported per run.
 
 use dfsim::campaign::{Campaign, Value};
+use dfsim::engine::batch::run_one;
 use dfsim::sim::Status;
-use dfsim::sim::batch::run_one;
 
 fn testbed() -> Campaign {
     Campaign::from_toml(
@@ -18,7 +18,7 @@ fn worst(r: &dfsim::sim::PairResult) -> f64 {
 }
 
 /// Finds the run with the given axis values (in axis order).
-fn run_with(c: &Campaign, values: &[Value]) -> dfsim::sim::batch::RunRecord {
+fn run_with(c: &Campaign, values: &[Value]) -> dfsim::engine::batch::RunRecord {
     let id = (0..c.len())
         .find(|&id| c.run(id).values == values)
         .expect("grid point exists");

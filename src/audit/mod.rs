@@ -29,10 +29,10 @@ use std::sync::OnceLock;
 
 use serde::Serialize;
 
-use crate::campaign::{Campaign, Params};
+use crate::campaign::{Campaign, ParamError, Params};
 use crate::dimensions::{Analysis, Constraint, basic_values, paper_equations};
+use crate::scaling::Factors;
 use crate::scenario::Scenario;
-use crate::sim::PairSetup;
 
 /// Relative tolerance for a model value to count as following its law.
 ///
@@ -78,8 +78,8 @@ fn analysis() -> &'static Analysis {
 /// Defined as the maximum of `|actual/expected − 1|` over
 /// - every model-side quantity of [`QUANTITIES`] (plant, gains, control period, setpoints,
 ///   thrust limit, disturbance, duration, step), with `actual` the value in
-///   `setup.model.scenario` and `expected` the same value of
-///   `setup.prototype.scenario.scaled(&setup.factors)`, the model the laws give; a quantity
+///   `model` and `expected` the same value of `prototype.scaled(factors)`, the model the
+///   laws give; a quantity
 ///   whose expected value is 0 counts 0 when the actual value is 0 too and `+∞` otherwise;
 ///   a thrust limit present on one side only counts `+∞`;
 /// - every constraint the governing equations put on the basic factors, with `actual` and
@@ -87,9 +87,9 @@ fn analysis() -> &'static Analysis {
 ///
 /// It is 0 (up to round-off, below [`REL_TOL`]) for a model with complete similarity, and
 /// for a distorted one it is the size of the worst distortion: 0.5 for a gain 50 % high.
-pub fn pi_max_rel_error(setup: &PairSetup) -> f64 {
-    let expected = setup.prototype.scenario.scaled(&setup.factors);
-    let actual = &setup.model.scenario;
+pub fn pi_max_rel_error(prototype: &Scenario, model: &Scenario, factors: &Factors) -> f64 {
+    let expected = prototype.scaled(factors);
+    let actual = model;
     let mut worst = 0.0f64;
     for q in QUANTITIES {
         let e = match ((q.get)(&expected), (q.get)(actual)) {
@@ -99,7 +99,7 @@ pub fn pi_max_rel_error(setup: &PairSetup) -> f64 {
         };
         worst = worst.max(e);
     }
-    let values = basic_values(&setup.factors);
+    let values = basic_values(factors);
     for c in constraints() {
         let (lhs, rhs) = c.sides(&values);
         worst = worst.max(rel_error(rhs, lhs));
@@ -293,7 +293,7 @@ pub fn audit(campaign: &Campaign) -> AuditReport {
     let mut found: Vec<(usize, Finding)> = Vec::new();
     let mut skipped = Vec::new();
     for run in &probes {
-        let setup = match campaign.setup(&campaign.run(run.run_id)) {
+        let pair = match pair_of(&campaign.params(&campaign.run(run.run_id))) {
             Ok(s) => s,
             Err(e) => {
                 skipped.push(SkippedRun {
@@ -303,7 +303,7 @@ pub fn audit(campaign: &Campaign) -> AuditReport {
                 continue;
             }
         };
-        scan(campaign, &setup, run, &mut found);
+        scan(campaign, &pair, run, &mut found);
     }
     found.sort_by_key(|(i, _)| *i);
     AuditReport {
@@ -317,11 +317,23 @@ pub fn audit(campaign: &Campaign) -> AuditReport {
     }
 }
 
+/// A run's prototype, model and factors, or why the run cannot be set up (its scenarios
+/// or its testbed design are invalid: such a run is skipped, as the engine marks it invalid).
+fn pair_of(p: &Params) -> Result<(Scenario, Scenario, Factors), ParamError> {
+    let (prototype, model, factors) = p.scenarios()?;
+    p.testbed_setup(&prototype, &model, &factors)?;
+    Ok((prototype, model, factors))
+}
+
 /// Compares one run's model with the law-derived model and its factors with the
 /// constraints, adding each mismatch to `found`.
-fn scan(campaign: &Campaign, setup: &PairSetup, run: &RunRef, found: &mut Vec<(usize, Finding)>) {
-    let expected: Scenario = setup.prototype.scenario.scaled(&setup.factors);
-    let actual = &setup.model.scenario;
+fn scan(
+    campaign: &Campaign,
+    (prototype, actual, factors): &(Scenario, Scenario, Factors),
+    run: &RunRef,
+    found: &mut Vec<(usize, Finding)>,
+) {
+    let expected: Scenario = prototype.scaled(factors);
     for (i, q) in QUANTITIES.iter().enumerate() {
         let (e, a) = match ((q.get)(&expected), (q.get)(actual)) {
             (None, None) => continue,
@@ -345,7 +357,7 @@ fn scan(campaign: &Campaign, setup: &PairSetup, run: &RunRef, found: &mut Vec<(u
         })
         .add(run, ratio(e, a));
     }
-    let values = basic_values(&setup.factors);
+    let values = basic_values(factors);
     for (j, c) in constraints().iter().enumerate() {
         if c.holds(&values, REL_TOL) {
             continue;
@@ -401,7 +413,6 @@ fn record(
 mod tests {
     use super::*;
     use crate::dimensions::Registry;
-    use crate::scaling::Factors;
 
     /// Each quantity's variable exists, and the law it names is the one `Scenario::scaled`
     /// applies to that quantity: a wrong row would make the audit compare against the wrong
@@ -411,8 +422,8 @@ mod tests {
         let reg = Registry::standard();
         let text = include_str!("../../campaigns/paper.toml");
         let c = Campaign::from_toml(text, "paper.toml").unwrap();
-        let s = c.setup(&c.run(0)).unwrap();
-        let proto = &s.prototype.scenario;
+        let (proto, _, _) = c.params(&c.run(0)).scenarios().unwrap();
+        let proto = &proto;
         let f = Factors::new(0.3, 0.7, 1.9, 0.45).unwrap();
         let model = proto.scaled(&f);
         let g = basic_values(&f);

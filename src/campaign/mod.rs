@@ -31,8 +31,9 @@ pub use params::{
 };
 
 use crate::allocation::{Allocator, EfficiencyMatrix, Thruster, ThrusterLayout};
+pub use crate::noise::NoiseConfig;
 use crate::noise::NoiseDecl;
-use crate::sim::{NoiseSetup, PairSetup, Recording, SideSetup};
+use crate::scenario::Recording;
 pub use derived::{Derived, DerivedSource};
 pub use grid::{Grid, GridMode};
 pub use montecarlo::{Dispersion, Distribution, MonteCarlo};
@@ -121,17 +122,6 @@ pub struct Campaign {
     runs: u64,
     declared: Arc<Allocator>,
     thrusters_on_model: bool,
-}
-
-/// A campaign's noise: what to inject and how to measure it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NoiseConfig {
-    /// The prototype's sources (the model's follow by the laws).
-    pub decl: NoiseDecl,
-    /// Prototype frequency bands (Hz) for the band-averaged ASD ratios.
-    pub bands_hz: Vec<[f64; 2]>,
-    /// Welch segment length, in control samples.
-    pub welch_segment: usize,
 }
 
 /// Default Welch segment length (control samples).
@@ -1070,44 +1060,14 @@ impl Campaign {
         p
     }
 
-    /// Everything the paired simulation of `run` needs, or why this combination is invalid.
-    pub fn setup(&self, run: &RunSpec) -> Result<PairSetup, ParamError> {
-        self.setup_params(&self.params(run))
+    /// The thrust allocator of the side the campaign declares its thrusters on.
+    pub fn declared_allocator(&self) -> &Arc<Allocator> {
+        &self.declared
     }
 
-    /// Like [`Campaign::setup`], for parameters built or edited by the caller.
-    pub fn setup_params(&self, p: &Params) -> Result<PairSetup, ParamError> {
-        let (prototype, model, factors) = p.scenarios()?;
-        let testbed = p.testbed_setup(&prototype, &model, &factors)?;
-        // The allocator of the other side is the declared one seen through the laws: the
-        // torque row scales with λ_x (lever arms), the force rows not at all.
-        let (ps, ms) = if self.thrusters_on_model {
-            (1.0 / factors.length(), 1.0)
-        } else {
-            (1.0, factors.length())
-        };
-        let proto_alloc = Arc::new(self.declared.scaled(ps, prototype.max_thrust_n));
-        let model_alloc = Arc::new(self.declared.scaled(ms, model.max_thrust_n));
-        Ok(PairSetup {
-            prototype: SideSetup {
-                scenario: prototype,
-                allocator: proto_alloc,
-            },
-            model: SideSetup {
-                scenario: model,
-                allocator: model_alloc,
-            },
-            factors,
-            divergence_bound: p.divergence_bound,
-            time_limit: self.run_time_limit,
-            recording: self.recording,
-            testbed,
-            noise: self.noise.as_ref().map(|config| NoiseSetup {
-                config: config.clone(),
-                campaign_seed: self.seed,
-                noise_seed: p.noise_seed,
-                pairing: p.noise_pairing,
-            }),
-        })
+    /// True when the declared thrusters are the model's (`[model]` side), false for the
+    /// prototype's.
+    pub fn thrusters_on_model(&self) -> bool {
+        self.thrusters_on_model
     }
 }

@@ -8,6 +8,7 @@ use crate::controller::{PidGains, sensor_inverse};
 use crate::plant::{Plant, TestMass};
 use crate::scaling::Factors;
 use crate::scenario::{Pulse, Scenario};
+pub use crate::testbed::TestbedSetup;
 
 /// Test-mass parameters of the prototype, as declared.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,7 +87,7 @@ impl Params {
     /// since the prototype's thrusters follow λ_x when they are declared on the model, and
     /// so are λ_M and λ_t when a declared maximum thrust is seen through the laws too.
     ///
-    /// The engine only schedules runs with equal hashes together (`sim::batch`): whether a
+    /// The engine only schedules runs with equal hashes together (`engine::batch`): whether a
     /// prototype is shared is decided on its exact bits (`sim::lanes`), so a collision, or
     /// a hash that separates runs sharing a prototype, costs time and never changes a
     /// result.
@@ -675,19 +676,6 @@ impl Params {
             .map_err(|e| err("model.period_s", e.to_string()))?;
         Ok((prototype, model, f))
     }
-}
-
-/// The designed physical testbed of one run, and how well it meets the design conditions.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TestbedSetup {
-    /// Simulate it (true) or only report its design (false: the run uses the ideal model).
-    pub physical: bool,
-    /// Platform and pendulums, model units.
-    pub testbed: crate::testbed::PhysicalTestbed,
-    /// Eqs. (49)/(50) per pendulum, after the stiffness error.
-    pub reports: [crate::testbed::DesignReport; 2],
-    /// m_i / M.
-    pub mass_ratio: f64,
 }
 
 impl Params {

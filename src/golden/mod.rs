@@ -9,7 +9,7 @@
 //! - [`text`] and [`junit`] render that data for people and for CI.
 //!
 //! Choosing which runs to record is [`crate::campaign::sample`]'s job; running them is
-//! [`crate::sim::batch`]'s. This module never runs a simulation.
+//! [`crate::engine`]'s. This module never runs a simulation.
 
 pub mod compare;
 pub mod junit;
@@ -25,7 +25,7 @@ pub use tolerance::{Rule, Tolerance, Tolerances};
 
 use std::path::PathBuf;
 
-use crate::campaign::ConfigError;
+use crate::config::ConfigError;
 use crate::output::OutputError;
 
 /// Why golden data or results cannot be used; every variant is "unusable input" (exit 2).

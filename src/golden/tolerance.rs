@@ -23,9 +23,8 @@ use serde::Deserialize;
 use std::fmt;
 use toml::Spanned;
 
-use crate::campaign::ConfigError;
-use crate::campaign::error::Locator;
-use crate::dataset::TIMING_COLUMNS;
+use crate::config::{ConfigError, Locator};
+use crate::metrics::TIMING_COLUMNS;
 
 /// How one column is compared.
 #[derive(Debug, Clone, Copy, PartialEq)]

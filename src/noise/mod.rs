@@ -40,6 +40,17 @@ pub use shape::{NoiseShape, NoiseSpec, Section, SectionKind};
 pub use stream::{Generator, Mrg32k3a, MrgNormal, Stream};
 pub use welch::{welch_asd, welch_averages, welch_band_powers};
 
+/// A campaign's noise: what to inject and how to measure it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoiseConfig {
+    /// The prototype's sources (the model's follow by the laws).
+    pub decl: NoiseDecl,
+    /// Prototype frequency bands (Hz) for the band-averaged ASD ratios.
+    pub bands_hz: Vec<[f64; 2]>,
+    /// Welch segment length, in control samples.
+    pub welch_segment: usize,
+}
+
 /// Why a noise declaration cannot be generated.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum NoiseError {

@@ -41,11 +41,12 @@
 use super::trace::{self, Plan, PrototypeTrace};
 use super::{PairResult, PairSetup, RunStats, Status, Trajectory};
 use crate::allocation::{AllocationKernel, Allocator};
-use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
 use crate::discretize::{Integrator, NW, StepMap};
 use crate::metrics::{ChannelMetrics, SampleView, noise_metrics};
-use crate::noise::{MrgNormal, NoiseGenerator, NoiseSource, Pairing, Stream, standard_normal};
+use crate::noise::{
+    MrgNormal, NoiseConfig, NoiseGenerator, NoiseSource, Pairing, Stream, standard_normal,
+};
 use crate::plant::{Input, NX, idx};
 use crate::real::Real;
 use crate::scenario::{Scenario, Timing};
@@ -1550,6 +1551,7 @@ impl SteppingProbe {
 mod tests {
     use super::*;
     use crate::campaign::Campaign;
+    use crate::engine::CampaignSetup;
 
     /// The scalar path compiled with hardware FMA and the one that calls libm's `fma` give
     /// the same bits: both are the correctly rounded fused operation. Covers both

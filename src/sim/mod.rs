@@ -11,20 +11,19 @@
 //! Nothing here allocates inside the stepping loop: buffers are sized before it starts.
 //! A numeric failure (non-finite state, divergence, time-out) is a [`Status`], not an error.
 
-pub mod batch;
 pub mod lanes;
 mod trace;
 
 use crate::allocation::{AllocationKernel, Allocator};
-use crate::campaign::NoiseConfig;
 use crate::controller::{Controller, PidState, sensor_inverse};
 use crate::metrics::{Accumulator, ChannelMetrics, NoiseMetrics, SampleView, noise_metrics};
 use crate::noise::{
-    Channel as NoiseChannel, NoisePair, NoiseScaling, NoiseSource, NoiseSpec, Pairing,
+    Channel as NoiseChannel, NoiseConfig, NoisePair, NoiseScaling, NoiseSource, NoiseSpec, Pairing,
     ShapingFilter, SourceId,
 };
 use crate::plant::{Input, NX, idx};
 use crate::scaling::Factors;
+pub use crate::scenario::Recording;
 use crate::scenario::{Scenario, Timing};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -75,13 +74,6 @@ pub struct SideSetup {
     pub allocator: Arc<Allocator>,
 }
 
-/// Trajectory recording options.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Recording {
-    /// Record every n-th integration step (n ≥ 1); step 0 is always recorded.
-    pub every: u64,
-}
-
 /// The noise of one run: the campaign's declaration and this run's seed and pairing.
 #[derive(Debug, Clone)]
 pub struct NoiseSetup {
@@ -125,7 +117,7 @@ pub struct PairSetup {
     /// Thruster and sensor noise, if any.
     pub noise: Option<NoiseSetup>,
     /// The designed physical testbed; the model runs on it when `physical` is set.
-    pub testbed: Option<crate::campaign::TestbedSetup>,
+    pub testbed: Option<crate::testbed::TestbedSetup>,
 }
 
 /// Effort and events of a paired run, reported beside its metrics.

@@ -42,7 +42,9 @@ mod trig;
 
 /// Which ground model a run simulates: the ideal scaled plant the laws describe, or the
 /// physical testbed (air-bearing platform and two real pendulums, section 4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Fidelity {
     /// The ideal model: the prototype's equations with every quantity scaled by the laws
@@ -302,6 +304,19 @@ pub enum TestbedError {
         /// Its value.
         value: f64,
     },
+}
+
+/// The designed physical testbed of one run, and how well it meets the design conditions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TestbedSetup {
+    /// Simulate it (true) or only report its design (false: the run uses the ideal model).
+    pub physical: bool,
+    /// Platform and pendulums, model units.
+    pub testbed: PhysicalTestbed,
+    /// Eqs. (49)/(50) per pendulum, after the stiffness error.
+    pub reports: [DesignReport; 2],
+    /// m_i / M.
+    pub mass_ratio: f64,
 }
 
 /// The physical testbed: platform, two pendulums, gravity and the input conventions.

@@ -1,46 +1,23 @@
 //! Running a whole campaign: runs in parallel on a rayon pool, results handed in run_id
 //! order to one [`Sink`] on its own writer thread.
 //!
+//! A run's parameters are derived once: its setup and its record both come from them,
+//! and its departure from the laws ([`crate::audit::pi_max_rel_error`]) is measured here,
+//! so the simulation knows neither campaigns nor the audit.
+//!
 //! Runs are processed in chunks: a chunk is computed in parallel, then sent through a
 //! bounded channel to the writer thread, which hands it to the sink while the next chunk
 //! is computed. Memory is bounded by the chunk size times the channel capacity, the output
 //! is ordered and identical for any thread count, and the sink (the only place that
 //! writes) never runs concurrently.
 
-use super::{PairResult, Status, run_pair};
-use crate::campaign::{Campaign, RunSpec};
+use super::setup::CampaignSetup;
+use crate::campaign::{Campaign, ParamError, Params, RunSpec};
+pub use crate::record::{RunRecord, Sink};
+use crate::sim::{PairResult, PairSetup, Status, run_pair};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-
-/// One finished run: what was asked and what came out.
-#[derive(Debug, Clone)]
-pub struct RunRecord {
-    /// The run.
-    pub run: RunSpec,
-    /// λ_M, λ_x, λ_x1, λ_t of the run (after axis values).
-    pub lambda: [f64; 4],
-    /// The run's noise seed.
-    pub noise_seed: u64,
-    /// The run's noise pairing.
-    pub noise_pairing: crate::noise::Pairing,
-    /// The run's designed testbed, when the campaign declares one.
-    pub testbed: Option<crate::campaign::TestbedSetup>,
-    /// Largest relative departure of the model from the laws (see
-    /// [`crate::audit::pi_max_rel_error`]); NaN when the run could not be set up.
-    pub pi_max_rel_error: f64,
-    /// Its result.
-    pub result: PairResult,
-}
-
-/// Where finished runs go. A sink runs on the writer thread, hence `Send`.
-pub trait Sink: Send {
-    /// Receives finished runs in run_id order.
-    fn accept(
-        &mut self,
-        records: &[RunRecord],
-    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
-}
 
 /// Options of a campaign run.
 #[derive(Debug, Clone, Copy)]
@@ -103,32 +80,60 @@ pub fn run_one_with(
     run: RunSpec,
     time_limit: Option<std::time::Duration>,
 ) -> RunRecord {
-    let params = campaign.params(&run);
-    let (result, testbed, pi) = match campaign.setup(&run) {
-        Ok(mut setup) => {
+    let prepared = Prepared::new(campaign, run, time_limit);
+    let result = prepared.setup.as_ref().ok().map(run_pair);
+    prepared.record(result)
+}
+
+/// A run with its parameters and its setup (or why it has none), derived once.
+struct Prepared {
+    run: RunSpec,
+    params: Params,
+    setup: Result<PairSetup, ParamError>,
+}
+
+impl Prepared {
+    fn new(campaign: &Campaign, run: RunSpec, time_limit: Option<std::time::Duration>) -> Self {
+        let params = campaign.params(&run);
+        let setup = campaign.setup_params(&params).map(|mut s| {
             if time_limit.is_some() {
-                setup.time_limit = time_limit;
+                s.time_limit = time_limit;
             }
-            let pi = crate::audit::pi_max_rel_error(&setup);
-            (run_pair(&setup), setup.testbed, pi)
+            s
+        });
+        Self { run, params, setup }
+    }
+
+    /// The record of this run, given its result (`None` exactly when it has no setup).
+    fn record(self, result: Option<PairResult>) -> RunRecord {
+        let (result, testbed, pi) = match self.setup {
+            Ok(setup) => {
+                let pi = crate::audit::pi_max_rel_error(
+                    &setup.prototype.scenario,
+                    &setup.model.scenario,
+                    &setup.factors,
+                );
+                let r = result.expect("one result per valid setup");
+                (r, setup.testbed, pi)
+            }
+            Err(e) => (PairResult::invalid(e.to_string()), None, f64::NAN),
+        };
+        RunRecord {
+            run: self.run,
+            lambda: self.params.lambda,
+            noise_seed: self.params.noise_seed,
+            noise_pairing: self.params.noise_pairing,
+            testbed,
+            pi_max_rel_error: pi,
+            result,
         }
-        Err(e) => (PairResult::invalid(e.to_string()), None, f64::NAN),
-    };
-    RunRecord {
-        run,
-        lambda: params.lambda,
-        noise_seed: params.noise_seed,
-        noise_pairing: params.noise_pairing,
-        testbed,
-        pi_max_rel_error: pi,
-        result,
     }
 }
 
 /// Runs per parallel task: two AVX-512 groups of 8, so lanes fill and tasks stay small.
 const LANE_BLOCK: usize = 16;
 
-/// Computes consecutive runs together on the lane kernel ([`super::lanes::run_pairs`]).
+/// Computes consecutive runs together on the lane kernel ([`crate::sim::lanes::run_pairs`]).
 ///
 /// A run's result does not depend on which runs share its lanes, so this gives exactly
 /// [`run_one`]'s records.
@@ -139,44 +144,20 @@ pub fn run_block(
     ids: &[u64],
     time_limit: Option<std::time::Duration>,
 ) -> Vec<RunRecord> {
-    let runs: Vec<RunSpec> = ids.iter().map(|&id| campaign.run(id)).collect();
-    let setups: Vec<_> = runs
+    let prepared: Vec<Prepared> = ids
         .iter()
-        .map(|r| {
-            campaign.setup(r).map(|mut s| {
-                if time_limit.is_some() {
-                    s.time_limit = time_limit;
-                }
-                s
-            })
-        })
+        .map(|&id| Prepared::new(campaign, campaign.run(id), time_limit))
         .collect();
-    let ok: Vec<super::PairSetup> = setups
+    let ok: Vec<PairSetup> = prepared
         .iter()
-        .filter_map(|s| s.as_ref().ok().cloned())
+        .filter_map(|p| p.setup.as_ref().ok().cloned())
         .collect();
-    let mut results = super::lanes::run_pairs(&ok, campaign.integrator).into_iter();
-    runs.into_iter()
-        .zip(setups)
-        .map(|(run, setup)| {
-            let params = campaign.params(&run);
-            let (result, testbed, pi) = match setup {
-                Ok(setup) => {
-                    let pi = crate::audit::pi_max_rel_error(&setup);
-                    let r = results.next().expect("one result per valid setup");
-                    (r, setup.testbed, pi)
-                }
-                Err(e) => (PairResult::invalid(e.to_string()), None, f64::NAN),
-            };
-            RunRecord {
-                run,
-                lambda: params.lambda,
-                noise_seed: params.noise_seed,
-                noise_pairing: params.noise_pairing,
-                testbed,
-                pi_max_rel_error: pi,
-                result,
-            }
+    let mut results = crate::sim::lanes::run_pairs(&ok, campaign.integrator).into_iter();
+    prepared
+        .into_iter()
+        .map(|p| {
+            let result = p.setup.is_ok().then(|| results.next()).flatten();
+            p.record(result)
         })
         .collect()
 }
