@@ -10,6 +10,7 @@ use crate::plant::{Plant, TestMass};
 use crate::scaling::Factors;
 use crate::scenario::{Pulse, Scenario};
 use crate::testbed::Fidelity;
+pub use crate::testbed::TestbedSetup;
 
 use super::registry::{self, Bound, Prototype};
 
@@ -164,9 +165,9 @@ impl Params {
     /// [`Prototype::Yes`], and [`Prototype::ViaModelThrust`] ones (λ_M, λ_t) when a
     /// declared maximum thrust on the model side reaches the prototype through λ_F. The
     /// model's own values, the testbed and the noise are left out: a noisy prototype is
-    /// never traced (`sim::batch`).
+    /// never traced (`engine::batch`).
     ///
-    /// The engine only schedules runs with equal hashes together (`sim::batch`): whether a
+    /// The engine only schedules runs with equal hashes together (`engine::batch`): whether a
     /// prototype is shared is decided on its exact bits (`sim::lanes`), so a collision, or
     /// a hash that separates runs sharing a prototype, costs time and never changes a
     /// result.
@@ -362,20 +363,6 @@ impl Params {
         model.timing().map_err(|e| err(e.to_string()))?;
         Ok(model)
     }
-}
-
-/// The designed physical testbed of one run, and how well it meets the design conditions.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TestbedSetup {
-    /// Simulate it ([`Fidelity::Physical`]) or only report its design (the run uses the
-    /// ideal model).
-    pub fidelity: Fidelity,
-    /// Platform and pendulums, model units.
-    pub testbed: crate::testbed::PhysicalTestbed,
-    /// Eqs. (49)/(50) per pendulum, after the stiffness error.
-    pub reports: [crate::testbed::DesignReport; 2],
-    /// m_i / M.
-    pub mass_ratio: f64,
 }
 
 impl Params {

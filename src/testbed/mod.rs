@@ -306,6 +306,20 @@ pub enum TestbedError {
     },
 }
 
+/// The designed physical testbed of one run, and how well it meets the design conditions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TestbedSetup {
+    /// Simulate it ([`Fidelity::Physical`]) or only report its design (the run uses the
+    /// ideal model).
+    pub fidelity: Fidelity,
+    /// Platform and pendulums, model units.
+    pub testbed: PhysicalTestbed,
+    /// Eqs. (49)/(50) per pendulum, after the stiffness error.
+    pub reports: [DesignReport; 2],
+    /// m_i / M.
+    pub mass_ratio: f64,
+}
+
 /// The physical testbed: platform, two pendulums, gravity and the input conventions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PhysicalTestbed {
