@@ -190,15 +190,21 @@ fn judge(t: Tolerance, g: &Scalar, n: &Scalar) -> Option<(f64, f64, f64)> {
     }
 }
 
-/// Compares `new` with `golden` under `tolerances`. `run_id` must be unique in both
-/// (see [`MetricsTable::run_ids`]); pass the ids read from each.
-pub fn compare(
+/// Golden rows matched to result rows by run_id.
+struct Matching {
+    /// (run_id, golden row, new row) of the runs whose status is unchanged.
+    pairs: Vec<(u64, usize, usize)>,
+    missing_runs: Vec<u64>,
+    extra_runs: Vec<u64>,
+    status_changes: Vec<StatusChange>,
+}
+
+fn match_rows(
     golden: &MetricsTable,
     golden_ids: &[u64],
     new: &MetricsTable,
     new_ids: &[u64],
-    tolerances: &Tolerances,
-) -> Comparison {
+) -> Matching {
     let new_row: HashMap<u64, usize> = new_ids.iter().enumerate().map(|(r, &id)| (id, r)).collect();
     let golden_set: std::collections::HashSet<u64> = golden_ids.iter().copied().collect();
     let mut missing_runs = Vec::new();
@@ -234,57 +240,86 @@ pub fn compare(
         .filter(|id| !golden_set.contains(id))
         .collect();
     extra_runs.sort_unstable();
+    Matching {
+        pairs,
+        missing_runs,
+        extra_runs,
+        status_changes,
+    }
+}
 
-    let mut columns = Vec::with_capacity(golden.names.len());
-    let mut offenders = Vec::new();
-    for (name, gc) in golden.names.iter().zip(&golden.columns) {
-        let rule = tolerances.rule_for(name);
-        let mut outcome = ColumnOutcome {
-            name: name.clone(),
-            rule: rule.to_string(),
-            origin: rule.origin.clone(),
-            tolerance: rule.tolerance,
-            compared: 0,
-            failures: 0,
-            problem: None,
-        };
-        if rule.tolerance != Tolerance::Ignore {
-            match new.column(name) {
-                None => outcome.problem = Some("missing from the results".into()),
-                Some(nc)
-                    if nc.kind() != gc.kind()
-                        && !(matches!(gc, Column::Str { .. })
-                            && matches!(nc, Column::Str { .. })) =>
-                {
-                    outcome.problem = Some(format!(
-                        "stored as {} in the results, {} in the golden data",
-                        nc.kind().name(),
-                        gc.kind().name()
-                    ));
-                }
-                Some(nc) => {
-                    for &(id, gr, nr) in &pairs {
-                        outcome.compared += 1;
-                        let (g, n) = (scalar(gc, gr), scalar(nc, nr));
-                        if let Some((diff, allowed, excess)) = judge(rule.tolerance, &g, &n) {
-                            outcome.failures += 1;
-                            offenders.push(Offender {
-                                run_id: id,
-                                params: params_of(golden, gr),
-                                column: name.clone(),
-                                golden: g,
-                                new: n,
-                                diff,
-                                allowed,
-                                excess,
-                            });
-                        }
-                    }
+/// Judges golden column `name` (`gc`) against the same column of `new` over the matched
+/// `pairs`, pushing every value out of tolerance onto `offenders`.
+fn compare_column(
+    golden: &MetricsTable,
+    new: &MetricsTable,
+    (name, gc): (&String, &Column),
+    pairs: &[(u64, usize, usize)],
+    tolerances: &Tolerances,
+    offenders: &mut Vec<Offender>,
+) -> ColumnOutcome {
+    let rule = tolerances.rule_for(name);
+    let mut outcome = ColumnOutcome {
+        name: name.clone(),
+        rule: rule.to_string(),
+        origin: rule.origin.clone(),
+        tolerance: rule.tolerance,
+        compared: 0,
+        failures: 0,
+        problem: None,
+    };
+    if rule.tolerance == Tolerance::Ignore {
+        return outcome;
+    }
+    match new.column(name) {
+        None => outcome.problem = Some("missing from the results".into()),
+        Some(nc)
+            if nc.kind() != gc.kind()
+                && !(matches!(gc, Column::Str { .. }) && matches!(nc, Column::Str { .. })) =>
+        {
+            outcome.problem = Some(format!(
+                "stored as {} in the results, {} in the golden data",
+                nc.kind().name(),
+                gc.kind().name()
+            ));
+        }
+        Some(nc) => {
+            for &(id, gr, nr) in pairs {
+                outcome.compared += 1;
+                let (g, n) = (scalar(gc, gr), scalar(nc, nr));
+                if let Some((diff, allowed, excess)) = judge(rule.tolerance, &g, &n) {
+                    outcome.failures += 1;
+                    offenders.push(Offender {
+                        run_id: id,
+                        params: params_of(golden, gr),
+                        column: name.clone(),
+                        golden: g,
+                        new: n,
+                        diff,
+                        allowed,
+                        excess,
+                    });
                 }
             }
         }
-        columns.push(outcome);
     }
+    outcome
+}
+
+/// Compares `new` with `golden` under `tolerances`. `run_id` must be unique in both
+/// (see [`MetricsTable::run_ids`]); pass the ids read from each.
+pub fn compare(
+    golden: &MetricsTable,
+    golden_ids: &[u64],
+    new: &MetricsTable,
+    new_ids: &[u64],
+    tolerances: &Tolerances,
+) -> Comparison {
+    let m = match_rows(golden, golden_ids, new, new_ids);
+    let mut offenders = Vec::new();
+    let columns = (golden.names.iter().zip(&golden.columns))
+        .map(|column| compare_column(golden, new, column, &m.pairs, tolerances, &mut offenders))
+        .collect();
     offenders.sort_by(|a, b| {
         b.excess
             .total_cmp(&a.excess)
@@ -300,10 +335,10 @@ pub fn compare(
         .collect();
     Comparison {
         golden_runs: golden_ids.len(),
-        matched_runs: golden_ids.len() - missing_runs.len(),
-        missing_runs,
-        extra_runs,
-        status_changes,
+        matched_runs: golden_ids.len() - m.missing_runs.len(),
+        missing_runs: m.missing_runs,
+        extra_runs: m.extra_runs,
+        status_changes: m.status_changes,
         columns,
         extra_columns,
         offenders,

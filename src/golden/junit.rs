@@ -7,7 +7,7 @@
 
 use std::fmt::Write;
 
-use super::compare::{Comparison, Offender};
+use super::compare::{ColumnOutcome, Comparison, Offender};
 
 fn esc(s: &str) -> String {
     let mut o = String::with_capacity(s.len());
@@ -42,9 +42,15 @@ struct Case {
 
 /// Renders `c` as JUnit XML; each failing column lists at most `top` offenders.
 pub fn render(c: &Comparison, suite: &str, top: usize) -> String {
-    let mut cases = Vec::new();
+    let mut cases = Vec::from(run_cases(c));
+    cases.extend(c.columns.iter().map(|k| column_case(c, k, top)));
+    xml(&cases, suite)
+}
+
+/// The two cases about runs: every golden run_id present, and no status changed.
+fn run_cases(c: &Comparison) -> [Case; 2] {
     let ids = |v: &[u64]| v.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
-    cases.push(Case {
+    let present = Case {
         class: "dfsim.compare.runs",
         name: "run_ids present".into(),
         failure: (!c.missing_runs.is_empty()).then(|| {
@@ -58,8 +64,8 @@ pub fn render(c: &Comparison, suite: &str, top: usize) -> String {
             )
         }),
         skipped: None,
-    });
-    cases.push(Case {
+    };
+    let status = Case {
         class: "dfsim.compare.runs",
         name: "status".into(),
         failure: (!c.status_changes.is_empty()).then(|| {
@@ -88,43 +94,51 @@ pub fn render(c: &Comparison, suite: &str, top: usize) -> String {
             )
         }),
         skipped: None,
-    });
-    for k in &c.columns {
-        let skipped = (k.tolerance == super::Tolerance::Ignore)
-            .then(|| format!("ignored by rule '{}' ({})", k.rule, k.origin));
-        let failure = if let Some(p) = &k.problem {
-            Some(("column", format!("column {} {p}", k.name), String::new()))
-        } else if k.failures > 0 {
-            let worst: Vec<&Offender> = c
-                .offenders
-                .iter()
-                .filter(|f| f.column == k.name)
-                .take(top)
-                .collect();
-            let head = worst.first().map(|f| offender_line(f)).unwrap_or_default();
-            let body = worst
-                .iter()
-                .map(|f| offender_line(f))
-                .collect::<Vec<_>>()
-                .join("\n");
-            Some((
-                "tolerance",
-                format!(
-                    "{} of {} values out of tolerance '{}' ({}); worst: {head}",
-                    k.failures, k.compared, k.rule, k.origin
-                ),
-                body,
-            ))
-        } else {
-            None
-        };
-        cases.push(Case {
-            class: "dfsim.compare.columns",
-            name: k.name.clone(),
-            failure,
-            skipped,
-        });
+    };
+    [present, status]
+}
+
+/// The case of one golden column: skipped when ignored, failed with its worst `top`
+/// offenders.
+fn column_case(c: &Comparison, k: &ColumnOutcome, top: usize) -> Case {
+    let skipped = (k.tolerance == super::Tolerance::Ignore)
+        .then(|| format!("ignored by rule '{}' ({})", k.rule, k.origin));
+    let failure = if let Some(p) = &k.problem {
+        Some(("column", format!("column {} {p}", k.name), String::new()))
+    } else if k.failures > 0 {
+        let worst: Vec<&Offender> = c
+            .offenders
+            .iter()
+            .filter(|f| f.column == k.name)
+            .take(top)
+            .collect();
+        let head = worst.first().map(|f| offender_line(f)).unwrap_or_default();
+        let body = worst
+            .iter()
+            .map(|f| offender_line(f))
+            .collect::<Vec<_>>()
+            .join("\n");
+        Some((
+            "tolerance",
+            format!(
+                "{} of {} values out of tolerance '{}' ({}); worst: {head}",
+                k.failures, k.compared, k.rule, k.origin
+            ),
+            body,
+        ))
+    } else {
+        None
+    };
+    Case {
+        class: "dfsim.compare.columns",
+        name: k.name.clone(),
+        failure,
+        skipped,
     }
+}
+
+/// The XML document of `cases`.
+fn xml(cases: &[Case], suite: &str) -> String {
     let failures = cases.iter().filter(|c| c.failure.is_some()).count();
     let skipped = cases.iter().filter(|c| c.skipped.is_some()).count();
     let mut o = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
@@ -139,7 +153,7 @@ pub fn render(c: &Comparison, suite: &str, top: usize) -> String {
         esc(suite),
         cases.len()
     );
-    for case in &cases {
+    for case in cases {
         let open = format!(
             "    <testcase classname=\"{}\" name=\"{}\"",
             case.class,

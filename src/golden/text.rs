@@ -3,7 +3,7 @@
 
 use std::fmt::Write;
 
-use super::compare::Comparison;
+use super::compare::{ColumnOutcome, Comparison};
 
 /// Most ids listed on one line before the rest are counted.
 const MAX_IDS: usize = 20;
@@ -35,62 +35,75 @@ pub fn render(c: &Comparison, top: usize) -> String {
         ignored
     );
     if !c.offenders.is_empty() {
-        let shown = &c.offenders[..c.offenders.len().min(top)];
-        let _ = writeln!(
-            o,
-            "\nworst offenders ({} of {}):",
-            shown.len(),
-            c.offenders.len()
-        );
-        let header = [
-            "run_id",
-            "parameters",
-            "column",
-            "golden",
-            "new",
-            "|diff|",
-            "allowed",
-            "excess",
-        ];
-        let rows: Vec<[String; 8]> = shown
-            .iter()
-            .map(|f| {
-                [
-                    f.run_id.to_string(),
-                    f.params.clone(),
-                    f.column.clone(),
-                    f.golden.to_string(),
-                    f.new.to_string(),
-                    format!("{:.3e}", f.diff),
-                    format!("{:.3e}", f.allowed),
-                    if f.excess.is_finite() {
-                        format!("{:.3e}×", f.excess)
-                    } else {
-                        "∞".into()
-                    },
-                ]
-            })
-            .collect();
-        let mut width = header.map(|h| h.chars().count());
-        for r in &rows {
-            for (w, cell) in width.iter_mut().zip(r) {
-                *w = (*w).max(cell.chars().count());
-            }
-        }
-        let line = |cells: &[String]| {
-            let mut l = String::from(" ");
-            for (w, cell) in width.iter().zip(cells) {
-                let pad = w - cell.chars().count();
-                let _ = write!(l, " {cell}{}", " ".repeat(pad));
-            }
-            l.trim_end().to_string()
-        };
-        let _ = writeln!(o, "{}", line(&header.map(String::from)));
-        for r in &rows {
-            let _ = writeln!(o, "{}", line(r));
+        offenders(&mut o, c, top);
+    }
+    let failing: Vec<&ColumnOutcome> = c.columns.iter().filter(|k| k.failed()).collect();
+    lists(&mut o, c, &failing);
+    verdict(&mut o, c, &failing);
+    o
+}
+
+/// The table of the worst `top` offenders.
+fn offenders(o: &mut String, c: &Comparison, top: usize) {
+    let shown = &c.offenders[..c.offenders.len().min(top)];
+    let _ = writeln!(
+        o,
+        "\nworst offenders ({} of {}):",
+        shown.len(),
+        c.offenders.len()
+    );
+    let header = [
+        "run_id",
+        "parameters",
+        "column",
+        "golden",
+        "new",
+        "|diff|",
+        "allowed",
+        "excess",
+    ];
+    let rows: Vec<[String; 8]> = shown
+        .iter()
+        .map(|f| {
+            [
+                f.run_id.to_string(),
+                f.params.clone(),
+                f.column.clone(),
+                f.golden.to_string(),
+                f.new.to_string(),
+                format!("{:.3e}", f.diff),
+                format!("{:.3e}", f.allowed),
+                if f.excess.is_finite() {
+                    format!("{:.3e}×", f.excess)
+                } else {
+                    "∞".into()
+                },
+            ]
+        })
+        .collect();
+    let mut width = header.map(|h| h.chars().count());
+    for r in &rows {
+        for (w, cell) in width.iter_mut().zip(r) {
+            *w = (*w).max(cell.chars().count());
         }
     }
-    let failing: Vec<_> = c.columns.iter().filter(|k| k.failed()).collect();
+    let line = |cells: &[String]| {
+        let mut l = String::from(" ");
+        for (w, cell) in width.iter().zip(cells) {
+            let pad = w - cell.chars().count();
+            let _ = write!(l, " {cell}{}", " ".repeat(pad));
+        }
+        l.trim_end().to_string()
+    };
+    let _ = writeln!(o, "{}", line(&header.map(String::from)));
+    for r in &rows {
+        let _ = writeln!(o, "{}", line(r));
+    }
+}
+
+/// Columns that could not be compared, missing and extra runs, status changes and extra
+/// columns, each a paragraph when not empty.
+fn lists(o: &mut String, c: &Comparison, failing: &[&ColumnOutcome]) {
     for k in failing.iter().filter(|k| k.problem.is_some()) {
         let _ = writeln!(
             o,
@@ -138,6 +151,10 @@ pub fn render(c: &Comparison, top: usize) -> String {
             c.extra_columns.join(", ")
         );
     }
+}
+
+/// The last line: `PASS` with the values compared, or `FAIL` with every reason.
+fn verdict(o: &mut String, c: &Comparison, failing: &[&ColumnOutcome]) {
     let mut why = Vec::new();
     if !c.offenders.is_empty() {
         let cols = failing.iter().filter(|k| k.failures > 0).count();
@@ -172,5 +189,4 @@ pub fn render(c: &Comparison, top: usize) -> String {
     } else {
         let _ = writeln!(o, "\nFAIL: {}", why.join("; "));
     }
-    o
 }

@@ -239,18 +239,15 @@ fn draw<DB: DrawingBackend>(
     Ok(())
 }
 
-fn draw_column<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    run: &RunTrajectory,
+/// The heading of one column, with the legend beside it so it never hides a curve.
+fn draw_header<DB: DrawingBackend>(
+    header: &DrawingArea<DB, Shift>,
     side: Side,
-    normalized: bool,
 ) -> Result<(), PlotError> {
-    let (header, panels) = area.split_vertically(HEADER_H);
     let (heading, model_label) = match side {
         Side::Raw => ("Prototype and model as it ran", "model (as it ran)"),
         Side::Scaled => ("Prototype and model scaled up", "model scaled up"),
     };
-    // The legend sits in the header, beside the heading, so it never hides a curve.
     let font = ("sans-serif", 18).into_font().color(&BLACK);
     header
         .draw_text(heading, &font, (80, 8))
@@ -280,6 +277,17 @@ fn draw_column<DB: DrawingBackend>(
     header
         .draw_text(model_label, &legend, (mx + 44, 9))
         .map_err(PlotError::draw)?;
+    Ok(())
+}
+
+fn draw_column<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    run: &RunTrajectory,
+    side: Side,
+    normalized: bool,
+) -> Result<(), PlotError> {
+    let (header, panels) = area.split_vertically(HEADER_H);
+    draw_header(&header, side)?;
 
     let (pw, _) = panels.dim_in_pixel();
     let buckets = pw as usize;

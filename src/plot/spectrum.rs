@@ -253,19 +253,12 @@ fn caption(info: &RunInfo, q: usize) -> String {
     }
 }
 
-fn draw<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
+/// The title lines: the run, the Welch parameters and the frequency convention.
+fn draw_title<DB: DrawingBackend>(
+    title: &DrawingArea<DB, Shift>,
     spectra: &RunSpectra,
     info: &RunInfo,
 ) -> Result<(), PlotError> {
-    if info.noise.is_none() {
-        return Err(PlotError::NotANoiseRun {
-            run_id: info.run_id,
-            campaign: info.campaign.clone(),
-        });
-    }
-    root.fill(&WHITE).map_err(PlotError::draw)?;
-    let (title, body) = root.split_vertically(TITLE_H);
     let (w, _) = title.dim_in_pixel();
     let centre = |s: &str, size: u32, y: i32| {
         let style = TextStyle::from(("sans-serif", size).into_font())
@@ -296,6 +289,24 @@ fn draw<DB: DrawingBackend>(
         60,
     )
     .map_err(PlotError::draw)?;
+    Ok(())
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    spectra: &RunSpectra,
+    info: &RunInfo,
+) -> Result<(), PlotError> {
+    if info.noise.is_none() {
+        return Err(PlotError::NotANoiseRun {
+            run_id: info.run_id,
+            campaign: info.campaign.clone(),
+        });
+    }
+    root.fill(&WHITE).map_err(PlotError::draw)?;
+    let (title, body) = root.split_vertically(TITLE_H);
+    draw_title(&title, spectra, info)?;
+    let df = spectra.fs_hz / spectra.segment_len as f64;
 
     let (header, panels) = body.split_vertically(HEADER_H);
     draw_legend(&header)?;
