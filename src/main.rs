@@ -681,7 +681,7 @@ fn compare(
     let (gdir, rdir) = (golden::metrics_dir(golden), golden::metrics_dir(results));
     let g = MetricsTable::read(&gdir)?;
     let r = MetricsTable::read(&rdir)?;
-    let (gids, rids) = (g.run_ids(&gdir)?, r.run_ids(&rdir)?);
+    let (gids, rids) = (g.unique_run_ids(&gdir)?, r.unique_run_ids(&rdir)?);
     let hash = |t: &MetricsTable| t.key_value("campaign_hash").map(str::to_string);
     let golden_hash = manifest
         .as_ref()

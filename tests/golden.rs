@@ -48,7 +48,7 @@ fn table(dir: &Path) -> MetricsTable {
 }
 
 fn ids(t: &MetricsTable) -> Vec<u64> {
-    t.run_ids(Path::new("t")).unwrap()
+    t.unique_run_ids(Path::new("t")).unwrap()
 }
 
 /// `compare RESULTS GOLDEN ARGS...`: (exit code, stdout, stderr).

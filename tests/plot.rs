@@ -6,7 +6,7 @@ use std::sync::OnceLock;
 
 use assert_cmd::Command;
 use dfsim::plot::{
-    self, ComparisonMode, ComparisonOptions, PlotError, ReportOptions, read_metrics,
+    self, ComparisonMode, ComparisonOptions, MetricsExt, PlotError, ReportOptions, read_metrics,
     read_trajectory,
 };
 
@@ -278,7 +278,7 @@ fn noise_run(lambda_t: f64, pairing: &str) -> u64 {
     let m = read_metrics(&noise_dataset().join("metrics")).expect("metrics");
     let lt = m.numeric("lambda_t").expect("lambda_t");
     let pairings = m.text("noise_pairing").expect("noise_pairing");
-    let row = (0..m.len())
+    let row = (0..m.rows())
         .find(|&r| lt[r] == lambda_t && pairings[r].as_deref() == Some(pairing))
         .expect("such a run");
     m.run_ids()[row]

@@ -1,7 +1,8 @@
 //! Golden data and regression checks: record a sampled campaign's metrics once, then
 //! compare later results with it, column by column, under per-column tolerances.
 //!
-//! - [`table`] reads a metrics dataset whole into named columns (and writes one back);
+//! - [`table`] finds a metrics dataset, read whole as the output layer's
+//!   [`MetricsTable`] (and written back);
 //! - [`manifest`] is the `golden.json` beside a golden dataset: campaign hash, dfsim
 //!   version, sample, tolerances;
 //! - [`tolerance`] parses rules (`nrmse_*: rel 1e-6, abs 1e-12`) and holds the defaults;
@@ -41,46 +42,6 @@ pub enum GoldenError {
         path: PathBuf,
         /// The cause.
         source: std::io::Error,
-    },
-    /// A dataset folder holds no part.
-    #[error(
-        "{path} holds no part-*.parquet; point at a folder written by `dfsim run` or `dfsim golden`"
-    )]
-    EmptyDataset {
-        /// The dataset folder.
-        path: PathBuf,
-    },
-    /// Parts of one dataset have different columns.
-    #[error("{path} has other columns than the dataset's first part; a dataset holds one table")]
-    PartsDisagree {
-        /// The disagreeing part.
-        path: PathBuf,
-    },
-    /// A column has a type that metrics never use.
-    #[error(
-        "{path}: column '{column}' is stored as {found}; metrics hold only UInt64, Float64, Utf8 and Boolean"
-    )]
-    ColumnType {
-        /// The part.
-        path: PathBuf,
-        /// The column.
-        column: String,
-        /// Its Arrow type.
-        found: String,
-    },
-    /// No usable `run_id` column.
-    #[error("{path} has no run_id column of non-null UInt64 values; rows cannot be matched")]
-    NoRunId {
-        /// The dataset folder.
-        path: PathBuf,
-    },
-    /// A `run_id` appears twice.
-    #[error("{path} holds run_id {run_id} twice; rows cannot be matched")]
-    DuplicateRunId {
-        /// The dataset folder.
-        path: PathBuf,
-        /// The repeated id.
-        run_id: u64,
     },
     /// `golden.json` does not parse.
     #[error("{path} is not a golden manifest: {source}")]

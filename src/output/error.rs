@@ -182,6 +182,51 @@ pub enum OutputError {
     /// A written file does not match the layout it should follow.
     #[error(transparent)]
     Mismatch(#[from] Mismatch),
+
+    /// A dataset folder read whole holds no part.
+    #[error(
+        "{path} holds no part-*.parquet; point at a folder written by `dfsim run` or `dfsim golden`"
+    )]
+    EmptyDataset {
+        /// The dataset folder.
+        path: PathBuf,
+    },
+
+    /// Parts of one dataset have different columns.
+    #[error("{path} has other columns than the dataset's first part; a dataset holds one table")]
+    PartsDisagree {
+        /// The disagreeing part.
+        path: PathBuf,
+    },
+
+    /// A column has a type that dfsim's tables never use.
+    #[error(
+        "{path}: column '{column}' is stored as {found}; metrics hold only UInt64, Float64, Utf8 and Boolean"
+    )]
+    UnsupportedColumn {
+        /// The part.
+        path: PathBuf,
+        /// The column.
+        column: String,
+        /// Its Arrow type.
+        found: String,
+    },
+
+    /// No usable `run_id` column.
+    #[error("{path} has no run_id column of non-null UInt64 values; rows cannot be matched")]
+    NoRunId {
+        /// The dataset folder.
+        path: PathBuf,
+    },
+
+    /// A `run_id` appears twice.
+    #[error("{path} holds run_id {run_id} twice; rows cannot be matched")]
+    DuplicateRunId {
+        /// The dataset folder.
+        path: PathBuf,
+        /// The repeated id.
+        run_id: u64,
+    },
 }
 
 impl OutputError {

@@ -1,4 +1,5 @@
-//! The output layer: table layouts, columnar row batches and Parquet part files.
+//! The output layer: table layouts, columnar row batches, Parquet part files, and tables
+//! read back whole ([`MetricsTable`]).
 //!
 //! This module owns every file dfsim writes. Other modules produce rows and hand them
 //! over as [`Cell`]s or [`RowBatch`]es; this module turns them into Parquet parts that
@@ -22,6 +23,7 @@ mod error;
 mod layout;
 mod part;
 mod read;
+mod table;
 
 pub use batch::{Cell, RowBatch};
 pub use doc::{layout_json, layout_markdown};
@@ -34,3 +36,4 @@ pub use read::{
     PartContents, PartFile, check_file_against_layout, list_parts, parse_part_name, read_part,
     read_run_status, read_u64_column,
 };
+pub use table::{Column, MetricsTable};

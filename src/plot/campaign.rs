@@ -9,7 +9,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::data::MetricsTable;
+use super::data::{MetricsExt, MetricsTable};
 use super::error::PlotError;
 use super::register_font;
 use super::units::compact;
@@ -79,7 +79,7 @@ impl HeatMap {
         let mut sum = vec![0.0; n];
         let mut max = vec![f64::NEG_INFINITY; n];
         let mut counts = vec![0usize; n];
-        for row in 0..table.len() {
+        for row in 0..table.rows() {
             if !table.is_ok(row) || !mv[row].is_finite() {
                 continue;
             }
@@ -368,7 +368,7 @@ pub fn cdf_svg(
     let mut lines = Vec::new();
     for m in metrics {
         let v = table.numeric(m)?;
-        let mut v: Vec<f64> = (0..table.len())
+        let mut v: Vec<f64> = (0..table.rows())
             .filter(|&r| table.is_ok(r) && v[r].is_finite())
             .map(|r| v[r])
             .collect();

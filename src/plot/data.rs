@@ -1,8 +1,8 @@
 //! Reading the metrics and trajectories datasets back into plain structs.
 //!
 //! The figures never see Arrow types: a run's trajectory becomes two [`SystemTrace`]s,
-//! and the metrics become a [`MetricsTable`] of named columns. Column names and meaning
-//! are those of [`crate::dataset`].
+//! and the metrics become the output layer's [`MetricsTable`] of named columns, which
+//! golden comparisons read too. Column names and meaning are those of [`crate::dataset`].
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -15,6 +15,7 @@ use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ArrowPredicateFn, ParquetRecordBatchReaderBuilder, RowFilter};
 
 use super::error::PlotError;
+pub use crate::output::{Column, MetricsTable};
 use crate::output::{OutputError, list_parts};
 
 /// The five plotted quantities, in panel order: (column, label, SI unit).
@@ -231,197 +232,37 @@ fn sort_by_time(s: &mut SystemTrace) {
     }
 }
 
-/// One column of the metrics table.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Column {
-    /// Float64; nulls read as NaN.
-    F64(Vec<f64>),
-    /// UInt64 (run ids, counts).
-    U64(Vec<u64>),
-    /// Utf8 or dictionary-encoded Utf8.
-    Text(Vec<Option<String>>),
-    /// Boolean.
-    Bool(Vec<Option<bool>>),
-}
-
-impl Column {
-    fn len(&self) -> usize {
-        match self {
-            Column::F64(v) => v.len(),
-            Column::U64(v) => v.len(),
-            Column::Text(v) => v.len(),
-            Column::Bool(v) => v.len(),
-        }
-    }
-
-    fn append(&mut self, array: &ArrayRef) -> bool {
-        match self {
-            Column::F64(v) => match array.as_primitive_opt::<arrow_array::types::Float64Type>() {
-                Some(a) => {
-                    v.extend((0..a.len()).map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) }))
-                }
-                None => return false,
-            },
-            Column::U64(v) => match array.as_primitive_opt::<arrow_array::types::UInt64Type>() {
-                Some(a) if a.null_count() == 0 => v.extend_from_slice(a.values()),
-                _ => return false,
-            },
-            Column::Text(v) => match strings(array) {
-                Some(s) => v.extend(s),
-                None => return false,
-            },
-            Column::Bool(v) => match array.as_boolean_opt() {
-                Some(a) => v.extend(a.iter()),
-                None => return false,
-            },
-        }
-        true
-    }
-}
-
-/// The metrics dataset of a campaign, all parts concatenated, plus the key-value
-/// metadata of its first part (campaign name, hash, seed, dfsim version, start time).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct MetricsTable {
-    /// Columns in file order. Columns of types the report cannot use are skipped.
-    pub columns: Vec<(String, Column)>,
-    /// Key-value metadata from the Parquet footer.
-    pub key_value: Vec<(String, String)>,
-}
-
 /// Reads every part of the metrics dataset folder `dataset` (`DIR/metrics`).
 pub fn read_metrics(dataset: &Path) -> Result<MetricsTable, PlotError> {
-    let mut table = MetricsTable::default();
-    for (k, path) in parts(dataset, "")?.into_iter().enumerate() {
-        let builder = open(&path)?;
-        if k == 0 {
-            if let Some(kv) = builder.metadata().file_metadata().key_value_metadata() {
-                table.key_value = kv
-                    .iter()
-                    .filter_map(|e| Some((e.key.clone(), e.value.clone()?)))
-                    .collect();
-            }
-            for f in builder.schema().fields() {
-                let empty = match f.data_type() {
-                    DataType::Float64 => Column::F64(Vec::new()),
-                    DataType::UInt64 => Column::U64(Vec::new()),
-                    DataType::Boolean => Column::Bool(Vec::new()),
-                    DataType::Utf8 | DataType::Dictionary(..) => Column::Text(Vec::new()),
-                    _ => continue,
-                };
-                table.columns.push((f.name().clone(), empty));
-            }
-        }
-        let reader = builder
-            .build()
-            .map_err(|e| OutputError::parquet(&path, e))?;
-        for batch in reader {
-            let batch = batch.map_err(|e| OutputError::parquet(&path, e.into()))?;
-            for (name, col) in &mut table.columns {
-                let ok = batch
-                    .column_by_name(name)
-                    .is_some_and(|array| col.append(array));
-                if !ok {
-                    return Err(PlotError::Column {
-                        column: name.clone(),
-                        table: "metrics",
-                        known: vec![format!("{name} in every part, of one type")],
-                    });
-                }
-            }
-        }
-    }
-    Ok(table)
+    MetricsTable::read(dataset).map_err(|e| match e {
+        OutputError::EmptyDataset { path } => PlotError::EmptyDataset {
+            dataset: path,
+            hint: "",
+        },
+        e => e.into(),
+    })
 }
 
-impl MetricsTable {
-    /// Number of runs (rows).
-    pub fn len(&self) -> usize {
-        self.columns.first().map_or(0, |(_, c)| c.len())
-    }
-
-    /// Whether the table has no row.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// The column called `name`.
-    pub fn get(&self, name: &str) -> Option<&Column> {
-        self.columns.iter().find(|(n, _)| n == name).map(|(_, c)| c)
-    }
-
-    /// A numeric column as f64 (UInt64 converted), or an error listing the numeric ones.
-    pub fn numeric(&self, name: &str) -> Result<Vec<f64>, PlotError> {
-        match self.get(name) {
-            Some(Column::F64(v)) => Ok(v.clone()),
-            Some(Column::U64(v)) => Ok(v.iter().map(|&x| x as f64).collect()),
-            _ => Err(PlotError::Column {
-                column: name.to_string(),
-                table: "metrics",
-                known: self.numeric_columns(),
-            }),
-        }
-    }
-
-    /// Names of the Float64 and UInt64 columns, in file order.
-    pub fn numeric_columns(&self) -> Vec<String> {
-        self.columns
-            .iter()
-            .filter(|(_, c)| matches!(c, Column::F64(_) | Column::U64(_)))
-            .map(|(n, _)| n.clone())
-            .collect()
-    }
-
-    /// Names of the grid-axis columns (`axis_*`), in file order.
-    pub fn axis_columns(&self) -> Vec<String> {
-        self.columns
-            .iter()
-            .filter(|(n, _)| n.starts_with("axis_"))
-            .map(|(n, _)| n.clone())
-            .collect()
-    }
-
-    /// A text column (`status`, `message`, `campaign`); `None` when absent.
-    pub fn text(&self, name: &str) -> Option<&[Option<String>]> {
-        match self.get(name) {
-            Some(Column::Text(v)) => Some(v),
-            _ => None,
-        }
-    }
-
-    /// The run ids, in row order.
-    pub fn run_ids(&self) -> Vec<u64> {
-        match self.get("run_id") {
-            Some(Column::U64(v)) => v.clone(),
-            _ => (0..self.len() as u64).collect(),
-        }
-    }
-
-    /// Whether row `row` has status `ok`.
-    pub fn is_ok(&self, row: usize) -> bool {
-        self.text("status")
-            .is_some_and(|s| s[row].as_deref() == Some("ok"))
-    }
-
-    /// The value of numeric column `name` at `row`, NaN when absent.
-    pub fn value(&self, name: &str, row: usize) -> f64 {
-        match self.get(name) {
-            Some(Column::F64(v)) => v[row],
-            Some(Column::U64(v)) => v[row] as f64,
-            _ => f64::NAN,
-        }
-    }
-
-    /// The metadata value stored under `key`.
-    pub fn meta(&self, key: &str) -> Option<&str> {
-        self.key_value
-            .iter()
-            .find(|(k, _)| k == key)
-            .map(|(_, v)| v.as_str())
-    }
+/// What the figures read from a metrics table beyond its columns.
+pub trait MetricsExt {
+    /// A numeric column as f64 (UInt64 converted, nulls as NaN), or an error listing the
+    /// numeric ones.
+    fn numeric(&self, name: &str) -> Result<Vec<f64>, PlotError>;
 
     /// What a figure's title needs to know about run `run_id`; `None` if it is absent.
-    pub fn run_info(&self, run_id: u64) -> Option<RunInfo> {
+    fn run_info(&self, run_id: u64) -> Option<RunInfo>;
+}
+
+impl MetricsExt for MetricsTable {
+    fn numeric(&self, name: &str) -> Result<Vec<f64>, PlotError> {
+        self.f64s(name).ok_or_else(|| PlotError::Column {
+            column: name.to_string(),
+            table: "metrics",
+            known: self.numeric_columns(),
+        })
+    }
+
+    fn run_info(&self, run_id: u64) -> Option<RunInfo> {
         let row = self.run_ids().iter().position(|&id| id == run_id)?;
         let text = |name: &str| {
             self.text(name)
@@ -444,35 +285,35 @@ impl MetricsTable {
                     (c, v)
                 })
                 .collect(),
-            noise: self.run_noise(row),
+            noise: run_noise(self, row),
         })
     }
+}
 
-    /// The noise columns of row `row`; `None` when the campaign declares no noise (no
-    /// `noise_seed` column).
-    fn run_noise(&self, row: usize) -> Option<RunNoise> {
-        let seed = match self.get("noise_seed")? {
-            Column::U64(v) => v[row],
-            _ => return None,
-        };
-        let pairing = self
-            .text("noise_pairing")
-            .and_then(|v| v[row].clone())
-            .unwrap_or_default();
-        let mut asd_ratio = Vec::new();
-        for band in 0.. {
-            let names = QUANTITIES.map(|(q, _, _)| format!("asd_ratio_{q}_band{band}"));
-            if names.iter().any(|n| self.get(n).is_none()) {
-                break;
-            }
-            asd_ratio.push(names.map(|n| self.value(&n, row)));
+/// The noise columns of row `row`; `None` when the campaign declares no noise (no
+/// `noise_seed` column).
+fn run_noise(table: &MetricsTable, row: usize) -> Option<RunNoise> {
+    let seed = match table.column("noise_seed")? {
+        Column::U64(v) => v[row].unwrap_or_default(),
+        _ => return None,
+    };
+    let pairing = table
+        .text("noise_pairing")
+        .and_then(|v| v[row].clone())
+        .unwrap_or_default();
+    let mut asd_ratio = Vec::new();
+    for band in 0.. {
+        let names = QUANTITIES.map(|(q, _, _)| format!("asd_ratio_{q}_band{band}"));
+        if names.iter().any(|n| table.column(n).is_none()) {
+            break;
         }
-        Some(RunNoise {
-            seed,
-            pairing,
-            asd_ratio,
-        })
+        asd_ratio.push(names.map(|n| table.value(&n, row)));
     }
+    Some(RunNoise {
+        seed,
+        pairing,
+        asd_ratio,
+    })
 }
 
 /// A noise run's seed, pairing and band ASD ratios, from its metrics row.

@@ -24,7 +24,9 @@ pub mod spectrum;
 mod units;
 
 pub use comparison::{ComparisonMode, ComparisonOptions};
-pub use data::{MetricsTable, RunInfo, RunNoise, RunTrajectory, read_metrics, read_trajectory};
+pub use data::{
+    MetricsExt, MetricsTable, RunInfo, RunNoise, RunTrajectory, read_metrics, read_trajectory,
+};
 pub use error::PlotError;
 pub use report::{ReportOptions, write_report};
 
@@ -167,7 +169,7 @@ fn load_info(dir: &Path, run_id: u64) -> Result<RunInfo, PlotError> {
         .ok_or_else(|| PlotError::NoSuchRun {
             run_id,
             dataset: dir.join("metrics"),
-            runs: metrics.len(),
+            runs: metrics.rows(),
         })
 }
 

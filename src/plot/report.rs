@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::campaign::{Aggregate, HeatMap, cdf_svg, heat_map_svg};
-use super::data::{MetricsTable, read_metrics};
+use super::data::{MetricsExt, MetricsTable, read_metrics};
 use super::error::PlotError;
 use super::units::compact;
 use crate::metrics::Channel;
@@ -95,7 +95,7 @@ pub fn render(
     options: &ReportOptions,
 ) -> Result<String, PlotError> {
     let campaign = table
-        .meta("campaign_name")
+        .key_value("campaign_name")
         .map(str::to_string)
         .or_else(|| {
             table
@@ -145,7 +145,7 @@ pub fn render(
         let metrics: Vec<String> = Channel::ALL
             .iter()
             .map(|c| format!("{prefix}_{}", c.name()))
-            .filter(|m| table.get(m).is_some())
+            .filter(|m| table.column(m).is_some())
             .collect();
         if metrics.is_empty() {
             continue;
@@ -175,7 +175,7 @@ fn section_campaign(h: &mut String, table: &MetricsTable, manifest: Option<&serd
             escape(v)
         );
     };
-    row("runs", &table.len().to_string());
+    row("runs", &table.rows().to_string());
     // ARROW:schema is the writer's serialized schema, not provenance.
     for (k, v) in table
         .key_value
@@ -231,9 +231,9 @@ fn section_ranking(
     let channels: Vec<String> = Channel::ALL
         .iter()
         .map(|c| format!("nrmse_{}", c.name()))
-        .filter(|m| table.get(m).is_some() && *m != options.metric)
+        .filter(|m| table.column(m).is_some() && *m != options.metric)
         .collect();
-    let mut ok: Vec<usize> = (0..table.len())
+    let mut ok: Vec<usize> = (0..table.rows())
         .filter(|&r| table.is_ok(r) && metric[r].is_finite())
         .collect();
     ok.sort_by(|&a, &b| metric[a].total_cmp(&metric[b]).then(ids[a].cmp(&ids[b])));
@@ -280,7 +280,7 @@ fn section_ranking(
         let worst: Vec<usize> = ok.iter().rev().take(n).copied().collect();
         table_of(h, &format!("Worst {n} (largest)"), &worst);
     }
-    let failed: Vec<usize> = (0..table.len()).filter(|&r| !table.is_ok(r)).collect();
+    let failed: Vec<usize> = (0..table.rows()).filter(|&r| !table.is_ok(r)).collect();
     if !failed.is_empty() {
         let _ = writeln!(
             h,
