@@ -25,7 +25,8 @@ use toml::Spanned;
 
 use crate::campaign::ConfigError;
 use crate::campaign::error::Locator;
-use crate::dataset::TIMING_COLUMNS;
+use crate::dataset::columns::declarations;
+use crate::dataset::{METRICS, ToleranceClass};
 
 /// How one column is compared.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,116 +117,150 @@ pub struct RuleError {
 const SYNTAX: &str =
     "write PATTERN: exact | ignore | rel X[, abs Y], e.g. 'nrmse_*: rel 1e-6, abs 1e-12'";
 
+fn err(offset: usize, message: String) -> RuleError {
+    RuleError { offset, message }
+}
+
+/// Checks the column pattern `raw` (the text before the colon) and returns it trimmed.
+fn parse_pattern(raw: &str) -> Result<&str, RuleError> {
+    let pattern = raw.trim();
+    let p_at = raw.len() - raw.trim_start().len();
+    if pattern.is_empty() {
+        return Err(err(p_at, format!("empty column pattern; {SYNTAX}")));
+    }
+    if let Some(i) = pattern.find(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '*')) {
+        return Err(err(
+            p_at + i,
+            format!(
+                "'{}' cannot appear in a column pattern: use letters, digits, '_' and '*'",
+                &pattern[i..].chars().next().unwrap_or(' ')
+            ),
+        ));
+    }
+    Ok(pattern)
+}
+
+/// The tolerance words of a rule as they are read, before they become a [`Tolerance`].
+#[derive(Default)]
+struct Spec {
+    abs: Option<f64>,
+    rel: Option<f64>,
+    word: Option<Tolerance>,
+}
+
+impl Spec {
+    /// Reads one comma-separated item of `text`, which starts at byte `base`.
+    fn read_item(&mut self, text: &str, item: &str, base: usize) -> Result<(), RuleError> {
+        // Each word with its byte offset in `text`.
+        let words: Vec<(usize, &str)> = item
+            .split_whitespace()
+            .map(|w| (base + (w.as_ptr() as usize - item.as_ptr() as usize), w))
+            .collect();
+        let end = base + item.len();
+        let Some(&(start, key)) = words.first() else {
+            return Err(err(end, format!("empty tolerance; {SYNTAX}")));
+        };
+        match (key, words.get(1), words.get(2)) {
+            ("exact" | "ignore", None, _) => {
+                if self.word.is_some() || self.abs.is_some() || self.rel.is_some() {
+                    return Err(err(start, format!("'{key}' stands alone; {SYNTAX}")));
+                }
+                self.word = Some(if key == "exact" {
+                    Tolerance::Exact
+                } else {
+                    Tolerance::Ignore
+                });
+                Ok(())
+            }
+            ("rel" | "abs", value, extra) => self.read_bound(start, end, key, value, extra),
+            _ => Err(err(
+                start,
+                format!(
+                    "unknown tolerance '{}'; {SYNTAX}",
+                    &text[start..end].trim_end()
+                ),
+            )),
+        }
+    }
+
+    /// Reads `rel X` or `abs X` (`key` at `start`, the item ending at `end`).
+    fn read_bound(
+        &mut self,
+        start: usize,
+        end: usize,
+        key: &str,
+        value: Option<&(usize, &str)>,
+        extra: Option<&(usize, &str)>,
+    ) -> Result<(), RuleError> {
+        if self.word.is_some() {
+            return Err(err(
+                start,
+                format!("'{key}' cannot follow exact or ignore; {SYNTAX}"),
+            ));
+        }
+        let Some(&(v_at, v)) = value else {
+            return Err(err(
+                end,
+                format!("'{key}' needs a number, e.g. '{key} 1e-9'"),
+            ));
+        };
+        let x = v
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x >= 0.0)
+            .ok_or_else(|| {
+                err(
+                    v_at,
+                    format!("'{v}' is not a tolerance; give a finite number ≥ 0, e.g. 1e-9"),
+                )
+            })?;
+        if let Some(&(e_at, e)) = extra {
+            return Err(err(
+                e_at,
+                format!("unexpected '{e}'; separate tolerances with ','"),
+            ));
+        }
+        let slot = if key == "rel" {
+            &mut self.rel
+        } else {
+            &mut self.abs
+        };
+        if slot.replace(x).is_some() {
+            return Err(err(start, format!("'{key}' is given twice")));
+        }
+        Ok(())
+    }
+
+    fn tolerance(self) -> Tolerance {
+        match self.word {
+            Some(t) => t,
+            None => Tolerance::Within {
+                abs: self.abs.unwrap_or(0.0),
+                rel: self.rel.unwrap_or(0.0),
+            },
+        }
+    }
+}
+
 impl Rule {
     /// Parses `PATTERN: SPEC` (see the [module](self)); `origin` is kept for reports.
     pub fn parse(text: &str, origin: impl Into<String>) -> Result<Self, RuleError> {
-        let err = |offset: usize, message: String| RuleError { offset, message };
         let Some(colon) = text.find(':') else {
             return Err(err(
                 text.len(),
                 format!("missing ':' after the column pattern; {SYNTAX}"),
             ));
         };
-        let raw = &text[..colon];
-        let pattern = raw.trim();
-        let p_at = raw.len() - raw.trim_start().len();
-        if pattern.is_empty() {
-            return Err(err(p_at, format!("empty column pattern; {SYNTAX}")));
-        }
-        if let Some(i) =
-            pattern.find(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '*'))
-        {
-            return Err(err(
-                p_at + i,
-                format!(
-                    "'{}' cannot appear in a column pattern: use letters, digits, '_' and '*'",
-                    &pattern[i..].chars().next().unwrap_or(' ')
-                ),
-            ));
-        }
-        let mut abs = None;
-        let mut rel = None;
-        let mut word = None;
+        let pattern = parse_pattern(&text[..colon])?;
+        let mut spec = Spec::default();
         let mut base = colon + 1;
         for item in text[colon + 1..].split(',') {
-            // Each word with its byte offset in `text`.
-            let words: Vec<(usize, &str)> = item
-                .split_whitespace()
-                .map(|w| (base + (w.as_ptr() as usize - item.as_ptr() as usize), w))
-                .collect();
-            let end = base + item.len();
-            base = end + 1;
-            let Some(&(start, key)) = words.first() else {
-                return Err(err(end, format!("empty tolerance; {SYNTAX}")));
-            };
-            match (key, words.get(1), words.get(2)) {
-                ("exact" | "ignore", None, _) => {
-                    if word.is_some() || abs.is_some() || rel.is_some() {
-                        return Err(err(start, format!("'{key}' stands alone; {SYNTAX}")));
-                    }
-                    word = Some(if key == "exact" {
-                        Tolerance::Exact
-                    } else {
-                        Tolerance::Ignore
-                    });
-                }
-                ("rel" | "abs", value, extra) => {
-                    if word.is_some() {
-                        return Err(err(
-                            start,
-                            format!("'{key}' cannot follow exact or ignore; {SYNTAX}"),
-                        ));
-                    }
-                    let Some(&(v_at, v)) = value else {
-                        return Err(err(
-                            end,
-                            format!("'{key}' needs a number, e.g. '{key} 1e-9'"),
-                        ));
-                    };
-                    let x = v
-                        .parse::<f64>()
-                        .ok()
-                        .filter(|x| x.is_finite() && *x >= 0.0)
-                        .ok_or_else(|| {
-                            err(
-                                v_at,
-                                format!(
-                                    "'{v}' is not a tolerance; give a finite number ≥ 0, e.g. 1e-9"
-                                ),
-                            )
-                        })?;
-                    if let Some(&(e_at, e)) = extra {
-                        return Err(err(
-                            e_at,
-                            format!("unexpected '{e}'; separate tolerances with ','"),
-                        ));
-                    }
-                    let slot = if key == "rel" { &mut rel } else { &mut abs };
-                    if slot.replace(x).is_some() {
-                        return Err(err(start, format!("'{key}' is given twice")));
-                    }
-                }
-                _ => {
-                    return Err(err(
-                        start,
-                        format!(
-                            "unknown tolerance '{}'; {SYNTAX}",
-                            &text[start..end].trim_end()
-                        ),
-                    ));
-                }
-            }
+            spec.read_item(text, item, base)?;
+            base += item.len() + 1;
         }
-        let tolerance = match word {
-            Some(t) => t,
-            None => Tolerance::Within {
-                abs: abs.unwrap_or(0.0),
-                rel: rel.unwrap_or(0.0),
-            },
-        };
         Ok(Rule {
             pattern: pattern.to_string(),
-            tolerance,
+            tolerance: spec.tolerance(),
             origin: origin.into(),
         })
     }
@@ -260,43 +295,39 @@ pub fn glob_match(pattern: &str, name: &str) -> bool {
     p[i..].iter().all(|&c| c == b'*')
 }
 
-/// The built-in rules, tried after every user rule.
+/// The rule text of a default tolerance class.
 ///
-/// - Timing columns ([`TIMING_COLUMNS`]) and `message` (free text; `status` carries the
-///   outcome) are ignored.
-/// - `nrmse_*`, `max_err_*`, `asd_ratio_*`: similarity errors sit at round-off (~1e-14)
+/// - Timing and free text are ignored (`status` carries the outcome, not `message`).
+/// - Similarity errors (`nrmse_*`, `max_err_*`, `asd_ratio_*`) sit at round-off (~1e-14)
 ///   for a similar model, where only an absolute bound makes sense, and are O(1) for a
 ///   distorted one, where a relative bound does: `abs 1e-12, rel 1e-9`.
-/// - `run_id`, `status`, `lambda_*`, `axis_*`, counters and flags are inputs or integers:
-///   exact.
-/// - Every other column (peaks, rms, ...) is a physical value of any magnitude:
-///   `rel 1e-9`, far above the 1e-15 that reordered floating-point sums cause, far
-///   below any modelling change.
+/// - Identifiers, inputs, words, counters and flags are exact.
+/// - Physical values (peaks, rms, ...) have any magnitude: `rel 1e-9`, far above the
+///   1e-15 that reordered floating-point sums cause, far below any modelling change.
+pub fn class_rule(class: ToleranceClass) -> &'static str {
+    match class {
+        ToleranceClass::Timing | ToleranceClass::Ignore => "ignore",
+        ToleranceClass::Similarity => "rel 1e-9, abs 1e-12",
+        ToleranceClass::Exact => "exact",
+        ToleranceClass::Physical => "rel 1e-9",
+    }
+}
+
+/// The built-in rules, tried after every user rule: one per column the metrics registry
+/// ([`METRICS`]) declares, its pattern with the tolerance of its class, timing columns
+/// first, then `*: rel 1e-9` for columns of older datasets.
 pub fn default_rules() -> Vec<Rule> {
-    let mut text: Vec<String> = TIMING_COLUMNS
-        .iter()
-        .map(|c| format!("{c}: ignore"))
-        .collect();
-    text.extend(
-        [
-            "message: ignore",
-            "nrmse_*: rel 1e-9, abs 1e-12",
-            "max_err_*: rel 1e-9, abs 1e-12",
-            "asd_ratio_*: rel 1e-9, abs 1e-12",
-            "run_id: exact",
-            "status: exact",
-            "campaign: exact",
-            "lambda_*: exact",
-            "axis_*: exact",
-            "steps: exact",
-            "control_updates: exact",
-            "saturation_hits_*: exact",
-            "saturated: exact",
-            "noise_*: exact",
-            "*: rel 1e-9",
-        ]
-        .map(String::from),
-    );
+    let declared = declarations(METRICS).map(|c| (c.tolerance, c.pattern()));
+    let (timing, rest): (Vec<_>, Vec<_>) =
+        declared.partition(|(class, _)| *class == ToleranceClass::Timing);
+    let mut text: Vec<String> = Vec::new();
+    for (class, pattern) in timing.into_iter().chain(rest) {
+        let rule = format!("{pattern}: {}", class_rule(class));
+        if !text.contains(&rule) {
+            text.push(rule);
+        }
+    }
+    text.push(format!("*: {}", class_rule(ToleranceClass::Physical)));
     text.iter()
         .map(|t| Rule::parse(t, "default").expect("built-in rules parse"))
         .collect()

@@ -138,19 +138,17 @@ pub fn render(
     let _ = writeln!(h, "<div class=\"fig\">{}</div>", heat_map_svg(&map, size)?);
 
     h.push_str("<h2 id=\"distributions\">Distributions over the runs</h2>\n");
-    for (prefix, what) in [
-        ("nrmse", "normalized RMS error"),
-        ("max_err", "normalized maximum error"),
-    ] {
+    for column in crate::dataset::metrics::distributions() {
         let metrics: Vec<String> = Channel::ALL
             .iter()
-            .map(|c| format!("{prefix}_{}", c.name()))
+            .map(|&c| column.name_for(c))
             .filter(|m| table.column(m).is_some())
             .collect();
         if metrics.is_empty() {
             continue;
         }
-        let title = format!("CDF of the {what} per channel ({prefix}_*)");
+        let what = column.report.unwrap_or(column.name);
+        let title = format!("CDF of the {what} per channel ({})", column.pattern());
         let _ = writeln!(
             h,
             "<div class=\"fig\">{}</div>",
