@@ -61,10 +61,6 @@ impl Channel {
     }
 }
 
-/// Columns of a run's row that measure effort rather than similarity: they differ between
-/// machines and thread counts, and are left out of bit-for-bit comparisons.
-pub const TIMING_COLUMNS: &[&str] = &["wall_time_s"];
-
 /// Metrics of one channel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChannelMetrics {
