@@ -54,3 +54,4 @@ pub mod scenario;
 pub mod shard;
 pub mod sim;
 pub mod testbed;
+pub mod tolerance;

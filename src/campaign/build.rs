@@ -41,7 +41,7 @@ pub(super) fn parse(loc: &Locator<'_>) -> Result<CampaignSpec, ConfigError> {
     })?;
     if spec.compare.is_some() {
         // The rules are checked here so that a bad one fails at load, with its place.
-        crate::golden::tolerance::rules_from_toml(loc.text, loc.file)?;
+        crate::tolerance::rules_from_toml(loc.text, loc.file)?;
     }
     Ok(spec)
 }

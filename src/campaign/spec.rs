@@ -39,7 +39,7 @@ pub struct CampaignSpec {
     /// `[compare]`: tolerances `dfsim compare` applies to this campaign's metrics
     /// (`dfsim compare RESULTS GOLDEN --tolerances CAMPAIGN`).
     #[serde(default)]
-    pub compare: Option<crate::golden::tolerance::CompareSpec>,
+    pub compare: Option<crate::tolerance::CompareSpec>,
     /// `[output]`: what to write beside the metrics.
     #[serde(default)]
     pub output: Option<OutputSpec>,
