@@ -9,7 +9,8 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use dfsim::campaign::Campaign;
 use dfsim::discretize::Integrator;
 use dfsim::sim::PairSetup;
-use dfsim::sim::lanes::{LaneWidth, Prototypes, run_pairs_as, run_pairs_with};
+use dfsim::sim::Workspace;
+use dfsim::sim::lanes::{LaneWidth, Prototypes, run_pairs_at};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -42,6 +43,8 @@ fn lanes(c: &mut Criterion) {
         let stride = all.len() / 16;
         all.into_iter().step_by(stride).take(16).collect::<Vec<_>>()
     };
+    // One worker's workspace, kept across iterations as a campaign's worker keeps it.
+    let mut ws = Workspace::default();
     let mut g = c.benchmark_group("lanes");
     g.sample_size(20)
         .measurement_time(Duration::from_secs(4))
@@ -53,22 +56,62 @@ fn lanes(c: &mut Criterion) {
         }
         for (integrator, name) in [(Integrator::Rk4, "rk4"), (Integrator::Exact, "exact")] {
             g.bench_function(format!("paper_{name}_{}", width.as_str()), |b| {
-                b.iter(|| run_pairs_with(black_box(&paper), integrator, width))
+                b.iter(|| {
+                    run_pairs_at(
+                        &mut ws,
+                        black_box(&paper),
+                        integrator,
+                        width,
+                        Prototypes::Traced,
+                    )
+                })
             });
             // The same runs with the shared prototype stepped in every group, as in a
             // campaign whose prototypes never repeat.
             g.bench_function(format!("paper_{name}_stepped_{}", width.as_str()), |b| {
-                b.iter(|| run_pairs_as(black_box(&paper), integrator, width, Prototypes::Stepped))
+                b.iter(|| {
+                    run_pairs_at(
+                        &mut ws,
+                        black_box(&paper),
+                        integrator,
+                        width,
+                        Prototypes::Stepped,
+                    )
+                })
             });
         }
         g.bench_function(format!("noise_rk4_{}", width.as_str()), |b| {
-            b.iter(|| run_pairs_with(black_box(&noise), Integrator::Rk4, width))
+            b.iter(|| {
+                run_pairs_at(
+                    &mut ws,
+                    black_box(&noise),
+                    Integrator::Rk4,
+                    width,
+                    Prototypes::Traced,
+                )
+            })
         });
         g.bench_function(format!("noise_mrg32k3a_rk4_{}", width.as_str()), |b| {
-            b.iter(|| run_pairs_with(black_box(&noise_mrg), Integrator::Rk4, width))
+            b.iter(|| {
+                run_pairs_at(
+                    &mut ws,
+                    black_box(&noise_mrg),
+                    Integrator::Rk4,
+                    width,
+                    Prototypes::Traced,
+                )
+            })
         });
         g.bench_function(format!("physical_rk4_{}", width.as_str()), |b| {
-            b.iter(|| run_pairs_with(black_box(&physical), Integrator::Rk4, width))
+            b.iter(|| {
+                run_pairs_at(
+                    &mut ws,
+                    black_box(&physical),
+                    Integrator::Rk4,
+                    width,
+                    Prototypes::Traced,
+                )
+            })
         });
     }
     g.finish();

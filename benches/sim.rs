@@ -4,7 +4,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use dfsim::campaign::Campaign;
 use dfsim::plant::Input;
-use dfsim::sim::{run_pair, run_pair_staged};
+use dfsim::sim::reference::run_pair_staged;
+use dfsim::sim::run_pair;
 use std::hint::black_box;
 
 fn paper() -> Campaign {
@@ -16,7 +17,9 @@ fn paired_run(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim");
     for (name, id) in [("paired_run_group1", 0), ("paired_run_group2", 1)] {
         let setup = campaign.setup(&campaign.run(id)).unwrap();
-        g.bench_function(name, |b| b.iter(|| run_pair(black_box(&setup))));
+        g.bench_function(name, |b| {
+            b.iter(|| run_pair(black_box(&setup), campaign.integrator))
+        });
         g.bench_function(format!("{name}_staged"), |b| {
             b.iter(|| run_pair_staged(black_box(&setup)))
         });

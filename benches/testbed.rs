@@ -4,6 +4,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use dfsim::campaign::{Campaign, Value};
+use dfsim::discretize::Integrator;
 use dfsim::plant::{Input, NX};
 use dfsim::sim::run_pair;
 use std::hint::black_box;
@@ -55,7 +56,7 @@ fn testbed(c: &mut Criterion) {
         })
     });
     g.bench_function("paired_run_physical_group1", |b| {
-        b.iter(|| run_pair(black_box(&setup)))
+        b.iter(|| run_pair(black_box(&setup), Integrator::Rk4))
     });
     g.finish();
 }

@@ -36,7 +36,9 @@ use nalgebra::{DMatrix, SMatrix};
 pub const NW: usize = 3;
 
 /// How the plant is advanced between samples.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Integrator {
     /// Classical RK4 at the scenario's step, folded into one linear map per parameter set;
@@ -291,7 +293,7 @@ fn oscillator_zoh(a: f64, input: [f64; NW], h: f64) -> SMatrix<f64, 5, 5> {
     e
 }
 
-/// Maps kept per thread: enough for the distinct parameter sets of a lane group and its
+/// Maps kept per worker: enough for the distinct parameter sets of a lane group and its
 /// neighbours, small enough to scan.
 const CACHED_MAPS: usize = 64;
 
@@ -299,27 +301,28 @@ const CACHED_MAPS: usize = 64;
 /// as bits.
 type MapKey = [u64; 16];
 
-/// The most recent step maps, oldest overwritten first.
-#[derive(Default)]
-struct RecentMaps {
+/// A worker's most recent step maps, oldest overwritten first: runs that differ only in
+/// their noise seeds, pairing or controller share the plant and step, so each map is
+/// computed once per parameter set.
+#[derive(Debug, Default)]
+pub struct StepMaps {
     entries: Vec<(MapKey, Option<StepMap<f64>>)>,
     /// The slot the next new map goes to once the cache is full.
     next: usize,
 }
 
-thread_local! {
-    static MAPS: std::cell::RefCell<RecentMaps> = std::cell::RefCell::default();
-}
-
-impl StepMap<f64> {
+impl StepMaps {
     /// The block map of `integrator` over `h_s` (s): the folded RK4 step, or the exact
     /// zero-order hold. `None` when the plant is not block diagonal.
     ///
-    /// Computed once per parameter set: runs that differ only in their noise seeds, pairing
-    /// or controller share the plant and step, so the thread keeps its last
-    /// 64 maps and returns a copy. The map is a pure function of its key, so a
-    /// copy is bit for bit the map computed again.
-    pub fn of(integrator: Integrator, plant: &Plant<f64>, h_s: f64) -> Option<Self> {
+    /// The last 64 maps are kept and a copy returned. The map is a pure function of its
+    /// key, so a copy is bit for bit the map computed again ([`StepMap::compute`]).
+    pub fn of(
+        &mut self,
+        integrator: Integrator,
+        plant: &Plant<f64>,
+        h_s: f64,
+    ) -> Option<StepMap<f64>> {
         let [t1, t2] = &plant.test_masses;
         let values = [
             h_s,
@@ -342,25 +345,25 @@ impl StepMap<f64> {
         for (k, v) in key[1..].iter_mut().zip(values) {
             *k = v.to_bits();
         }
-        let hit = MAPS.with_borrow(|m| m.entries.iter().find(|(k, _)| *k == key).map(|e| e.1));
-        if let Some(map) = hit {
-            return map;
+        if let Some((_, map)) = self.entries.iter().find(|(k, _)| *k == key) {
+            return *map;
         }
-        let map = Self::compute(integrator, plant, h_s);
-        MAPS.with_borrow_mut(|m| {
-            if m.entries.len() < CACHED_MAPS {
-                // Room for all at the first map: the cache allocates once per thread.
-                m.entries.reserve_exact(CACHED_MAPS - m.entries.len());
-                m.entries.push((key, map));
-            } else {
-                m.entries[m.next] = (key, map);
-                m.next = (m.next + 1) % CACHED_MAPS;
-            }
-        });
+        let map = StepMap::compute(integrator, plant, h_s);
+        if self.entries.len() < CACHED_MAPS {
+            // Room for all at the first map: the cache allocates once per worker.
+            self.entries.reserve_exact(CACHED_MAPS - self.entries.len());
+            self.entries.push((key, map));
+        } else {
+            self.entries[self.next] = (key, map);
+            self.next = (self.next + 1) % CACHED_MAPS;
+        }
         map
     }
+}
 
-    /// [`StepMap::of`] computed afresh, without the cache.
+impl StepMap<f64> {
+    /// The block map of `integrator` over `h_s` (s), computed afresh ([`StepMaps::of`]
+    /// keeps them).
     pub fn compute(integrator: Integrator, plant: &Plant<f64>, h_s: f64) -> Option<Self> {
         match integrator {
             Integrator::Rk4 => LinearMap::rk4(plant, h_s).blocks(),
@@ -447,6 +450,7 @@ mod tests {
         let mut other = base;
         other.test_masses[1].stiffness_per_s2 *= 1.001;
         let bits = |m: Option<StepMap<f64>>| format!("{m:?}");
+        let mut maps = StepMaps::default();
         // More distinct keys than the cache holds, twice over, so that entries are evicted
         // and recomputed.
         for round in 0..2 {
@@ -457,22 +461,22 @@ mod tests {
                         let want = StepMap::compute(integrator, p, h);
                         assert!(want.is_some());
                         assert_eq!(
-                            bits(StepMap::of(integrator, p, h)),
+                            bits(maps.of(integrator, p, h)),
                             bits(want),
                             "round {round}, step {h}, {integrator:?}"
                         );
                         // The second call is a hit.
-                        assert_eq!(bits(StepMap::of(integrator, p, h)), bits(want));
+                        assert_eq!(bits(maps.of(integrator, p, h)), bits(want));
                     }
                 }
             }
         }
         let (a, b) = (
-            StepMap::of(Integrator::Rk4, &base, 0.01),
-            StepMap::of(Integrator::Rk4, &other, 0.01),
+            maps.of(Integrator::Rk4, &base, 0.01),
+            maps.of(Integrator::Rk4, &other, 0.01),
         );
         assert_ne!(a, b, "the perturbed stiffness changes the map");
-        assert_ne!(a, StepMap::of(Integrator::Exact, &base, 0.01));
+        assert_ne!(a, maps.of(Integrator::Exact, &base, 0.01));
     }
 
     /// The folded map is the RK4 step: it agrees with stage-by-stage RK4 to round-off.

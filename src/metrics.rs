@@ -11,6 +11,8 @@
 //! when the scaled model is also identically zero, and +∞ otherwise.
 //! The accumulator is streaming (no trajectory is stored) and allocation-free.
 
+use crate::real::Real;
+
 /// The compared channels, in column order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Channel {
@@ -74,42 +76,89 @@ pub struct ChannelMetrics {
     pub peak_model: f64,
 }
 
-/// Streaming sums for one channel.
-#[derive(Debug, Clone, Copy, Default)]
-struct Sums {
-    sum_sq_err: f64,
-    max_abs_err: f64,
-    max_abs_proto: f64,
-    max_abs_model: f64,
-    max_abs_scaled: f64,
-    n: u64,
+/// Streaming sums of one channel, per lane: Σe², max|e|, max|c'| and max|c| with
+/// e = c/λ_c − c' (rounded once, by a fused multiply-add). The running maxima use
+/// [`Real::max_acc`], equal to `f64::max` for accumulators that start at 0.
+#[derive(Debug, Clone, Copy)]
+pub struct Sums<T> {
+    pub(crate) sum_sq_err: T,
+    pub(crate) max_abs_err: T,
+    pub(crate) max_abs_proto: T,
+    pub(crate) max_abs_model: T,
 }
 
-impl Sums {
+impl<T: Real> Sums<T> {
+    /// Every sum at +0.
     #[inline(always)]
-    fn add(&mut self, proto: f64, model: f64, inv_scale: f64) {
-        let scaled = model * inv_scale;
-        let e = scaled - proto;
-        self.sum_sq_err += e * e;
-        // f64::max ignores NaN; a non-finite run is flagged by its status, and NaN is then
-        // carried into the sums through sum_sq_err.
-        self.max_abs_err = self.max_abs_err.max(e.abs());
-        self.max_abs_proto = self.max_abs_proto.max(proto.abs());
-        self.max_abs_model = self.max_abs_model.max(model.abs());
-        self.max_abs_scaled = self.max_abs_scaled.max(scaled.abs());
-        self.n += 1;
+    pub fn zero() -> Self {
+        Self {
+            sum_sq_err: T::zero(),
+            max_abs_err: T::zero(),
+            max_abs_proto: T::zero(),
+            max_abs_model: T::zero(),
+        }
     }
 
-    fn finish(&self) -> ChannelMetrics {
+    /// Adds one sample (`count` = `None`) or one held for `count` steps: the same as
+    /// `count` single samples in exact arithmetic (the maxima are idempotent, the squares
+    /// add up to count·e²), with two roundings (count·e, then the fused add) instead of
+    /// `count` roundings of the sum. A count of 1 is a single sample exactly, since
+    /// 1·e = e.
+    ///
+    /// `NONNEG`: the values are known to be ≥ 0 (or −0), so |p| = p and |m| = m and the
+    /// maxima skip the absolute values with the same bits (an accumulator starts at +0
+    /// and max(−0, +0) keeps +0). `PROTO_PEAK`: track max|c'|; a traced prototype's
+    /// trace holds it already (`sim::trace`).
+    #[inline(always)]
+    pub fn add<const NONNEG: bool, const PROTO_PEAK: bool>(
+        &mut self,
+        proto: T,
+        model: T,
+        inv_scale: T,
+        count: Option<T>,
+    ) {
+        let e = model.mul_add(inv_scale, -proto);
+        let ce = match count {
+            Some(n) => n * e,
+            None => e,
+        };
+        self.sum_sq_err = ce.mul_add(e, self.sum_sq_err);
+        self.max_abs_err = self.max_abs_err.max_acc(e.abs());
+        let (p, m) = if NONNEG {
+            (proto, model)
+        } else {
+            (proto.abs(), model.abs())
+        };
+        self.max_abs_model = self.max_abs_model.max_acc(m);
+        if PROTO_PEAK {
+            self.max_abs_proto = self.max_abs_proto.max_acc(p);
+        }
+    }
+
+    /// Lane `l`'s metrics over `n` samples; `inv_scale` is that lane's 1/λ_c.
+    ///
+    /// The scaled peak max |m·s| is max |m| times s: rounding is monotone, so for s > 0 the
+    /// largest rounded product is the rounded product of the largest |m|, to the bit, and
+    /// the loop need not track it.
+    ///
+    /// `proto_peak` is the prototype's peak when a trace holds it instead of these sums.
+    pub fn finish(
+        &self,
+        l: usize,
+        n: u64,
+        inv_scale: f64,
+        proto_peak: Option<f64>,
+    ) -> ChannelMetrics {
+        let max_abs_model = self.max_abs_model.lane(l);
         ChannelMetrics::from_sums(
             [
-                self.sum_sq_err,
-                self.max_abs_err,
-                self.max_abs_proto,
-                self.max_abs_model,
-                self.max_abs_scaled,
+                self.sum_sq_err.lane(l),
+                self.max_abs_err.lane(l),
+                proto_peak.unwrap_or_else(|| self.max_abs_proto.lane(l)),
+                max_abs_model,
+                max_abs_model * inv_scale,
             ],
-            self.n,
+            n,
         )
     }
 }
@@ -149,19 +198,26 @@ impl ChannelMetrics {
     }
 }
 
-/// Accumulates the metrics of every channel over a paired run.
+/// Accumulates the metrics of every channel over a paired run, one sample at a time:
+/// [`Sums`] for a single run, as the stage-by-stage reference loop feeds them.
 #[derive(Debug, Clone)]
 pub struct Accumulator {
-    sums: [Sums; 6],
+    sums: [Sums<f64>; 6],
     inv_scale: [f64; 6],
+    /// State samples added.
+    n: u64,
+    /// Thrust samples added (pooled over thrusters).
+    n_thrust: u64,
 }
 
 impl Accumulator {
     /// `scale[c]` is λ_c, the model-over-prototype factor of channel c.
     pub fn new(scale: [f64; 6]) -> Self {
         Self {
-            sums: [Sums::default(); 6],
+            sums: [Sums::zero(); 6],
             inv_scale: scale.map(|s| 1.0 / s),
+            n: 0,
+            n_thrust: 0,
         }
     }
 
@@ -169,21 +225,26 @@ impl Accumulator {
     #[inline(always)]
     pub fn add_state(&mut self, proto: &[f64; 5], model: &[f64; 5]) {
         for c in 0..5 {
-            self.sums[c].add(proto[c], model[c], self.inv_scale[c]);
+            self.sums[c].add::<false, true>(proto[c], model[c], self.inv_scale[c], None);
         }
+        self.n += 1;
     }
 
     /// Adds one homologous sample of the thrusts (pooled over thrusters).
     #[inline(always)]
     pub fn add_thrusts(&mut self, proto: &[f64], model: &[f64]) {
         for (p, m) in proto.iter().zip(model) {
-            self.sums[5].add(*p, *m, self.inv_scale[5]);
+            self.sums[5].add::<false, true>(*p, *m, self.inv_scale[5], None);
+            self.n_thrust += 1;
         }
     }
 
     /// The metrics so far, in [`Channel::ALL`] order.
     pub fn finish(&self) -> [ChannelMetrics; 6] {
-        self.sums.map(|s| s.finish())
+        core::array::from_fn(|c| {
+            let n = if c == 5 { self.n_thrust } else { self.n };
+            self.sums[c].finish(0, n, self.inv_scale[c], None)
+        })
     }
 }
 
@@ -314,6 +375,7 @@ pub fn noise_metrics(
     scale: [f64; 5],
     fs_hz: f64,
     config: &crate::campaign::NoiseConfig,
+    plans: &mut crate::noise::welch::WelchPlans,
 ) -> NoiseMetrics {
     let n = proto.len().min(model.len());
     let mut rms_prototype = [0.0; 5];
@@ -356,8 +418,8 @@ pub fn noise_metrics(
         }
         // Σ_band PSD_m / Σ_band PSD_p is the ratio of the band powers: the bin width and
         // the PSD's normalisation cancel.
-        crate::noise::welch::band_powers_in_bins(pc, config.welch_segment, &bins, &mut pp);
-        crate::noise::welch::band_powers_in_bins(&mc, config.welch_segment, &bins, &mut pm);
+        crate::noise::welch::band_powers_in_bins(pc, config.welch_segment, &bins, &mut pp, plans);
+        crate::noise::welch::band_powers_in_bins(&mc, config.welch_segment, &bins, &mut pm, plans);
         for (b, (&sp, &sm)) in pp.iter().zip(&pm).enumerate() {
             asd_ratio[b][c] = if sp > 0.0 {
                 (sm / sp).sqrt()

@@ -6,7 +6,8 @@
 
 use dfsim::campaign::Campaign;
 use dfsim::discretize::Integrator;
-use dfsim::sim::lanes::{LaneWidth, SteppingProbe, run_pairs_with};
+use dfsim::sim::Workspace;
+use dfsim::sim::lanes::{LaneWidth, Prototypes, SteppingProbe, run_pairs_at};
 use dfsim::sim::{PairSetup, Status};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -112,14 +113,23 @@ fn traced_prototype_loops_allocate_nothing() {
 }
 
 /// The SIMD path runs the same generic loop; its allocations do not grow with the number
-/// of steps, so none happens per step. A first run fills the thread's caches (step maps,
-/// spectral plans), which allocate once per thread, not per run.
+/// of steps, so none happens per step. A first run fills the worker's caches (step maps,
+/// spectral plans), which allocate once per worker, not per run.
 #[test]
 fn lane_path_allocations_do_not_grow_with_steps() {
-    let count = |text: &str, duration_s: f64, over: &[(&str, &str)]| {
+    // One worker's workspace, kept across the calls as a campaign's worker keeps it.
+    let mut ws = Workspace::default();
+    let mut count = |text: &str, duration_s: f64, over: &[(&str, &str)]| {
         let s = setups(text, duration_s, over);
         let before = allocations();
-        let r = run_pairs_with(&s, Integrator::Rk4, LaneWidth::detect()).unwrap();
+        let r = run_pairs_at(
+            &mut ws,
+            &s,
+            Integrator::Rk4,
+            LaneWidth::detect(),
+            Prototypes::Traced,
+        )
+        .unwrap();
         let n = allocations() - before;
         assert!(r.iter().all(|r| r.status == Status::Ok));
         n

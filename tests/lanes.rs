@@ -4,8 +4,10 @@
 use dfsim::campaign::{Campaign, Params};
 use dfsim::discretize::Integrator;
 use dfsim::metrics::Channel;
-use dfsim::sim::lanes::{LaneWidth, Prototypes, run_pair_with, run_pairs_as, run_pairs_with};
-use dfsim::sim::{PairResult, PairSetup, Recording, Status};
+use dfsim::sim::Workspace;
+use dfsim::sim::lanes::{LaneWidth, Prototypes, run_pairs_at};
+use dfsim::sim::{PairResult, PairSetup, Recording, Status, run_pair};
+use dfsim::testbed::Fidelity;
 
 fn campaign(text: &str) -> Campaign {
     Campaign::from_toml(text, "campaign.toml").expect("valid campaign")
@@ -68,12 +70,16 @@ fn widths() -> Vec<LaneWidth> {
 }
 
 fn check_bit_identity(setups: &[PairSetup], integrator: Integrator) {
-    let alone: Vec<PairResult> = setups
-        .iter()
-        .map(|s| run_pair_with(s, integrator))
-        .collect();
+    let alone: Vec<PairResult> = setups.iter().map(|s| run_pair(s, integrator)).collect();
     for w in widths() {
-        let lanes = run_pairs_with(setups, integrator, w).expect("available");
+        let lanes = run_pairs_at(
+            &mut Workspace::default(),
+            setups,
+            integrator,
+            w,
+            Prototypes::Traced,
+        )
+        .expect("available");
         for (i, (a, b)) in alone.iter().zip(&lanes).enumerate() {
             assert_same(a, b, &format!("{} run {i} {integrator:?}", w.as_str()));
         }
@@ -125,8 +131,8 @@ fn noisy_lanes_with_mrg32k3a_are_bit_identical() {
         .collect();
     check_bit_identity(&setups, Integrator::Rk4);
     // The generators give different realisations of the same run.
-    let a = run_pair_with(&setups[0], Integrator::Rk4);
-    let b = run_pair_with(&setups[1], Integrator::Rk4);
+    let a = run_pair(&setups[0], Integrator::Rk4);
+    let b = run_pair(&setups[1], Integrator::Rk4);
     assert_ne!(format!("{:?}", a.noise), format!("{:?}", b.noise));
 }
 
@@ -141,7 +147,7 @@ fn a_diverging_lane_is_masked_not_fatal() {
     p.gain_scale = 50.0;
     p.divergence_bound = 1e-3;
     setups.insert(2, c.setup_params(&p).unwrap());
-    let alone = run_pair_with(&setups[2], Integrator::Rk4);
+    let alone = run_pair(&setups[2], Integrator::Rk4);
     assert_ne!(alone.status, Status::Ok, "{:?}", alone.message);
     check_bit_identity(&setups, Integrator::Rk4);
 }
@@ -168,7 +174,7 @@ fn traced_prototypes_are_bit_identical_to_stepped_ones() {
     let testbed = campaign(include_str!("../campaigns/testbed.toml"));
     let physical: Vec<PairSetup> = (0..testbed.len())
         .map(|id| testbed.setup(&testbed.run(id)).expect("valid"))
-        .filter(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
+        .filter(|s| s.fidelity() == Fidelity::Physical)
         .take(40)
         .collect();
     assert_eq!(physical.len(), 40);
@@ -178,8 +184,22 @@ fn traced_prototypes_are_bit_identical_to_stepped_ones() {
     ] {
         for w in widths() {
             for &integrator in integrators {
-                let stepped = run_pairs_as(setups, integrator, w, Prototypes::Stepped).unwrap();
-                let traced = run_pairs_as(setups, integrator, w, Prototypes::Traced).unwrap();
+                let stepped = run_pairs_at(
+                    &mut Workspace::default(),
+                    setups,
+                    integrator,
+                    w,
+                    Prototypes::Stepped,
+                )
+                .unwrap();
+                let traced = run_pairs_at(
+                    &mut Workspace::default(),
+                    setups,
+                    integrator,
+                    w,
+                    Prototypes::Traced,
+                )
+                .unwrap();
                 for (i, (a, b)) in stepped.iter().zip(&traced).enumerate() {
                     assert_same(
                         a,
@@ -191,9 +211,16 @@ fn traced_prototypes_are_bit_identical_to_stepped_ones() {
         }
     }
     // And the traced path is the run computed alone.
-    let lanes = run_pairs_with(&paper, Integrator::Exact, LaneWidth::detect()).unwrap();
+    let lanes = run_pairs_at(
+        &mut Workspace::default(),
+        &paper,
+        Integrator::Exact,
+        LaneWidth::detect(),
+        Prototypes::Traced,
+    )
+    .unwrap();
     for i in [0, 17, 39] {
-        let alone = run_pair_with(&paper[i], Integrator::Exact);
+        let alone = run_pair(&paper[i], Integrator::Exact);
         assert_same(&alone, &lanes[i], &format!("paper run {i} alone"));
     }
 }
@@ -207,7 +234,14 @@ fn an_invalid_run_is_reported_in_place() {
     p.step_s = 0.03; // 0.1 s is not a whole number of 0.03 s steps
     if let Ok(s) = c.setup_params(&p) {
         setups.insert(1, s);
-        let r = run_pairs_with(&setups, Integrator::Rk4, LaneWidth::detect()).unwrap();
+        let r = run_pairs_at(
+            &mut Workspace::default(),
+            &setups,
+            Integrator::Rk4,
+            LaneWidth::detect(),
+            Prototypes::Traced,
+        )
+        .unwrap();
         assert_eq!(r[1].status, Status::Invalid);
         assert!(
             r.iter()
@@ -236,7 +270,14 @@ fn similarity_thresholds_hold_on_the_lane_path() {
     bad.model.period_s = Some(0.1);
     setups.push(c.setup_params(&bad).unwrap());
     for integrator in [Integrator::Rk4, Integrator::Exact] {
-        let r = run_pairs_with(&setups, integrator, LaneWidth::detect()).unwrap();
+        let r = run_pairs_at(
+            &mut Workspace::default(),
+            &setups,
+            integrator,
+            LaneWidth::detect(),
+            Prototypes::Traced,
+        )
+        .unwrap();
         for g in &r[..2] {
             assert_eq!(g.status, Status::Ok, "{:?}", g.message);
             for (ch, m) in Channel::ALL.iter().zip(&g.metrics) {
@@ -275,9 +316,9 @@ fn exact_agrees_with_rk4_at_the_control_instants() {
         let mut p = c.base().clone();
         p.lambda[3] = lambda_t;
         c.set_recording(Some(Recording { every: 10 }));
-        let rk4 = run_pair_with(&c.setup_params(&p).unwrap(), Integrator::Rk4);
+        let rk4 = run_pair(&c.setup_params(&p).unwrap(), Integrator::Rk4);
         c.set_recording(Some(Recording { every: 1 }));
-        let exact = run_pair_with(&c.setup_params(&p).unwrap(), Integrator::Exact);
+        let exact = run_pair(&c.setup_params(&p).unwrap(), Integrator::Exact);
         let (tr, te) = (rk4.trajectory.unwrap(), exact.trajectory.unwrap());
         assert_eq!(tr.t_s.len(), te.t_s.len());
         let mut worst = 0.0_f64;
@@ -305,7 +346,7 @@ fn exact_agrees_with_rk4_at_the_control_instants() {
 }
 
 /// The folded RK4 map and the held-thrust sums change rounding only. Against the
-/// stage-by-stage RK4 of `sim::run_pair_staged`: for the similar paper groups the peaks agree
+/// stage-by-stage RK4 of `sim::reference::run_pair_staged`: for the similar paper groups the peaks agree
 /// to 1e-12; for the mis-scaled model (unscaled gains, a loop five times too stiff, which
 /// grows), round-off differences are amplified by the growth, so the metrics agree to 1e-4
 /// relative, still far inside the 1e-3 that separates dissimilar from similar.
@@ -318,8 +359,8 @@ fn folded_kernel_matches_the_stage_by_stage_run_pair() {
             p.lambda[3] = lambda_t;
             p.model.unscaled_gains = unscaled;
             let s = c.setup_params(&p).unwrap();
-            let old = dfsim::sim::run_pair_staged(&s);
-            let new = run_pair_with(&s, Integrator::Rk4);
+            let old = dfsim::sim::reference::run_pair_staged(&s);
+            let new = run_pair(&s, Integrator::Rk4);
             assert_eq!(old.status, new.status);
             assert_eq!(old.stats.steps, new.stats.steps);
             let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(y.abs()).max(1e-300);
@@ -342,16 +383,21 @@ fn folded_kernel_matches_the_stage_by_stage_run_pair() {
     }
 }
 
-/// `run_pair` is the scalar instantiation of the lane kernel.
+/// `run_pair` is the scalar instantiation of the lane kernel: a group of one run at the
+/// scalar width.
 #[test]
 fn run_pair_is_the_scalar_lane_path() {
     let c = paper();
     for s in varied_setups(&c).iter().take(4) {
-        assert_same(
-            &dfsim::sim::run_pair(s),
-            &run_pair_with(s, Integrator::Rk4),
-            "run_pair",
-        );
+        let stepped = run_pairs_at(
+            &mut Workspace::default(),
+            std::slice::from_ref(s),
+            Integrator::Rk4,
+            LaneWidth::Scalar,
+            Prototypes::Stepped,
+        )
+        .expect("scalar is available");
+        assert_same(&run_pair(s, Integrator::Rk4), &stepped[0], "run_pair");
     }
 }
 
@@ -365,20 +411,13 @@ fn physical_testbed_lanes_are_bit_identical() {
         .step_by(7)
         .map(|id| c.setup(&c.run(id)).expect("valid"))
         .collect();
-    assert!(
-        setups
-            .iter()
-            .any(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
-    );
+    assert!(setups.iter().any(|s| s.fidelity() == Fidelity::Physical));
     check_bit_identity(&setups, Integrator::Rk4);
     // The physical model has no exact map: it runs RK4 whatever the integrator.
-    for s in setups
-        .iter()
-        .filter(|s| s.testbed.as_ref().is_some_and(|t| t.physical))
-    {
+    for s in setups.iter().filter(|s| s.fidelity() == Fidelity::Physical) {
         assert_same(
-            &run_pair_with(s, Integrator::Rk4),
-            &run_pair_with(s, Integrator::Exact),
+            &run_pair(s, Integrator::Rk4),
+            &run_pair(s, Integrator::Exact),
             "physical under the exact integrator",
         );
     }
@@ -397,11 +436,11 @@ fn physical_lanes_match_the_stage_by_stage_reference() {
     let mut checked = 0;
     for id in 0..c.len() {
         let s = c.setup(&c.run(id)).expect("valid");
-        if !s.testbed.as_ref().is_some_and(|t| t.physical) || id % 5 != 0 {
+        if s.fidelity() != Fidelity::Physical || id % 5 != 0 {
             continue;
         }
-        let old = dfsim::sim::run_pair_staged(&s);
-        let new = run_pair_with(&s, Integrator::Rk4);
+        let old = dfsim::sim::reference::run_pair_staged(&s);
+        let new = run_pair(&s, Integrator::Rk4);
         assert_eq!(old.status, new.status, "run {id}");
         assert_eq!(old.stats.steps, new.stats.steps, "run {id}");
         let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(y.abs()).max(1e-300);

@@ -1,7 +1,9 @@
 //! The paired closed loop against what the theory says it must do.
 
 use dfsim::campaign::{Campaign, Params};
+use dfsim::discretize::Integrator;
 use dfsim::metrics::Channel;
+use dfsim::sim::batch::{RunRecord, run_block, run_one};
 use dfsim::sim::{PairResult, Recording, Status, run_pair};
 
 const PAPER: &str = include_str!("../campaigns/paper.toml");
@@ -11,7 +13,7 @@ fn paper() -> Campaign {
 }
 
 fn run_params(c: &Campaign, p: &Params) -> PairResult {
-    run_pair(&c.setup_params(p).expect("valid parameters"))
+    run_pair(&c.setup_params(p).expect("valid parameters"), c.integrator)
 }
 
 fn group(c: &Campaign, lambda_t: f64) -> Params {
@@ -224,4 +226,50 @@ fn the_exact_integrator_is_selectable_and_keeps_similarity() {
     let bad = PAPER.replace("step_s = 0.01", "step_s = 0.01\nintegrator = \"euler\"");
     let e = Campaign::from_toml(&bad, "bad.toml").unwrap_err();
     assert!(e.message.contains("'rk4' or 'exact'"), "{e}");
+}
+
+/// A record as text, wall time cleared: `Debug` prints each float's shortest round-trip
+/// form, so equal text is equal bits.
+fn record_bits(r: &RunRecord) -> String {
+    let mut r = r.clone();
+    r.result.stats.wall_time_s = 0.0;
+    format!("{r:?}")
+}
+
+/// A run computed alone (`run_one`) and the same runs batched in lanes (`run_block`) give
+/// identical records under both integrators, noise-free and noisy: the single run follows
+/// the campaign's integrator. The two integrators give different metrics, so a single run
+/// that ignored the campaign's choice would fail here.
+#[test]
+fn a_single_run_and_the_batched_lanes_give_identical_records() {
+    let exact = PAPER.replace("step_s = 0.01", "step_s = 0.01\nintegrator = \"exact\"");
+    let noise = include_str!("../campaigns/noise.toml");
+    let mut nrmse = Vec::new();
+    for (text, name) in [
+        (PAPER, "paper.toml"),
+        (&exact[..], "paper-exact.toml"),
+        (noise, "noise.toml"),
+    ] {
+        let c = Campaign::from_toml(text, name).expect("valid campaign");
+        let ids: Vec<u64> = (0..c.len().min(6)).collect();
+        let batched = run_block(&c, &ids, None);
+        assert_eq!(batched.len(), ids.len());
+        for (id, b) in ids.iter().zip(&batched) {
+            let alone = run_one(&c, c.run(*id));
+            assert_eq!(alone.result.status, Status::Ok, "{name} run {id}");
+            assert_eq!(record_bits(&alone), record_bits(b), "{name} run {id}");
+        }
+        if c.noise.is_none() {
+            assert_eq!(
+                c.integrator == Integrator::Exact,
+                name == "paper-exact.toml"
+            );
+            nrmse.push(batched[0].result.metrics[0].nrmse);
+        }
+    }
+    assert_ne!(
+        nrmse[0].to_bits(),
+        nrmse[1].to_bits(),
+        "the integrators differ"
+    );
 }

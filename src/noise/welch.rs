@@ -37,7 +37,7 @@ pub fn welch_averages(len: usize, segment_len: usize) -> usize {
 pub fn welch_asd(x: &[f64], fs: f64, segment_len: usize) -> (Vec<f64>, Vec<f64>) {
     check(x, segment_len);
     let n = segment_len;
-    with_plan(n, |plan| plan.asd(x, fs))
+    WelchPlans::default().with_plan(n, |plan| plan.asd(x, fs))
 }
 
 /// The power of `x` in each band of `bands_hz` (inclusive edges, Hz): Σ `P[m]`·fs/N over the
@@ -61,7 +61,7 @@ pub fn welch_band_powers(
         out.len()
     );
     let bins = band_bins(fs, segment_len, bands_hz);
-    band_powers_in_bins(x, segment_len, &bins, out);
+    band_powers_in_bins(x, segment_len, &bins, out, &mut WelchPlans::default());
 }
 
 /// The bins `m` of a Welch PSD over segments of `segment_len` at `fs` Hz whose frequency
@@ -89,12 +89,13 @@ pub(crate) fn band_bins(
         .collect()
 }
 
-/// [`welch_band_powers`] over bins found by [`band_bins`].
+/// [`welch_band_powers`] over bins found by [`band_bins`], with the plans of `plans`.
 pub(crate) fn band_powers_in_bins(
     x: &[f64],
     segment_len: usize,
     bins: &[core::ops::Range<usize>],
     out: &mut [f64],
+    plans: &mut WelchPlans,
 ) {
     check(x, segment_len);
     let n = segment_len;
@@ -102,7 +103,7 @@ pub(crate) fn band_powers_in_bins(
     let lo = bins.iter().filter(|r| !r.is_empty()).map(|r| r.start).min();
     let hi = bins.iter().map(|r| r.end).max().unwrap_or(0);
     let span = lo.map_or(0..0, |lo| lo..hi);
-    with_plan(n, |plan| {
+    plans.with_plan(n, |plan| {
         let k = plan.accumulate(x, span);
         // P[m]·fs/N = c_m · acc[m] / (U · K · N).
         let scale = 1.0 / (plan.u * k as f64 * n as f64);
@@ -130,24 +131,6 @@ fn check(x: &[f64], segment_len: usize) {
     );
 }
 
-/// `f` with this thread's plan for segments of `n`, made on first use.
-fn with_plan<R>(n: usize, f: impl FnOnce(&mut Plan) -> R) -> R {
-    PLANS.with(|plans| {
-        let mut plans = plans.borrow_mut();
-        if let Some(i) = plans.iter().position(|p| p.window.len() == n) {
-            // Most recently used last: a campaign asks for one length over and over.
-            let plan = plans.remove(i);
-            plans.push(plan);
-        } else {
-            if plans.len() == PLAN_CACHE {
-                plans.remove(0);
-            }
-            plans.push(Plan::new(n));
-        }
-        f(plans.last_mut().expect("a plan was just pushed"))
-    })
-}
-
 /// c_m: 2 for the bins that stand for a positive and a negative frequency, 1 at DC and at
 /// the Nyquist bin.
 fn one_sided(m: usize, n: usize) -> f64 {
@@ -173,15 +156,43 @@ pub(crate) fn four_way_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
     (sums[0] + sums[1]) + (sums[2] + sums[3]) + rest
 }
 
-/// Plans kept per thread: the segment lengths in use at once (reports use a few).
+/// Plans kept per worker: the segment lengths in use at once (reports use a few).
 const PLAN_CACHE: usize = 4;
 
-thread_local! {
-    /// Window, FFT plan and buffers per segment length, so that every run of a campaign
-    /// does not plan its ten transforms afresh (planning computes the twiddles with
-    /// sin/cos and cost more than the transforms). A plan is a pure function of the
-    /// length, so caching changes no result.
-    static PLANS: core::cell::RefCell<Vec<Plan>> = const { core::cell::RefCell::new(Vec::new()) };
+/// Window, FFT plan and buffers per segment length, kept by a worker so that every run of
+/// a campaign does not plan its ten transforms afresh (planning computes the twiddles with
+/// sin/cos and cost more than the transforms). A plan is a pure function of the length,
+/// so keeping it changes no result.
+#[derive(Default)]
+pub struct WelchPlans {
+    plans: Vec<Plan>,
+}
+
+impl std::fmt::Debug for WelchPlans {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let lengths: Vec<usize> = self.plans.iter().map(|p| p.window.len()).collect();
+        f.debug_struct("WelchPlans")
+            .field("lengths", &lengths)
+            .finish()
+    }
+}
+
+impl WelchPlans {
+    /// `f` with the plan for segments of `n`, made on first use.
+    fn with_plan<R>(&mut self, n: usize, f: impl FnOnce(&mut Plan) -> R) -> R {
+        let plans = &mut self.plans;
+        if let Some(i) = plans.iter().position(|p| p.window.len() == n) {
+            // Most recently used last: a campaign asks for one length over and over.
+            let plan = plans.remove(i);
+            plans.push(plan);
+        } else {
+            if plans.len() == PLAN_CACHE {
+                plans.remove(0);
+            }
+            plans.push(Plan::new(n));
+        }
+        f(plans.last_mut().expect("a plan was just pushed"))
+    }
 }
 
 /// What [`welch_asd`] needs for one segment length.

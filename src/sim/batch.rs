@@ -110,7 +110,7 @@ pub fn run_one_with(
                 setup.time_limit = time_limit;
             }
             let pi = crate::audit::pi_max_rel_error(&setup);
-            (run_pair(&setup), setup.testbed, pi)
+            (run_pair(&setup, campaign.integrator), setup.testbed, pi)
         }
         Err(e) => (PairResult::invalid(e.to_string()), None, f64::NAN),
     };

@@ -18,18 +18,17 @@
 //! homologous pairing reads the prototype's draws, which a trace would have to carry too.
 
 use crate::real::Real;
-use std::cell::RefCell;
 use std::collections::VecDeque;
-use std::rc::Rc;
+use std::sync::Arc;
 
 /// Longest prototype traced (plant updates): 2.6 MB of coordinates. Longer runs step
-/// their prototype as usual, so that a thread's traces stay within about 11 MB.
+/// their prototype as usual, so that a worker's traces stay within about 11 MB.
 pub(crate) const MAX_TRACE_STEPS: u64 = 1 << 16;
 
-/// Traces a thread keeps.
+/// Traces a worker keeps.
 const CACHED_TRACES: usize = 4;
 
-/// Keys a thread remembers having seen once: a key is traced the second time a group
+/// Keys a worker remembers having seen once: a key is traced the second time a group
 /// brings it, so that a campaign whose prototypes never repeat records nothing.
 const SEEN_KEYS: usize = 16;
 
@@ -163,62 +162,62 @@ pub(crate) enum Plan {
     /// Step it and record lane 0 (every lane is the same prototype) under this key.
     Record(Vec<u64>, PrototypeTrace),
     /// Read it from this trace.
-    Replay(Rc<PrototypeTrace>),
+    Replay(Arc<PrototypeTrace>),
 }
 
-/// This thread's traces, oldest overwritten first, and the keys seen once, oldest first.
-#[derive(Default)]
-struct Recent {
-    traces: Vec<(Vec<u64>, Rc<PrototypeTrace>)>,
+/// A worker's traces, oldest overwritten first, and the keys seen once, oldest first.
+#[derive(Debug, Default)]
+pub(crate) struct Traces {
+    traces: Vec<(Vec<u64>, Arc<PrototypeTrace>)>,
     next: usize,
     seen: VecDeque<Vec<u64>>,
 }
 
-thread_local! {
-    static RECENT: RefCell<Recent> = RefCell::default();
-}
-
-/// The plan for a group whose every lane runs the prototype keyed `key`: replay a kept
-/// trace, record one if this key came before (a recording that is not kept starts the
-/// count again), or step and remember the key.
-pub(crate) fn plan(key: Vec<u64>, steps: u64, steps_per_control: u64, thrusters: usize) -> Plan {
-    RECENT.with_borrow_mut(|r| {
+impl Traces {
+    /// The plan for a group whose every lane runs the prototype keyed `key`: replay a kept
+    /// trace, record one if this key came before (a recording that is not kept starts the
+    /// count again), or step and remember the key.
+    pub(crate) fn plan(
+        &mut self,
+        key: Vec<u64>,
+        steps: u64,
+        steps_per_control: u64,
+        thrusters: usize,
+    ) -> Plan {
         // Room for every key and trace at the first group: the cache allocates once per
-        // thread (`tests/alloc_free.rs` counts a campaign's allocations).
-        if r.seen.capacity() < SEEN_KEYS {
-            r.seen.reserve_exact(SEEN_KEYS);
-            r.traces.reserve_exact(CACHED_TRACES);
+        // worker (`tests/alloc_free.rs` counts a campaign's allocations).
+        if self.seen.capacity() < SEEN_KEYS {
+            self.seen.reserve_exact(SEEN_KEYS);
+            self.traces.reserve_exact(CACHED_TRACES);
         }
-        if let Some((_, t)) = r.traces.iter().find(|(k, _)| *k == key) {
+        if let Some((_, t)) = self.traces.iter().find(|(k, _)| *k == key) {
             return Plan::Replay(t.clone());
         }
-        if let Some(at) = r.seen.iter().position(|k| *k == key) {
-            r.seen.remove(at);
+        if let Some(at) = self.seen.iter().position(|k| *k == key) {
+            self.seen.remove(at);
             let trace = PrototypeTrace::with_capacity(steps, steps_per_control, thrusters);
             return Plan::Record(key, trace);
         }
-        if r.seen.len() == SEEN_KEYS {
-            r.seen.pop_front();
+        if self.seen.len() == SEEN_KEYS {
+            self.seen.pop_front();
         }
-        r.seen.push_back(key);
+        self.seen.push_back(key);
         Plan::Step
-    })
-}
-
-/// Keeps `trace` for later groups, when it is complete.
-pub(crate) fn keep(key: Vec<u64>, trace: PrototypeTrace) {
-    if !trace.is_complete() {
-        return;
     }
-    RECENT.with_borrow_mut(|r| {
-        let entry = (key, Rc::new(trace));
-        if r.traces.len() < CACHED_TRACES {
-            r.traces.push(entry);
-        } else {
-            r.traces[r.next] = entry;
-            r.next = (r.next + 1) % CACHED_TRACES;
+
+    /// Keeps `trace` for later groups, when it is complete.
+    pub(crate) fn keep(&mut self, key: Vec<u64>, trace: PrototypeTrace) {
+        if !trace.is_complete() {
+            return;
         }
-    });
+        let entry = (key, Arc::new(trace));
+        if self.traces.len() < CACHED_TRACES {
+            self.traces.push(entry);
+        } else {
+            self.traces[self.next] = entry;
+            self.next = (self.next + 1) % CACHED_TRACES;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -256,27 +255,28 @@ mod tests {
     }
 
     /// A key is stepped the first time, recorded the second, replayed once kept; an
-    /// incomplete trace is not kept. (The cache is per thread, and each test has its own.)
+    /// incomplete trace is not kept.
     #[test]
     fn a_key_is_recorded_on_its_second_group_and_replayed_after() {
+        let mut traces = Traces::default();
         let key = vec![u64::MAX - 7, 42];
-        assert!(matches!(plan(key.clone(), 2, 1, 1), Plan::Step));
-        let Plan::Record(k, mut t) = plan(key.clone(), 2, 1, 1) else {
+        assert!(matches!(traces.plan(key.clone(), 2, 1, 1), Plan::Step));
+        let Plan::Record(k, mut t) = traces.plan(key.clone(), 2, 1, 1) else {
             panic!("the second group records");
         };
         t.push(0, &[1.0; 5], &[0.5], 0.0);
-        keep(k, t);
+        traces.keep(k, t);
         assert!(
-            matches!(plan(key.clone(), 2, 1, 1), Plan::Step),
+            matches!(traces.plan(key.clone(), 2, 1, 1), Plan::Step),
             "an incomplete trace is not kept, and the key counts from the start"
         );
-        let Plan::Record(k, mut t) = plan(key.clone(), 2, 1, 1) else {
+        let Plan::Record(k, mut t) = traces.plan(key.clone(), 2, 1, 1) else {
             panic!("the key's next group records again");
         };
         t.push(0, &[1.0; 5], &[0.5], 0.0);
         t.push(1, &[2.0; 5], &[0.25], 1.0);
-        keep(k, t);
-        let Plan::Replay(t) = plan(key, 2, 1, 1) else {
+        traces.keep(k, t);
+        let Plan::Replay(t) = traces.plan(key, 2, 1, 1) else {
             panic!("a kept trace is replayed");
         };
         assert_eq!(t.coords(1), &[2.0; 5]);

@@ -42,7 +42,9 @@ mod trig;
 
 /// Which ground model a run simulates: the ideal scaled plant the laws describe, or the
 /// physical testbed (air-bearing platform and two real pendulums, section 4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Fidelity {
     /// The ideal model: the prototype's equations with every quantity scaled by the laws
