@@ -81,7 +81,7 @@ pub fn run_one_with(
     time_limit: Option<std::time::Duration>,
 ) -> RunRecord {
     let prepared = Prepared::new(campaign, run, time_limit);
-    let result = prepared.setup.as_ref().ok().map(run_pair);
+    let result = (prepared.setup.as_ref().ok()).map(|s| run_pair(s, campaign.integrator));
     prepared.record(result)
 }
 
