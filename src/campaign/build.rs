@@ -561,7 +561,7 @@ impl Counter<'_, '_> {
         let mut total: u64 = 0;
         let mut out = Vec::with_capacity(grids.len());
         for (mode, axes) in grids {
-            let (points, counted) = self.count_grid(*mode, *axes, total)?;
+            let (points, counted) = self.count_grid(*mode, axes, total)?;
             let runs = points
                 .checked_mul(self.samples)
                 .and_then(|r| r.checked_add(total));
