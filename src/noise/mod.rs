@@ -23,7 +23,7 @@
 //! `σ² = ∫₀^{fs/2} A² df = A²·fs/2`. White noise of ASD `A` sampled at `fs` is therefore a
 //! sequence of independent draws of standard deviation `σ = A·√(fs/2)`. Using `A·√fs` (a
 //! two-sided reading of a one-sided number) makes the noise √2 too loud; it is the classic
-//! mistake, and `tests/noise.rs` pins the convention.
+//! mistake, and `tests/it/noise/mod.rs` pins the convention.
 
 pub mod filter;
 pub mod generator;

@@ -11,7 +11,7 @@
 //! type and the scalar path perform the same operations in the same order and agree bit for
 //! bit. Rust never contracts `a * b + c` into an FMA on its own (there is no fast-math), so
 //! every other product and sum stays two roundings, even inside
-//! `#[target_feature(enable = "avx512f")]` code; `tests/lanes.rs` checks the agreement.
+//! `#[target_feature(enable = "avx512f")]` code; `tests/it/sim/lanes.rs` checks the agreement.
 //! The FMAs sit in the per-step and per-instant arithmetic: the step map, the metric sums,
 //! the controller, the allocation, the physical testbed's kinematics, block solve,
 //! sin/cos polynomials and RK4 stages, and the MRG32k3a noise generator's exact integer

@@ -185,7 +185,7 @@ impl Traces {
         thrusters: usize,
     ) -> Plan {
         // Room for every key and trace at the first group: the cache allocates once per
-        // worker (`tests/alloc_free.rs` counts a campaign's allocations).
+        // worker (`tests/it/sim/alloc_free.rs` counts a campaign's allocations).
         if self.seen.capacity() < SEEN_KEYS {
             self.seen.reserve_exact(SEEN_KEYS);
             self.traces.reserve_exact(CACHED_TRACES);

@@ -6,7 +6,7 @@
 //! scalar path, and the SIMD types of `real::simd` run 4 (AVX2) or 8 (AVX-512)
 //! runs per instruction. Every lane performs the operations of the scalar path in the same
 //! order, so lane k's result is bit for bit the result of that run computed alone
-//! (`tests/lanes.rs`).
+//! (`tests/it/sim/lanes.rs`).
 //!
 //! Per step k of each side, as in the reference loop ([`super::reference`]):
 //! 1. at the side's control instants: sample (x1, x2, φ) plus sensor noise, PID (eq. 54),
@@ -36,7 +36,7 @@
 //! `#[target_feature]` wrappers, so one binary stays portable; the scalar path is compiled
 //! with FMA where the CPU has it. Everything the loop calls is `#[inline(always)]` so that
 //! it inherits the wrapper's instruction set. The loop allocates nothing
-//! (`tests/alloc_free.rs`).
+//! (`tests/it/sim/alloc_free.rs`).
 
 mod group;
 mod noise;

@@ -6,7 +6,7 @@ use dfsim::engine::batch::run_one;
 
 fn noise() -> Campaign {
     Campaign::from_toml(
-        include_str!("../campaigns/noise.toml"),
+        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml")),
         "campaigns/noise.toml",
     )
     .unwrap()
@@ -75,20 +75,20 @@ fn different_seeds_give_different_noise() {
 
 #[test]
 fn a_malformed_noise_declaration_is_located() {
-    let text = include_str!("../campaigns/noise.toml").replace(
+    let text = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml")).replace(
         "corner_hz = 1.0\n\n[noise.x1]",
         "corner_hz = 7.0\n\n[noise.x1]",
     );
     let e = Campaign::from_toml(&text, "n.toml").unwrap_err();
     assert!(e.message.contains("Nyquist"), "{e}");
-    let text = include_str!("../campaigns/noise.toml")
+    let text = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml"))
         .replace("bands_hz = [[0.05, 0.5]", "bands_hz = [[0.5, 0.05]");
     let e = Campaign::from_toml(&text, "n.toml").unwrap_err();
     assert!(e.message.contains("must satisfy"), "{e}");
-    let text = include_str!("../campaigns/noise.toml").replace("\"independent\"]", "\"indep\"]");
+    let text = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml")).replace("\"independent\"]", "\"indep\"]");
     let e = Campaign::from_toml(&text, "n.toml").unwrap_err();
     assert!(e.message.contains("'homologous' or 'independent'"), "{e}");
-    let text = include_str!("../campaigns/noise.toml").replace("18, 19]", "18, 19.5]");
+    let text = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml")).replace("18, 19]", "18, 19.5]");
     let e = Campaign::from_toml(&text, "n.toml").unwrap_err();
     assert!(e.message.contains("whole number"), "{e}");
 }

@@ -978,3 +978,5 @@ fn lanes_of_mrg32k3a_streams_reproduce_scalar_sources_bit_for_bit() {
         }
     }
 }
+
+mod pairing;

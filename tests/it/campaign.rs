@@ -4,7 +4,7 @@
 use dfsim::campaign::{Campaign, ConfigError, Value, plan};
 use dfsim::engine::CampaignSetup;
 
-const PAPER: &str = include_str!("../campaigns/paper.toml");
+const PAPER: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/paper.toml"));
 
 fn err(text: &str) -> ConfigError {
     Campaign::from_toml(text, "c.toml").expect_err("the campaign must be refused")
@@ -83,7 +83,7 @@ fn committed_schema_matches_the_spec_types() {
     let committed = std::fs::read_to_string(path).unwrap_or_default();
     assert!(
         committed == rendered,
-        "{path} is out of date with the spec types; regenerate it with `DFSIM_BLESS=1 cargo test --test campaign`"
+        "{path} is out of date with the spec types; regenerate it with `DFSIM_BLESS=1 cargo test --test it campaign::`"
     );
 }
 
@@ -770,7 +770,7 @@ fn bad_overrides_name_the_override() {
 /// only to a generator that exists; each choice is a different campaign (hash).
 #[test]
 fn the_noise_generator_is_chosen_in_the_file_or_by_override() {
-    let noise = include_str!("../campaigns/noise.toml");
+    let noise = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml"));
     let generator = |c: &Campaign| c.noise.as_ref().expect("noise").decl.generator;
     let plain = ok(noise);
     assert_eq!(generator(&plain), dfsim::noise::Generator::Chacha8);
@@ -900,7 +900,7 @@ fn a_bad_compare_rule_is_located() {
     assert!(e.message.contains("abs"), "{e}");
 }
 
-const TESTBED: &str = include_str!("../campaigns/testbed.toml");
+const TESTBED: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/testbed.toml"));
 
 /// The testbed campaign with its `[[axis]]` tables replaced by `tail`.
 fn testbed_with(tail: &str) -> String {

@@ -333,7 +333,7 @@ fn apply(a: &DMatrix<f64>, t: &[f64]) -> [f64; 3] {
 proptest! {
     #![proptest_config(ProptestConfig {
         failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
-            "tests/allocation.proptest-regressions",
+            "tests/it/allocation.proptest-regressions",
         ))),
         ..ProptestConfig::default()
     })]

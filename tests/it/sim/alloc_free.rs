@@ -61,8 +61,8 @@ fn setups(text: &str, duration_s: f64, overrides: &[(&str, &str)]) -> Vec<PairSe
         .collect()
 }
 
-const PAPER: &str = include_str!("../campaigns/paper.toml");
-const NOISE: &str = include_str!("../campaigns/noise.toml");
+const PAPER: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/paper.toml"));
+const NOISE: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml"));
 const MRG: &[(&str, &str)] = &[("noise.generator", "mrg32k3a")];
 
 /// Runs `probe`'s loop, which must end `ok` without allocating.

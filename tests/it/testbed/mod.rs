@@ -442,3 +442,5 @@ fn construction_rejects_unphysical_parameters() {
     let e = PhysicalTestbed::new(PLATFORM, bad, G).unwrap_err();
     assert!(e.to_string().contains("J_mi"), "{e}");
 }
+
+mod campaigns;

@@ -1,9 +1,8 @@
 //! Sharded runs through the binary: the partition covers every run once, and shards
 //! merged equal the single-process run.
 
-mod common;
 
-use common::*;
+use crate::common::*;
 use std::process::Command;
 
 fn run(out: &std::path::Path, extra: &[&str]) -> std::process::Output {

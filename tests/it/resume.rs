@@ -1,9 +1,8 @@
 //! Crash safety, resume, refusal of a foreign folder and failure handling, through the
 //! real binary.
 
-mod common;
 
-use common::*;
+use crate::common::*;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 

@@ -7,7 +7,7 @@ use dfsim::metrics::Channel;
 use dfsim::engine::batch::{RunRecord, run_block, run_one};
 use dfsim::sim::{PairResult, Recording, Status, run_pair};
 
-const PAPER: &str = include_str!("../campaigns/paper.toml");
+const PAPER: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/paper.toml"));
 
 fn paper() -> Campaign {
     Campaign::from_toml(PAPER, "campaigns/paper.toml").expect("paper campaign is valid")
@@ -203,7 +203,7 @@ fn saturation_is_recorded_and_scales_with_the_laws() {
 
 /// `[sim] integrator = "exact"` through the campaign file: the zero-order-hold
 /// discretisation keeps both groups at round-off similarity. (Its agreement with RK4 at the
-/// control instants, to 1e-12 of the peak, is `tests/lanes.rs`.)
+/// control instants, to 1e-12 of the peak, is `tests/it/sim/lanes.rs`.)
 #[test]
 fn the_exact_integrator_is_selectable_and_keeps_similarity() {
     let text = PAPER.replace("step_s = 0.01", "step_s = 0.01\nintegrator = \"exact\"");
@@ -244,7 +244,7 @@ fn record_bits(r: &RunRecord) -> String {
 #[test]
 fn a_single_run_and_the_batched_lanes_give_identical_records() {
     let exact = PAPER.replace("step_s = 0.01", "step_s = 0.01\nintegrator = \"exact\"");
-    let noise = include_str!("../campaigns/noise.toml");
+    let noise = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml"));
     let mut nrmse = Vec::new();
     for (text, name) in [
         (PAPER, "paper.toml"),
@@ -274,3 +274,6 @@ fn a_single_run_and_the_batched_lanes_give_identical_records() {
         "the integrators differ"
     );
 }
+
+mod alloc_free;
+mod lanes;

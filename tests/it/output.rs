@@ -780,7 +780,7 @@ fn column_document_lists_every_column() {
 /// Polars and DuckDB through `tests/python/read_dataset.py`.
 ///
 /// Needs Python with `.ci/python-requirements.txt` installed, hence ignored by default:
-/// `cargo test --test output -- --ignored`. Set `PYTHON` to choose the interpreter.
+/// `cargo test --test it output:: -- --ignored`. Set `PYTHON` to choose the interpreter.
 #[test]
 #[ignore = "needs Python with .ci/python-requirements.txt"]
 fn python_readers_agree_on_the_dataset() {

@@ -1,5 +1,5 @@
 //! The committed column documents in `schemas/` are renderings of the code's layouts.
-//! Regenerate them with `DFSIM_BLESS=1 cargo test --test schemas`.
+//! Regenerate them with `DFSIM_BLESS=1 cargo test --test it schemas::`.
 
 use dfsim::dataset::{AXIS_PLACEHOLDER, metrics_layout_for, trajectories_layout};
 use dfsim::output::{layout_json, layout_markdown};
@@ -11,7 +11,7 @@ fn check(path: &str, rendered: String) {
     let committed = std::fs::read_to_string(path).unwrap_or_default();
     assert!(
         committed == rendered,
-        "{path} is out of date with the code; regenerate it with `DFSIM_BLESS=1 cargo test --test schemas`"
+        "{path} is out of date with the code; regenerate it with `DFSIM_BLESS=1 cargo test --test it schemas::`"
     );
 }
 

@@ -15,7 +15,7 @@ fn campaign(text: &str) -> Campaign {
 }
 
 fn paper() -> Campaign {
-    campaign(include_str!("../campaigns/paper.toml"))
+    campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/paper.toml")))
 }
 
 /// A mix of runs that differ in every per-lane parameter: λ's, gains, plant, pulse.
@@ -108,7 +108,7 @@ fn recorded_trajectories_are_bit_identical() {
 /// Noise: each lane draws its own streams, so spectra are identical to the run alone.
 #[test]
 fn noisy_lanes_are_bit_identical() {
-    let c = campaign(include_str!("../campaigns/noise.toml"));
+    let c = campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml")));
     let setups: Vec<PairSetup> = (0..c.len().min(10))
         .map(|id| c.setup(&c.run(id)).expect("valid"))
         .collect();
@@ -119,7 +119,7 @@ fn noisy_lanes_are_bit_identical() {
 /// generators interleaved in one call are grouped apart and still equal each run alone.
 #[test]
 fn noisy_lanes_with_mrg32k3a_are_bit_identical() {
-    let text = include_str!("../campaigns/noise.toml");
+    let text = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml"));
     let over = [("noise.generator".to_string(), "mrg32k3a".to_string())];
     let mrg = Campaign::from_toml_with_overrides(text, "noise.toml", &over).expect("valid");
     let chacha = campaign(text);
@@ -172,7 +172,7 @@ fn traced_prototypes_are_bit_identical_to_stepped_ones() {
             c.setup_params(&p).expect("valid parameters")
         })
         .collect();
-    let testbed = campaign(include_str!("../campaigns/testbed.toml"));
+    let testbed = campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/testbed.toml")));
     let physical: Vec<PairSetup> = (0..testbed.len())
         .map(|id| testbed.setup(&testbed.run(id)).expect("valid"))
         .filter(|s| s.fidelity() == Fidelity::Physical)
@@ -253,7 +253,7 @@ fn an_invalid_run_is_reported_in_place() {
 }
 
 /// The paper groups stay similar to round-off on the lane path, under both integrators, and
-/// the classic mistakes stay clearly dissimilar (the thresholds of `tests/sim.rs`).
+/// the classic mistakes stay clearly dissimilar (the thresholds of `tests/it/sim/mod.rs`).
 #[test]
 fn similarity_thresholds_hold_on_the_lane_path() {
     let c = paper();
@@ -407,7 +407,7 @@ fn run_pair_is_the_scalar_lane_path() {
 /// are bit for bit the testbed run alone, at every width.
 #[test]
 fn physical_testbed_lanes_are_bit_identical() {
-    let c = campaign(include_str!("../campaigns/testbed.toml"));
+    let c = campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/testbed.toml")));
     let setups: Vec<PairSetup> = (0..c.len())
         .step_by(7)
         .map(|id| c.setup(&c.run(id)).expect("valid"))
@@ -433,7 +433,7 @@ fn physical_testbed_lanes_are_bit_identical() {
 /// absolute and relative respectively.
 #[test]
 fn physical_lanes_match_the_stage_by_stage_reference() {
-    let c = campaign(include_str!("../campaigns/testbed.toml"));
+    let c = campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/testbed.toml")));
     let mut checked = 0;
     for id in 0..c.len() {
         let s = c.setup(&c.run(id)).expect("valid");
@@ -461,7 +461,7 @@ fn physical_lanes_match_the_stage_by_stage_reference() {
 /// run alone, at every width.
 #[test]
 fn runs_with_different_noise_filters_share_a_call() {
-    let base = include_str!("../campaigns/noise.toml");
+    let base = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml"));
     let lowpass = "shape = \"lowpass\"\ncorner_hz = 1.0";
     assert_eq!(
         base.matches(lowpass).count(),
