@@ -4,8 +4,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use dfsim::campaign::{Campaign, Value};
-use dfsim::engine::CampaignSetup;
 use dfsim::discretize::Integrator;
+use dfsim::engine::CampaignSetup;
 use dfsim::plant::{Input, NX};
 use dfsim::sim::run_pair;
 use std::hint::black_box;

@@ -198,7 +198,9 @@ impl PairSetup {
     /// The ground model the model side simulates: the physical testbed when the campaign
     /// declares one with `fidelity = "physical"`, else the ideal plant.
     pub fn fidelity(&self) -> Fidelity {
-        self.testbed.as_ref().map_or(Fidelity::Ideal, |t| t.fidelity)
+        self.testbed
+            .as_ref()
+            .map_or(Fidelity::Ideal, |t| t.fidelity)
     }
 }
 

@@ -900,7 +900,10 @@ fn a_bad_compare_rule_is_located() {
     assert!(e.message.contains("abs"), "{e}");
 }
 
-const TESTBED: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/testbed.toml"));
+const TESTBED: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/campaigns/testbed.toml"
+));
 
 /// The testbed campaign with its `[[axis]]` tables replaced by `tail`.
 fn testbed_with(tail: &str) -> String {

@@ -1,7 +1,6 @@
 //! Crash safety, resume, refusal of a foreign folder and failure handling, through the
 //! real binary.
 
-
 use crate::common::*;
 use std::process::{Command, Stdio};
 use std::time::Duration;

@@ -1,7 +1,6 @@
 //! Sharded runs through the binary: the partition covers every run once, and shards
 //! merged equal the single-process run.
 
-
 use crate::common::*;
 use std::process::Command;
 

@@ -9,14 +9,19 @@
 use std::process::Command;
 
 fn version(text: &str) -> (u64, u64, u64) {
-    let mut parts = text.split('.').map(|p| p.parse::<u64>().expect("numeric version part"));
+    let mut parts = text
+        .split('.')
+        .map(|p| p.parse::<u64>().expect("numeric version part"));
     let major = parts.next().expect("a major version");
     (major, parts.next().unwrap_or(0), parts.next().unwrap_or(0))
 }
 
 fn host_triple() -> String {
     let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
-    let out = Command::new(rustc).arg("-vV").output().expect("rustc -vV runs");
+    let out = Command::new(rustc)
+        .arg("-vV")
+        .output()
+        .expect("rustc -vV runs");
     let text = String::from_utf8(out.stdout).expect("utf-8");
     text.lines()
         .find_map(|l| l.strip_prefix("host: "))
@@ -30,10 +35,19 @@ fn rust_version_is_the_newest_any_locked_crate_needs() {
     let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml");
     let out = Command::new(cargo)
         .args(["metadata", "--format-version", "1", "--locked", "--offline"])
-        .args(["--filter-platform", &host_triple(), "--manifest-path", manifest])
+        .args([
+            "--filter-platform",
+            &host_triple(),
+            "--manifest-path",
+            manifest,
+        ])
         .output()
         .expect("cargo metadata runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let meta: serde_json::Value = serde_json::from_slice(&out.stdout).expect("metadata is JSON");
     let packages = meta["packages"].as_array().expect("a package list");
     let stated = packages

@@ -3,9 +3,9 @@
 
 use super::super::trace;
 use crate::allocation::Allocator;
-use crate::noise::NoiseConfig;
 use crate::controller::{Controller, sensor_inverse};
 use crate::discretize::{Integrator, StepMap, StepMaps};
+use crate::noise::NoiseConfig;
 use crate::noise::{NoiseSource, Pairing};
 use crate::scenario::{Scenario, Timing};
 use crate::sim::{PairResult, PairSetup};

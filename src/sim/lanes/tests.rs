@@ -3,8 +3,8 @@
 use super::prep::Prep;
 use super::*;
 use crate::campaign::Campaign;
-use crate::engine::CampaignSetup;
 use crate::discretize::StepMaps;
+use crate::engine::CampaignSetup;
 use crate::metrics::Sums;
 use crate::noise::Pairing;
 use crate::sim::Status;

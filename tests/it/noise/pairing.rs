@@ -85,10 +85,12 @@ fn a_malformed_noise_declaration_is_located() {
         .replace("bands_hz = [[0.05, 0.5]", "bands_hz = [[0.5, 0.05]");
     let e = Campaign::from_toml(&text, "n.toml").unwrap_err();
     assert!(e.message.contains("must satisfy"), "{e}");
-    let text = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml")).replace("\"independent\"]", "\"indep\"]");
+    let text = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml"))
+        .replace("\"independent\"]", "\"indep\"]");
     let e = Campaign::from_toml(&text, "n.toml").unwrap_err();
     assert!(e.message.contains("'homologous' or 'independent'"), "{e}");
-    let text = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml")).replace("18, 19]", "18, 19.5]");
+    let text = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml"))
+        .replace("18, 19]", "18, 19.5]");
     let e = Campaign::from_toml(&text, "n.toml").unwrap_err();
     assert!(e.message.contains("whole number"), "{e}");
 }

@@ -15,7 +15,10 @@ fn campaign(text: &str) -> Campaign {
 }
 
 fn paper() -> Campaign {
-    campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/paper.toml")))
+    campaign(include_str!(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/campaigns/paper.toml"
+    )))
 }
 
 /// A mix of runs that differ in every per-lane parameter: λ's, gains, plant, pulse.
@@ -108,7 +111,10 @@ fn recorded_trajectories_are_bit_identical() {
 /// Noise: each lane draws its own streams, so spectra are identical to the run alone.
 #[test]
 fn noisy_lanes_are_bit_identical() {
-    let c = campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml")));
+    let c = campaign(include_str!(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/campaigns/noise.toml"
+    )));
     let setups: Vec<PairSetup> = (0..c.len().min(10))
         .map(|id| c.setup(&c.run(id)).expect("valid"))
         .collect();
@@ -172,7 +178,10 @@ fn traced_prototypes_are_bit_identical_to_stepped_ones() {
             c.setup_params(&p).expect("valid parameters")
         })
         .collect();
-    let testbed = campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/testbed.toml")));
+    let testbed = campaign(include_str!(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/campaigns/testbed.toml"
+    )));
     let physical: Vec<PairSetup> = (0..testbed.len())
         .map(|id| testbed.setup(&testbed.run(id)).expect("valid"))
         .filter(|s| s.fidelity() == Fidelity::Physical)
@@ -407,7 +416,10 @@ fn run_pair_is_the_scalar_lane_path() {
 /// are bit for bit the testbed run alone, at every width.
 #[test]
 fn physical_testbed_lanes_are_bit_identical() {
-    let c = campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/testbed.toml")));
+    let c = campaign(include_str!(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/campaigns/testbed.toml"
+    )));
     let setups: Vec<PairSetup> = (0..c.len())
         .step_by(7)
         .map(|id| c.setup(&c.run(id)).expect("valid"))
@@ -433,7 +445,10 @@ fn physical_testbed_lanes_are_bit_identical() {
 /// absolute and relative respectively.
 #[test]
 fn physical_lanes_match_the_stage_by_stage_reference() {
-    let c = campaign(include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/testbed.toml")));
+    let c = campaign(include_str!(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/campaigns/testbed.toml"
+    )));
     let mut checked = 0;
     for id in 0..c.len() {
         let s = c.setup(&c.run(id)).expect("valid");

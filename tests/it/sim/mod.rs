@@ -1,10 +1,10 @@
 //! The paired closed loop against what the theory says it must do.
 
 use dfsim::campaign::{Campaign, Params};
-use dfsim::engine::CampaignSetup;
 use dfsim::discretize::Integrator;
-use dfsim::metrics::Channel;
+use dfsim::engine::CampaignSetup;
 use dfsim::engine::batch::{RunRecord, run_block, run_one};
+use dfsim::metrics::Channel;
 use dfsim::sim::{PairResult, Recording, Status, run_pair};
 
 const PAPER: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/paper.toml"));
@@ -226,7 +226,10 @@ fn the_exact_integrator_is_selectable_and_keeps_similarity() {
     }
     let bad = PAPER.replace("step_s = 0.01", "step_s = 0.01\nintegrator = \"euler\"");
     let e = Campaign::from_toml(&bad, "bad.toml").unwrap_err();
-    assert!(e.message.contains("'rk4' or 'exact'"), "{e}");
+    // The word is refused where it stands, naming the words accepted.
+    assert!(e.message.contains("`euler`"), "{e}");
+    assert!(e.message.contains("`rk4` or `exact`"), "{e}");
+    assert_eq!(e.file, "bad.toml", "{e}");
 }
 
 /// A record as text, wall time cleared: `Debug` prints each float's shortest round-trip

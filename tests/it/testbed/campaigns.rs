@@ -7,7 +7,10 @@ use dfsim::sim::Status;
 
 fn testbed() -> Campaign {
     Campaign::from_toml(
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/testbed.toml")),
+        include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/campaigns/testbed.toml"
+        )),
         "campaigns/testbed.toml",
     )
     .unwrap()
