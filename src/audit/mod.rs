@@ -433,15 +433,15 @@ mod tests {
                 .unwrap_or_else(|| panic!("{}", q.variable));
             let law = analysis().law(v.id).unwrap().eval(&g);
             let (p, m) = ((q.get)(proto), (q.get)(&model));
-            if let (Some(p), Some(m)) = (p, m) {
-                if p != 0.0 {
-                    assert!(
-                        rel_error(law, m / p) < 1e-12,
-                        "{}: {} vs {law}",
-                        q.path,
-                        m / p
-                    );
-                }
+            if let (Some(p), Some(m)) = (p, m)
+                && p != 0.0
+            {
+                assert!(
+                    rel_error(law, m / p) < 1e-12,
+                    "{}: {} vs {law}",
+                    q.path,
+                    m / p
+                );
             }
         }
         let ids: Vec<_> = QUANTITIES.iter().map(|q| q.path).collect();

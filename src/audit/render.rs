@@ -123,16 +123,16 @@ impl AuditReport {
                 }
             }
             for f in &self.findings {
-                if let Some([lo, hi]) = f.ratio_range {
-                    if lo != hi {
-                        let _ = writeln!(
-                            out,
-                            "{}: ratio ranges from {} to {} over the probed runs",
-                            f.parameter,
-                            num(lo),
-                            num(hi)
-                        );
-                    }
+                if let Some([lo, hi]) = f.ratio_range
+                    && lo != hi
+                {
+                    let _ = writeln!(
+                        out,
+                        "{}: ratio ranges from {} to {} over the probed runs",
+                        f.parameter,
+                        num(lo),
+                        num(hi)
+                    );
                 }
             }
         }

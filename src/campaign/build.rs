@@ -384,7 +384,7 @@ pub(super) fn noise_config(
     let segment = match &n.welch_segment {
         Some(w) => {
             let v = *w.get_ref() as usize;
-            if v < 4 || v % 2 != 0 {
+            if v < 4 || !v.is_multiple_of(2) {
                 return Err(loc.error(span(w), format!("welch_segment = {v} must be even and ≥ 4")));
             }
             v

@@ -121,7 +121,7 @@ pub(crate) fn band_powers_in_bins(
 fn check(x: &[f64], segment_len: usize) {
     let n = segment_len;
     assert!(
-        n >= 2 && n % 2 == 0,
+        n >= 2 && n.is_multiple_of(2),
         "welch_asd: segment_len = {n} must be even and ≥ 2"
     );
     assert!(

@@ -182,10 +182,10 @@ fn section_campaign(h: &mut String, table: &MetricsTable, manifest: Option<&serd
     {
         row(k, v);
     }
-    if let Some(m) = manifest {
-        if let Some(f) = m.get("campaign_file").and_then(|v| v.as_str()) {
-            row("campaign_file", f);
-        }
+    if let Some(m) = manifest
+        && let Some(f) = m.get("campaign_file").and_then(|v| v.as_str())
+    {
+        row("campaign_file", f);
     }
     for axis in table.axis_columns() {
         let mut v = table.numeric(&axis).unwrap_or_default();

@@ -92,7 +92,7 @@ impl Runner {
     /// Steps from k to k+1.
     #[inline(always)]
     fn step(&mut self, k: u64) {
-        if k % self.timing.steps_per_control == 0 {
+        if k.is_multiple_of(self.timing.steps_per_control) {
             if self.record_samples {
                 self.samples.push(self.coords());
             }

@@ -134,7 +134,7 @@ impl PrototypeTrace {
         }
         Self::add_coords(&mut self.peaks, &c);
         self.coords.push(c);
-        if k % self.steps_per_control == 0 {
+        if k.is_multiple_of(self.steps_per_control) {
             for t in thrust_n {
                 let t = t.lane(0);
                 self.peaks[5] = self.peaks[5].max_acc(t);

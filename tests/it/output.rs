@@ -86,30 +86,30 @@ fn reference_row<'a>(i: u64, message: &'a str) -> Vec<Cell<'a>> {
     };
     vec![
         Cell::U64(if i == 1 { u64::MAX } else { i }),
-        if i % 4 == 0 {
+        if i.is_multiple_of(4) {
             Cell::Null
         } else {
             Cell::U64(i * 3)
         },
         Cell::F64(x),
-        if i % 5 == 0 {
+        if i.is_multiple_of(5) {
             Cell::Null
         } else {
             Cell::F64(-x)
         },
-        if i % 3 == 0 {
+        if i.is_multiple_of(3) {
             Cell::Null
         } else {
             Cell::Str(message)
         },
         Cell::Str(STATUSES[(i % 3) as usize]),
-        if i % 7 == 0 {
+        if i.is_multiple_of(7) {
             Cell::Null
         } else {
             Cell::Str("white")
         },
-        Cell::Bool(i % 2 == 0),
-        if i % 6 == 0 {
+        Cell::Bool(i.is_multiple_of(2)),
+        if i.is_multiple_of(6) {
             Cell::Null
         } else {
             Cell::Bool(i % 3 == 1)

@@ -306,7 +306,7 @@ impl<T: Real> Group<T> {
         for (l, t) in self.traj.iter_mut().enumerate() {
             if let Some(t) = t
                 && self.active[l]
-                && (done % self.record_every[l] == 0 || done == steps)
+                && (done.is_multiple_of(self.record_every[l]) || done == steps)
             {
                 t.t_s.push(done as f64 * self.dt_s[l][0]);
                 t.model_t_s.push(done as f64 * self.dt_s[l][1]);

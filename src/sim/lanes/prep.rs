@@ -130,7 +130,7 @@ pub(super) fn side_timing(s: &Scenario, integrator: Integrator) -> Result<(Timin
         Integrator::Exact => {
             let n = t.steps_per_control;
             let on_instant = |what: &str, step: u64| {
-                if step % n == 0 {
+                if step.is_multiple_of(n) {
                     Ok(step / n)
                 } else {
                     Err(format!(

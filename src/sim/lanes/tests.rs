@@ -287,7 +287,7 @@ fn a_prototype_failing_its_last_check_is_not_kept() {
     };
     let last = traj.prototype.len() - 1;
     let before = (1..last)
-        .filter(|k| *k as u64 % spc == 0)
+        .filter(|k| (*k as u64).is_multiple_of(spc))
         .map(big)
         .fold(0.0, f64::max);
     assert!(
