@@ -14,7 +14,7 @@
 //! The loop is written once, in [`lanes`], over a lane type: [`run_pair`] is its scalar
 //! instantiation and [`run_pairs`] runs groups of 4 or 8 runs per instruction, with the same
 //! bits per run. The integrator ([`crate::discretize::Integrator`]) and the model's fidelity
-//! ([`crate::testbed::Fidelity`], [`PairSetup::fidelity`]) select the step. [`reference`]
+//! ([`crate::testbed::Fidelity`], [`PairSetup::fidelity`]) select the step. [`mod@reference`]
 //! holds the stage-by-stage loop the kernel is tested against. A worker lends its
 //! [`Workspace`] (step maps, Welch plans, prototype traces, buffers) to every call.
 
