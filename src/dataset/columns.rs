@@ -101,6 +101,27 @@ pub struct Column<V> {
 }
 
 impl<V> Column<V> {
+    /// A non-nullable column that the report does not draw: most columns are.
+    pub const fn plain(
+        name: &'static str,
+        kind: ColumnKind,
+        unit: Unit,
+        tolerance: ToleranceClass,
+        doc: &'static str,
+        value: V,
+    ) -> Self {
+        Column {
+            name,
+            kind,
+            nullable: false,
+            unit,
+            doc,
+            tolerance,
+            report: None,
+            value,
+        }
+    }
+
     /// The name as a glob over every repetition (`nrmse_*`, `asd_ratio_*_band*`), as the
     /// golden tolerance rules match it.
     pub fn pattern(&self) -> String {

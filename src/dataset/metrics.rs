@@ -37,16 +37,7 @@ const fn col(
     doc: &'static str,
     value: MetricValue,
 ) -> MetricColumn {
-    Column {
-        name,
-        kind,
-        nullable: false,
-        unit,
-        doc,
-        tolerance,
-        report: None,
-        value,
-    }
+    Column::plain(name, kind, unit, tolerance, doc, value)
 }
 
 const ONE: Unit = Unit::Fixed("1");
