@@ -11,6 +11,7 @@ mod campaign;
 mod cli;
 mod common;
 mod dimensions;
+mod fuzz;
 mod golden;
 mod noise;
 mod output;
