@@ -277,14 +277,16 @@ impl DesignSpec {
             .filter(|a| a.param.starts_with("scaling.") && !a.values.is_empty())
             .collect();
         let base = campaign.base().lambda;
-        let total: usize = axes.iter().map(|a| a.values.len()).product();
+        let total: u64 = axes
+            .iter()
+            .fold(1u64, |t, a| t.saturating_mul(a.values.len()));
         let mut out: Vec<CampaignViolation> = Vec::new();
         for k in 0..total {
             let mut lambda = base;
             let mut rest = k;
             for a in axes.iter().rev() {
                 // scaling.* paths take numbers; the campaign refuses words there.
-                let crate::campaign::Value::Num(v) = a.values[rest % a.values.len()] else {
+                let crate::campaign::Value::Num(v) = a.values.get(rest % a.values.len()) else {
                     unreachable!("scaling axes hold numbers")
                 };
                 rest /= a.values.len();

@@ -18,6 +18,10 @@
 //! per-axis contributions (a monomial law of the factors, times a prototype value, or an
 //! override value), so if run 0 and every single-axis variation of it are consistent,
 //! every combination is too. The run lists of a finding are therefore over the probed runs.
+//! A zip grid moves its axes together, so each of its points is probed once. An axis
+//! longer than [`MAX_PROBED_VALUES`] is probed at that many values spread evenly over it
+//! (ends included), so the audit costs the same for a 10⁶-value axis as for a short one;
+//! only its run lists and counts are over fewer runs.
 
 pub mod design;
 mod quantities;
@@ -29,7 +33,7 @@ use std::sync::OnceLock;
 
 use serde::Serialize;
 
-use crate::campaign::{Campaign, ParamError, Params};
+use crate::campaign::{Campaign, GridMode, ParamError, Params};
 use crate::dimensions::{Analysis, Constraint, basic_values, paper_equations};
 use crate::scaling::Factors;
 use crate::scenario::Scenario;
@@ -190,35 +194,93 @@ impl AuditReport {
     }
 }
 
-/// The probed runs: run 0, then each further value of each axis alone.
-fn probes(c: &Campaign) -> Vec<RunRef> {
-    let axes = c.axes();
-    let mut out = vec![RunRef {
-        run_id: 0,
-        at: if axes.is_empty() {
-            "the only run".into()
+/// Values of one axis probed at most: a longer axis is probed at this many values spread
+/// evenly over it, both ends included, so the audit sets up a bounded number of runs
+/// whatever the axis length.
+pub const MAX_PROBED_VALUES: u64 = 1000;
+
+/// One probed run, labelled only when a finding or a skip reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Probe {
+    run_id: u64,
+    grid: usize,
+    /// For a product grid, the axis moved and its value index; for a zip, `(0, point)`.
+    moved: Option<(usize, u64)>,
+}
+
+/// The value indices `1..n` probed on an axis of `n` values: all of them up to
+/// [`MAX_PROBED_VALUES`], else that many spread evenly, the last included.
+fn probed_indices(n: u64) -> impl Iterator<Item = u64> {
+    let m = MAX_PROBED_VALUES;
+    let (shown, n1) = (n.min(m), n.saturating_sub(1));
+    (1..shown).map(move |k| {
+        if n <= m {
+            k
         } else {
-            "every axis at its first value".into()
-        },
+            // k·(n−1)/(m−1), exact in u128: strictly increasing since n > m.
+            (u128::from(k) * u128::from(n1) / u128::from(m - 1)) as u64
+        }
+    })
+}
+
+/// The probed runs: run 0, then each further value of each axis alone (a zip moves
+/// every axis together, so its points are probed once each).
+fn probes(c: &Campaign) -> Vec<Probe> {
+    let mut out = vec![Probe {
+        run_id: 0,
+        grid: 0,
+        moved: None,
     }];
     // One axis at a time within each grid (the campaign knows the run-id rule).
     for (g, grid) in c.grids().iter().enumerate() {
         if g > 0 {
-            out.push(RunRef {
+            out.push(Probe {
                 run_id: grid.first_run,
-                at: format!("grid {g}, every axis at its first value"),
+                grid: g,
+                moved: None,
             });
         }
-        for (j, (&a, values)) in grid.axes.iter().zip(&grid.values).enumerate() {
-            for (i, v) in values.iter().enumerate().skip(1) {
-                out.push(RunRef {
-                    run_id: c.star_run(g, j, i),
-                    at: format!("{} = {v} (other axes at their first values)", axes[a].param),
-                });
-            }
+        let moved = match grid.mode {
+            GridMode::Zip => grid.values.len().min(1),
+            GridMode::Product => grid.values.len(),
+        };
+        for (j, values) in grid.values.iter().enumerate().take(moved) {
+            out.extend(probed_indices(values.len()).map(|i| Probe {
+                run_id: c.star_run(g, j, i),
+                grid: g,
+                moved: Some((j, i)),
+            }));
         }
     }
     out
+}
+
+/// Where a probed run sits in its grid, e.g. `scaling.lambda_t = 0.1 (other axes at their
+/// first values)`.
+fn label(c: &Campaign, p: &Probe) -> RunRef {
+    let axes = c.axes();
+    let grid = &c.grids()[p.grid];
+    let name = |j: usize| &axes[grid.axes[j]].param;
+    let at = match (p.moved, grid.mode) {
+        (None, _) if axes.is_empty() => "the only run".into(),
+        (None, _) if p.grid == 0 => "every axis at its first value".into(),
+        (None, _) => format!("grid {}, every axis at its first value", p.grid),
+        (Some((_, i)), GridMode::Zip) => {
+            let values: Vec<String> = (0..grid.values.len())
+                .map(|j| format!("{} = {}", name(j), grid.values[j].get(i)))
+                .collect();
+            format!("{} (zip point {i})", values.join(", "))
+        }
+        (Some((j, i)), GridMode::Product) => format!(
+            "{} = {} (other axes at their first values)",
+            name(j),
+            grid.values[j].get(i)
+        ),
+    };
+    RunRef {
+        run_id: p.run_id,
+        at,
+    }
 }
 
 /// Where an explicit model value for `path` comes from, if the campaign sets one.
@@ -263,12 +325,12 @@ fn pi_text(id: &str) -> String {
 }
 
 impl Finding {
-    /// Counts one more probed run where it shows.
-    fn add(&mut self, run: &RunRef, ratio: Option<f64>) {
+    /// Counts one more probed run where it shows; `run` labels it only if it is listed.
+    fn add(&mut self, run: &dyn Fn() -> RunRef, ratio: Option<f64>) {
         let f = self;
         f.runs += 1;
         if f.first_runs.len() < MAX_LISTED_RUNS {
-            f.first_runs.push(run.clone());
+            f.first_runs.push(run());
         }
         if let Some(r) = ratio {
             f.ratio_range = Some(match f.ratio_range {
@@ -292,18 +354,19 @@ pub fn audit(campaign: &Campaign) -> AuditReport {
     let probes = probes(campaign);
     let mut found: Vec<(usize, Finding)> = Vec::new();
     let mut skipped = Vec::new();
-    for run in &probes {
-        let pair = match pair_of(&campaign.params(&campaign.run(run.run_id))) {
+    for probe in &probes {
+        let run = || label(campaign, probe);
+        let pair = match pair_of(&campaign.params(&campaign.run(probe.run_id))) {
             Ok(s) => s,
             Err(e) => {
                 skipped.push(SkippedRun {
-                    run: run.clone(),
+                    run: run(),
                     error: e.to_string(),
                 });
                 continue;
             }
         };
-        scan(campaign, &pair, run, &mut found);
+        scan(campaign, &pair, &run, &mut found);
     }
     found.sort_by_key(|(i, _)| *i);
     AuditReport {
@@ -330,7 +393,7 @@ fn pair_of(p: &Params) -> Result<(Scenario, Scenario, Factors), ParamError> {
 fn scan(
     campaign: &Campaign,
     (prototype, actual, factors): &(Scenario, Scenario, Factors),
-    run: &RunRef,
+    run: &dyn Fn() -> RunRef,
     found: &mut Vec<(usize, Finding)>,
 ) {
     let expected: Scenario = prototype.scaled(factors);
@@ -470,7 +533,7 @@ mod tests {
                 .values
                 .iter()
                 .zip(c.axes())
-                .filter(|(v, a)| **v != a.values[0])
+                .filter(|(v, a)| **v != a.values.get(0))
                 .count();
             assert!(differing <= 1);
         }

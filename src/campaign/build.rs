@@ -657,10 +657,17 @@ impl Counter<'_, '_> {
 /// values, and the grids, every value checked against the base.
 pub(super) struct Expanded {
     pub axes: Vec<Axis>,
-    seen: Vec<HashSet<String>>,
+    /// For each axis, its values in each grid that has it, in grid order.
+    parts: Vec<Vec<grid::Values>>,
     pub grids: Vec<Grid>,
     pub runs: u64,
 }
+
+/// Values of a generated axis (range, linspace, logspace) beyond this count are not each
+/// set on the base and checked: the first and last `CHECKED_VALUES / 2` are, and the
+/// spacing of the rest is checked to be resolvable in f64. Up to it, every value is
+/// checked, so a 10⁶-value axis is refused at load exactly as a list of those values is.
+pub const CHECKED_VALUES: u64 = 1 << 20;
 
 /// Expands every counted axis (its length is within the cap) and checks each value.
 pub(super) fn expand<'s>(
@@ -672,7 +679,7 @@ pub(super) fn expand<'s>(
 ) -> Result<Expanded, ConfigError> {
     let mut out = Expanded {
         axes: Vec::new(),
-        seen: Vec::new(),
+        parts: Vec::new(),
         grids: Vec::with_capacity(grids.len()),
         runs: 0,
     };
@@ -688,11 +695,7 @@ pub(super) fn expand<'s>(
             let name = a.param.get_ref();
             let values = axis_values(name, &src, vspan, n, base, ck)?;
             let pos = out.axis_position(name);
-            for v in &values {
-                if out.seen[pos].insert(v.to_string()) {
-                    out.axes[pos].values.push(v.clone());
-                }
-            }
+            out.parts[pos].push(values.clone());
             grid.axes.push(pos);
             grid.values.push(values);
         }
@@ -702,7 +705,8 @@ pub(super) fn expand<'s>(
     Ok(out)
 }
 
-/// The values of one axis, each set on the base and checked, none twice.
+/// The values of one axis, each set on the base and checked (see [`CHECKED_VALUES`]),
+/// none twice.
 fn axis_values(
     name: &str,
     src: &grid::Source<'_>,
@@ -710,11 +714,18 @@ fn axis_values(
     n: u64,
     base: &Params,
     ck: &Checker<'_>,
-) -> Result<Vec<Value>, ConfigError> {
-    let mut local = HashSet::new();
-    let mut values = Vec::with_capacity(n as usize);
-    for (value, vs) in grid::values(src, n) {
-        let here = || vs.clone().or(Some(vspan.clone()));
+) -> Result<grid::Values, ConfigError> {
+    let values = grid::values(src, n);
+    let half = CHECKED_VALUES / 2;
+    let checked = if n <= CHECKED_VALUES {
+        (0..n).chain(0..0)
+    } else {
+        (0..half).chain(n - half..n)
+    };
+    let mut distinct = Distinct::new(values.is_list());
+    for i in checked {
+        let value = values.get(i);
+        let here = || grid::value_span(src, i).or(Some(vspan.clone()));
         let mut p = base.clone();
         p.set_value(name, &value)
             .map_err(|e| ck.loc.error(here(), format!("axis '{name}': {e}")))?;
@@ -723,15 +734,73 @@ fn axis_values(
                 .loc
                 .error(here(), format!("axis '{name}' value {value}: {e}")));
         }
-        if !local.insert(value.to_string()) {
-            return Err(ck.loc.error(
-                here(),
-                format!("axis '{name}' lists {value} twice; give each value once"),
-            ));
-        }
-        values.push(value);
+        distinct
+            .add(i, &value)
+            .map_err(|m| ck.loc.error(here(), format!("axis '{name}' {m}")))?;
+    }
+    if n > CHECKED_VALUES && !grid::resolvable(&values) {
+        return Err(ck.loc.error(
+            Some(vspan),
+            format!(
+                "axis '{name}': {n} values are closer together than f64 resolves, so some \
+                 would repeat; give fewer values or a wider span"
+            ),
+        ));
     }
     Ok(values)
+}
+
+/// Checks that an axis's values are distinct: a list by a set of its (in-memory) values, a
+/// generated axis by strict monotonicity in O(1) memory (its values are monotone by
+/// construction, so a repeat shows as two equal neighbours).
+enum Distinct {
+    Seen(HashSet<String>),
+    Monotone {
+        prev: Option<(u64, f64)>,
+        rising: Option<bool>,
+    },
+}
+
+impl Distinct {
+    fn new(list: bool) -> Self {
+        if list {
+            Distinct::Seen(HashSet::new())
+        } else {
+            Distinct::Monotone {
+                prev: None,
+                rising: None,
+            }
+        }
+    }
+
+    /// Adds value `i`; values come in index order.
+    fn add(&mut self, i: u64, value: &Value) -> Result<(), String> {
+        let twice = || format!("lists {value} twice; give each value once");
+        match (self, value) {
+            (Distinct::Seen(seen), _) => seen
+                .insert(value.to_string())
+                .then_some(())
+                .ok_or_else(twice),
+            (Distinct::Monotone { prev, rising }, Value::Num(x)) => {
+                if let Some((j, p)) = *prev {
+                    if *x == p {
+                        return Err(twice());
+                    }
+                    let up = *x > p;
+                    if rising.is_some_and(|r| r != up) {
+                        return Err(format!(
+                            "value {x} (index {i}) breaks the order of value {p} (index {j}): \
+                             the values are closer together than f64 resolves; give fewer values"
+                        ));
+                    }
+                    *rising = Some(up);
+                }
+                *prev = Some((i, *x));
+                Ok(())
+            }
+            (Distinct::Monotone { .. }, Value::Word(_)) => Ok(()),
+        }
+    }
 }
 
 impl Expanded {
@@ -742,33 +811,44 @@ impl Expanded {
         }
         self.axes.push(Axis {
             param: name.to_string(),
-            values: Vec::new(),
+            values: grid::Values::List(Vec::new()),
             drawn: None,
         });
-        self.seen.push(HashSet::new());
+        self.parts.push(Vec::new());
         self.axes.len() - 1
     }
 
     /// The value each axis shows on runs of a grid that lacks it: the base value (NaN
     /// when the base leaves it unset), added to the axis's values when some grid lacks
     /// it. Then the drawn axes, whose values come per run.
+    ///
+    /// An axis of one grid keeps that grid's values as they are defined (nothing is
+    /// generated); the union of an axis over several grids is listed, each value once.
     pub fn fill(&mut self, base: &Params, drawn: &[Dispersion]) -> Vec<Value> {
         let mut fill = Vec::with_capacity(self.axes.len() + drawn.len());
         for (pos, axis) in self.axes.iter_mut().enumerate() {
             let v = base.get(&axis.param);
             let lacking = self.grids.iter().any(|g| !g.axes.contains(&pos));
-            if let Some(v) = &v
-                && lacking
-                && self.seen[pos].insert(v.to_string())
-            {
-                axis.values.push(v.clone());
-            }
+            let base_value = v.clone().filter(|_| lacking);
+            axis.values = match (&self.parts[pos][..], base_value) {
+                ([one], None) => one.clone(),
+                (parts, extra) => {
+                    let mut seen = HashSet::new();
+                    let union = parts
+                        .iter()
+                        .flat_map(grid::Values::iter)
+                        .chain(extra)
+                        .filter(|v| seen.insert(v.to_string()))
+                        .collect();
+                    grid::Values::List(union)
+                }
+            };
             fill.push(v.unwrap_or(Value::Num(f64::NAN)));
         }
         for d in drawn {
             self.axes.push(Axis {
                 param: d.param.clone(),
-                values: Vec::new(),
+                values: grid::Values::List(Vec::new()),
                 drawn: Some(d.dist),
             });
             fill.push(Value::Num(f64::NAN));

@@ -37,7 +37,7 @@ use crate::allocation::Allocator;
 pub use crate::noise::NoiseConfig;
 use crate::scenario::Recording;
 pub use derived::{Derived, DerivedSource};
-pub use grid::{Grid, GridMode};
+pub use grid::{Grid, GridMode, Values};
 pub use montecarlo::{Dispersion, Distribution, MonteCarlo};
 use sha2::{Digest, Sha256};
 use spec::SideSpec;
@@ -55,7 +55,8 @@ pub struct Axis {
     pub param: String,
     /// Every value the column takes, in first-appearance order over the grids; it
     /// includes the base value when some grid lacks the axis. Empty for a drawn axis.
-    pub values: Vec<Value>,
+    /// An axis of one grid keeps its definition (a linspace is not generated).
+    pub values: Values,
     /// The distribution, for a Monte Carlo axis (its values are drawn per run).
     pub drawn: Option<Distribution>,
 }
@@ -304,7 +305,7 @@ impl Campaign {
     /// The run of grid `grid` with its axis `j` at value `i` and the others at their
     /// first values (a zip moves every axis with it), at Monte Carlo sample 0: the
     /// one-at-a-time probes an audit needs.
-    pub fn star_run(&self, grid: usize, j: usize, i: usize) -> u64 {
+    pub fn star_run(&self, grid: usize, j: usize, i: u64) -> u64 {
         let g = &self.grids[grid];
         g.first_run + g.point_with(j, i) * self.samples
     }
@@ -328,7 +329,7 @@ impl Campaign {
         let (grid, point, sample) = self.locate(run_id);
         let mut values = self.fill.clone();
         for ((&pos, vals), i) in grid.axes.iter().zip(&grid.values).zip(grid.indices(point)) {
-            values[pos] = vals[i].clone();
+            values[pos] = vals.get(i);
         }
         if let Some(m) = &self.montecarlo {
             let first = self.axes.len() - m.params.len();

@@ -4,7 +4,7 @@
 //! The columns carry the metrics table's names and types (`axis_*`), so a plan can be
 //! joined with the metrics a run later writes.
 
-use super::{Axis, Campaign, Value};
+use super::{Axis, Campaign, Value, Values};
 use crate::output::{
     Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartSummary, PartWriter, TableLayout,
 };
@@ -94,14 +94,15 @@ pub fn write_csv(c: &Campaign, out: &mut dyn Write) -> std::io::Result<()> {
 pub fn summary(c: &Campaign) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    let list = |v: &[Value]| -> String {
-        let shown: Vec<String> = if v.len() > 8 {
-            let mut head: Vec<String> = v[..3].iter().map(Value::to_string).collect();
+    let list = |v: &Values| -> String {
+        let n = v.len();
+        let shown: Vec<String> = if n > 8 {
+            let mut head: Vec<String> = (0..3).map(|i| v.get(i).to_string()).collect();
             head.push("…".into());
-            head.extend(v[v.len() - 2..].iter().map(Value::to_string));
+            head.extend((n - 2..n).map(|i| v.get(i).to_string()));
             head
         } else {
-            v.iter().map(Value::to_string).collect()
+            v.iter().map(|x| x.to_string()).collect()
         };
         shown.join(", ")
     };

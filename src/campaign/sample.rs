@@ -93,7 +93,7 @@ pub fn sample(campaign: &Campaign, n: u64) -> Vec<u64> {
     match campaign.grids() {
         [g] => {
             let mut lengths: Vec<u64> = match g.mode {
-                GridMode::Product => g.values.iter().map(|v| v.len() as u64).collect(),
+                GridMode::Product => g.values.iter().map(super::Values::len).collect(),
                 GridMode::Zip => vec![g.points],
             };
             if samples > 1 {

@@ -272,7 +272,7 @@ fn nums(c: &Campaign, axis: usize) -> Vec<f64> {
         .values
         .iter()
         .map(|v| match v {
-            Value::Num(x) => *x,
+            Value::Num(x) => x,
             Value::Word(w) => panic!("word {w}"),
         })
         .collect()

@@ -366,6 +366,6 @@ fn a_monte_carlo_campaign_samples_without_expansion_and_covers_its_axes() {
             .iter()
             .map(|&id| c.run(id).values[pos].to_string())
             .collect();
-        assert_eq!(seen.len(), axis.values.len(), "axis {}", axis.param);
+        assert_eq!(seen.len() as u64, axis.values.len(), "axis {}", axis.param);
     }
 }
