@@ -294,15 +294,17 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
     })
     .context("cannot install the Ctrl-C handler")?;
     let (name, total) = (job.campaign().name.clone(), job.campaign().len());
+    let of = match job.sampled() {
+        Some(n) => format!("{n} sampled runs (a sample of the campaign's {total})"),
+        None => format!("{total} paired runs"),
+    };
     let t0 = Instant::now();
     let outcome = with_progress(job, args.quiet, |todo, threads| {
         let from = match source {
             ShardSource::Whole => String::new(),
             s => format!(", shard {} ({s:?})", request.shard),
         };
-        format!(
-            "dfsim: campaign '{name}': {todo} of {total} paired runs to do{from}, on {threads} threads"
-        )
+        format!("dfsim: campaign '{name}': {todo} of {of} to do{from}, on {threads} threads")
     })?;
     let interrupted = CANCEL.load(Ordering::SeqCst);
     if !args.quiet {
@@ -429,9 +431,10 @@ fn report_run(
     );
     let (done, failed, missing) = (outcome.done, outcome.failed, outcome.missing);
     eprintln!(
-        "dfsim: shard {}: {done} of {} runs done, {failed} failed, {missing} missing; results in {}",
+        "dfsim: shard {}: {done} of {} {}runs done, {failed} failed, {missing} missing; results in {}",
         request.shard,
         done + failed + missing,
+        if outcome.sampled { "sampled " } else { "" },
         request.out.join("metrics").display()
     );
     if missing > 0 {
@@ -575,14 +578,29 @@ fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
     if !m.overrides.is_empty() {
         println!("written with {}", m.override_args());
     }
+    // After `run --sample`, the folder is judged against the sample's runs only.
+    let chosen = m.sample.as_ref().map(resume::SampleRecord::ids);
+    if let Some(s) = &m.sample {
+        println!(
+            "sample: {} runs (run --sample {}); the others are not counted",
+            s.runs, s.size
+        );
+    }
     let (mut d, mut f, mut x) = (0, 0, 0);
     for i in 0..count {
         let s = Shard::new(i, count).expect("i < count");
-        let (done, failed, missing) = scan.counts(s);
+        let (done, failed, missing) = match &chosen {
+            Some(c) => scan.counts_among(s, c),
+            None => scan.counts(s),
+        };
         println!("shard {s}: done {done}, failed {failed}, missing {missing}");
         (d, f, x) = (d + done, f + failed, x + missing);
     }
-    println!("total: done {d}, failed {f}, missing {x}");
+    let of = match &m.sample {
+        Some(s) => format!(" of {} sampled runs", s.runs),
+        None => String::new(),
+    };
+    println!("total: done {d}, failed {f}, missing {x}{of}");
     let per: Vec<String> = scan
         .per_status
         .iter()
@@ -597,7 +615,18 @@ fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
 fn merge(dir: &Path, out: Option<&Path>) -> Result<ExitCode> {
     let out = out.map_or_else(|| dir.join("merged"), Path::to_path_buf);
     let summary = dfsim::merge::merge(dir, &out)?;
-    let missing = resume::read_manifest(dir)?.map_or(0, |m| m.runs_total - summary.metrics_rows);
+    let missing = match resume::read_manifest(dir)? {
+        // After `run --sample`, only the sample's runs are expected.
+        Some(m) if m.sample.is_some() => {
+            let scan = resume::scan(dir, m.runs_total)?;
+            let ids = m.sample.as_ref().map(resume::SampleRecord::ids);
+            let whole = Shard::new(0, 1).expect("0 < 1");
+            let (_, _, missing) = scan.counts_among(whole, &ids.unwrap_or_default());
+            missing
+        }
+        Some(m) => m.runs_total.saturating_sub(summary.metrics_rows),
+        None => 0,
+    };
     for f in &summary.files {
         eprintln!("dfsim: wrote {}", f.display());
     }

@@ -11,6 +11,7 @@
 //! It must not run simulations or choose which runs a shard owns beyond asking
 //! [`Shard::owns`].
 
+use crate::campaign::sample::SampleRule;
 use crate::output::{
     OutputError, PartFile, PartOptions, PartWriter, TableLayout, list_parts, read_part,
     read_run_status,
@@ -57,7 +58,39 @@ pub struct Manifest {
     /// of the campaign hash, so a resume or another shard must repeat them.
     #[serde(default)]
     pub overrides: Vec<String>,
+    /// The sample the latest `run` asked for (`--sample`), absent for the whole campaign:
+    /// `status` counts only the sampled runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sample: Option<SampleRecord>,
 }
+
+/// A `run --sample`, by definition rather than as a list of ids: the size asked for, the
+/// runs it selects, and the rule that names them ([`SampleRule::ids`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampleRecord {
+    /// The size as given: `6` or `1%`.
+    pub size: String,
+    /// Runs in the sample.
+    pub runs: u64,
+    /// How the sampled ids follow from the campaign's shape and seed.
+    #[serde(flatten)]
+    pub rule: SampleRule,
+}
+
+impl SampleRecord {
+    /// The sampled ids, sorted.
+    pub fn ids(&self) -> Vec<u64> {
+        self.rule.ids(self.runs)
+    }
+}
+
+/// The most runs a manifest may claim; more means the file is damaged or not ours. No
+/// folder reaches it (2⁴⁸ runs at 10⁵ runs/s take 89 years), and nothing is allocated by
+/// the claimed count, but a cap keeps every count of `status` meaningful.
+pub const MAX_RUNS_TOTAL: u64 = 1 << 48;
+
+/// The most sampled runs a manifest may record: naming them takes 8 bytes a run.
+pub const MAX_SAMPLE_RUNS: u64 = 1 << 22;
 
 impl Manifest {
     /// The overrides as command-line arguments: `--set A=1 --set B=2`.
@@ -95,6 +128,21 @@ pub enum ResumeError {
         path: PathBuf,
         /// The parser's message.
         reason: String,
+    },
+    /// The manifest claims more runs than any folder holds.
+    #[error(
+        "{path} claims {claimed} {what}, above the cap of {cap}; the file is damaged or was \
+         not written by dfsim: restore it, or run the campaign again into another --out"
+    )]
+    ImplausibleCount {
+        /// The file.
+        path: PathBuf,
+        /// What is counted: `runs` or `sampled runs`.
+        what: &'static str,
+        /// The count claimed.
+        claimed: u64,
+        /// The cap.
+        cap: u64,
     },
     /// The folder holds another campaign.
     #[error(
@@ -159,12 +207,44 @@ pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>, ResumeError> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(io("read", &path)(e)),
     };
-    serde_json::from_str(&text)
-        .map(Some)
-        .map_err(|e| ResumeError::BadManifest {
-            path,
-            reason: e.to_string(),
-        })
+    let m: Manifest = serde_json::from_str(&text).map_err(|e| ResumeError::BadManifest {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
+    check_counts(&m, &path)?;
+    Ok(Some(m))
+}
+
+/// Refuses counts no folder can hold, before anything is sized by them.
+fn check_counts(m: &Manifest, path: &Path) -> Result<(), ResumeError> {
+    let implausible = |what, claimed, cap| ResumeError::ImplausibleCount {
+        path: path.to_path_buf(),
+        what,
+        claimed,
+        cap,
+    };
+    if m.runs_total > MAX_RUNS_TOTAL {
+        return Err(implausible("runs", m.runs_total, MAX_RUNS_TOTAL));
+    }
+    if let Some(s) = &m.sample {
+        if s.runs > MAX_SAMPLE_RUNS.min(m.runs_total) {
+            return Err(implausible(
+                "sampled runs",
+                s.runs,
+                MAX_SAMPLE_RUNS.min(m.runs_total),
+            ));
+        }
+        // The rule must cover exactly the campaign's runs, or its ids would fall outside.
+        let covered = s.rule.len().unwrap_or(u64::MAX);
+        if covered != m.runs_total || covered == 0 {
+            return Err(implausible(
+                "runs in its sample rule",
+                covered,
+                m.runs_total,
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Writes `DIR/manifest.json` atomically (staged under `DIR/.staging`, then renamed), so
@@ -253,11 +333,71 @@ pub enum RunState {
     Failed = 2,
 }
 
-/// What the metrics dataset of a folder holds: one byte per run_id, so a 10⁶-run
-/// campaign costs 1 MB to scan.
+/// Run_ids in one page of [`States`].
+const PAGE_RUNS: u64 = 1 << 16;
+
+/// The state of each run_id, two bits a run in pages of [`PAGE_RUNS`] run_ids, a page
+/// allocated only where a row is: 10⁶ runs cost 250 KB when all are done, and a folder
+/// claiming 10¹⁵ runs with none done costs nothing.
+#[derive(Debug, Clone, Default)]
+struct States {
+    pages: BTreeMap<u64, Box<[u64]>>,
+}
+
+impl States {
+    const WORDS: usize = (PAGE_RUNS / 32) as usize;
+
+    fn get(&self, id: u64) -> RunState {
+        let Some(page) = self.pages.get(&(id / PAGE_RUNS)) else {
+            return RunState::Missing;
+        };
+        let bit = (id % PAGE_RUNS) * 2;
+        match (page[(bit / 64) as usize] >> (bit % 64)) & 3 {
+            0 => RunState::Missing,
+            1 => RunState::Ok,
+            _ => RunState::Failed,
+        }
+    }
+
+    /// Sets a run that has no state yet.
+    fn set(&mut self, id: u64, state: RunState) {
+        let page = self
+            .pages
+            .entry(id / PAGE_RUNS)
+            .or_insert_with(|| vec![0u64; Self::WORDS].into_boxed_slice());
+        let bit = (id % PAGE_RUNS) * 2;
+        page[(bit / 64) as usize] |= (state as u64) << (bit % 64);
+    }
+
+    /// Every run with a row, ascending, with its state.
+    fn present(&self) -> impl Iterator<Item = (u64, RunState)> + '_ {
+        self.pages.iter().flat_map(|(&p, words)| {
+            words.iter().enumerate().flat_map(move |(w, &word)| {
+                let mut rest = word;
+                std::iter::from_fn(move || {
+                    if rest == 0 {
+                        return None;
+                    }
+                    let bit = u64::from(rest.trailing_zeros()) & !1;
+                    let state = if (rest >> bit) & 3 == 1 {
+                        RunState::Ok
+                    } else {
+                        RunState::Failed
+                    };
+                    rest &= !(3 << bit);
+                    Some((p * PAGE_RUNS + w as u64 * 32 + bit / 2, state))
+                })
+            })
+        })
+    }
+}
+
+/// What the metrics dataset of a folder holds: the state of each run_id, stored where
+/// rows are ([`States`]), so the cost follows the folder's rows, not the run count.
 #[derive(Debug, Clone)]
 pub struct Scan {
-    state: Vec<RunState>,
+    runs: u64,
+    states: States,
     /// The metrics parts, sorted by shard and sequence.
     pub parts: Vec<PartFile>,
     /// Rows per status string.
@@ -265,9 +405,14 @@ pub struct Scan {
 }
 
 impl Scan {
-    /// The state of `run_id`.
+    /// The state of `run_id` (< the campaign's runs).
     pub fn state(&self, run_id: u64) -> RunState {
-        self.state[run_id as usize]
+        assert!(
+            run_id < self.runs,
+            "run_id {run_id} out of 0..{}",
+            self.runs
+        );
+        self.states.get(run_id)
     }
 
     /// Rows present.
@@ -275,28 +420,37 @@ impl Scan {
         self.per_status.values().sum()
     }
 
-    /// Of the runs `shard` owns: (done, failed, missing), where done counts every row,
-    /// failed or not.
+    /// Of the runs `shard` owns: (ok, failed, missing), each run counted once, so the
+    /// three add up to the shard's runs.
     pub fn counts(&self, shard: Shard) -> (u64, u64, u64) {
-        let (mut done, mut failed, mut missing) = (0, 0, 0);
-        for id in shard.run_ids(self.state.len() as u64) {
-            match self.state(id) {
-                RunState::Missing => missing += 1,
-                RunState::Ok => done += 1,
-                RunState::Failed => {
-                    done += 1;
-                    failed += 1
-                }
+        let (mut ok, mut failed) = (0, 0);
+        for (_, state) in self.states.present().filter(|(id, _)| shard.owns(*id)) {
+            match state {
+                RunState::Failed => failed += 1,
+                _ => ok += 1,
             }
         }
-        (done, failed, missing)
+        (ok, failed, shard.len_of(self.runs) - ok - failed)
+    }
+
+    /// Like [`Scan::counts`], over the runs of `ids` (ascending) that `shard` owns.
+    pub fn counts_among(&self, shard: Shard, ids: &[u64]) -> (u64, u64, u64) {
+        let (mut ok, mut failed, mut missing) = (0, 0, 0);
+        for &id in ids.iter().filter(|&&id| shard.owns(id)) {
+            match self.state(id) {
+                RunState::Ok => ok += 1,
+                RunState::Failed => failed += 1,
+                RunState::Missing => missing += 1,
+            }
+        }
+        (ok, failed, missing)
     }
 
     /// The run_ids `shard` owns that are in state `wanted`, ascending.
     pub fn ids(&self, shard: Shard, wanted: &[RunState]) -> Vec<u64> {
         shard
-            .run_ids(self.state.len() as u64)
-            .filter(|&id| wanted.contains(&self.state(id)))
+            .run_ids(self.runs)
+            .filter(|&id| wanted.contains(&self.states.get(id)))
             .collect()
     }
 }
@@ -306,7 +460,7 @@ impl Scan {
 pub fn scan(dir: &Path, runs: u64) -> Result<Scan, ResumeError> {
     let metrics = dir.join("metrics");
     let parts = list_parts(&metrics)?;
-    let mut state = vec![RunState::Missing; runs as usize];
+    let mut states = States::default();
     let mut per_status = BTreeMap::new();
     for part in &parts {
         for (id, status) in read_run_status(&part.path)? {
@@ -317,24 +471,27 @@ pub fn scan(dir: &Path, runs: u64) -> Result<Scan, ResumeError> {
                     runs,
                 });
             }
-            let slot = &mut state[id as usize];
-            if *slot != RunState::Missing {
+            if states.get(id) != RunState::Missing {
                 return Err(ResumeError::Duplicate {
                     dir: metrics,
                     run_id: id,
                     count: 2,
                 });
             }
-            *slot = if status == "ok" {
-                RunState::Ok
-            } else {
-                RunState::Failed
-            };
+            states.set(
+                id,
+                if status == "ok" {
+                    RunState::Ok
+                } else {
+                    RunState::Failed
+                },
+            );
             *per_status.entry(status).or_default() += 1;
         }
     }
     Ok(Scan {
-        state,
+        runs,
+        states,
         parts,
         per_status,
     })
@@ -465,4 +622,53 @@ fn rewrite_without(
     }
     w.finish()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scan_of(runs: u64, rows: &[(u64, RunState)]) -> Scan {
+        let mut states = States::default();
+        for &(id, s) in rows {
+            states.set(id, s);
+        }
+        Scan {
+            runs,
+            states,
+            parts: Vec::new(),
+            per_status: BTreeMap::new(),
+        }
+    }
+
+    /// Runs straddling pages read back in order; a shard's counts add up to its runs, each
+    /// run once: of 0..200 000, shard 1/3 owns 66 667 runs.
+    #[test]
+    fn states_read_back_and_counts_add_up() {
+        let rows = [
+            (1, RunState::Ok),
+            (4, RunState::Failed),
+            (65_535, RunState::Ok),
+            (65_536, RunState::Failed),
+            (199_999, RunState::Ok),
+        ];
+        let s = scan_of(200_000, &rows);
+        assert_eq!(s.states.present().collect::<Vec<_>>(), rows);
+        assert_eq!(s.state(2), RunState::Missing);
+        assert_eq!(s.states.pages.len(), 3);
+        let shard = Shard::new(1, 3).unwrap();
+        // Owned: 1 (ok), 4 (failed), 65 536 (failed), 199 999 (ok); 65 535 is shard 0's, 2 shard 2's.
+        assert_eq!(s.counts(shard), (2, 2, 66_667 - 4));
+        assert_eq!(s.counts_among(shard, &[1, 2, 4, 7, 65_535]), (1, 1, 1));
+        assert_eq!(s.ids(shard, &[RunState::Failed]), [4, 65_536]);
+    }
+
+    /// A folder claiming 10¹⁵ runs, none done, costs no page.
+    #[test]
+    fn a_huge_run_count_allocates_nothing() {
+        let s = scan_of(1_000_000_000_000_000, &[]);
+        assert!(s.states.pages.is_empty());
+        let whole = Shard::new(0, 1).unwrap();
+        assert_eq!(s.counts(whole), (0, 0, 1_000_000_000_000_000));
+    }
 }

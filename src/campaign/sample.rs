@@ -4,7 +4,7 @@
 //! parameters and its seeds, and its metrics row equals the full campaign's row. The
 //! choice depends only on the axis lengths, the campaign seed and the requested size:
 //! never on threads, shards or the machine. Nothing here expands the grid; memory is
-//! O(N + Σ n_a).
+//! O(N + Σ min(n_a, 2²⁰)).
 //!
 //! The rule (a Latin-hypercube design on the grid): sample `i` takes, on axis `a` of
 //! length `n_a`, the index `π_{a,⌊i/n_a⌋}(i mod n_a)`, where `π_{a,0}, π_{a,1}, …` are
@@ -13,7 +13,9 @@
 //! axis `a` once, and the independent permutations decorrelate the axes. The index tuple
 //! becomes a `run_id` by [`Campaign::run`]'s mixed radix (first axis slowest). Duplicate
 //! tuples are dropped and the shortfall is filled from the flat range
-//! ([`sample_flat`]), so the result always has `min(N, len)` ids, sorted.
+//! ([`sample_flat`]), so the result always has `min(N, len)` ids, sorted. An axis longer
+//! than [`PERMUTED_BY_TABLE`] draws each block's permutation as a keyed Feistel network
+//! instead of a Fisher-Yates table, so no table of 2³² indices is ever built.
 
 use super::Campaign;
 use rand::{RngExt, SeedableRng};
@@ -88,23 +90,87 @@ impl FromStr for SampleSize {
 /// and, with `[montecarlo]`, over the sample index as the innermost axis. Concatenated
 /// grids fall back to [`sample_flat`] over all run ids.
 pub fn sample(campaign: &Campaign, n: u64) -> Vec<u64> {
-    use super::grid::GridMode;
-    let samples = campaign.samples();
-    match campaign.grids() {
-        [g] => {
-            let mut lengths: Vec<u64> = match g.mode {
-                GridMode::Product => g.values.iter().map(super::Values::len).collect(),
-                GridMode::Zip => vec![g.points],
-            };
-            if samples > 1 {
-                lengths.push(samples);
+    SampleRule::of(campaign).ids(n)
+}
+
+/// What the sampled ids of a campaign depend on, and nothing else: a `run --sample`
+/// records it in the manifest so that `status` can name the sampled runs without the
+/// campaign file, and without a list of ids.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "rule", rename_all = "snake_case")]
+pub enum SampleRule {
+    /// One grid: [`sample_grid`] over `lengths`, offset by the grid's first run.
+    Grid {
+        /// Axis lengths, first axis slowest (a zip is one axis; Monte Carlo samples last).
+        lengths: Vec<u64>,
+        /// Run id of the grid's first run.
+        first_run: u64,
+        /// Campaign seed.
+        seed: u64,
+    },
+    /// Several grids: [`sample_flat`] over `0..len`.
+    Flat {
+        /// Runs in the campaign.
+        len: u64,
+        /// Campaign seed.
+        seed: u64,
+    },
+}
+
+impl SampleRule {
+    /// The rule of `campaign`'s samples.
+    pub fn of(campaign: &Campaign) -> Self {
+        use super::grid::GridMode;
+        let samples = campaign.samples();
+        match campaign.grids() {
+            [g] => {
+                let mut lengths: Vec<u64> = match g.mode {
+                    GridMode::Product => g.values.iter().map(super::Values::len).collect(),
+                    GridMode::Zip => vec![g.points],
+                };
+                if samples > 1 {
+                    lengths.push(samples);
+                }
+                SampleRule::Grid {
+                    lengths,
+                    first_run: g.first_run,
+                    seed: campaign.seed,
+                }
             }
-            sample_grid(&lengths, campaign.seed, n)
-                .into_iter()
-                .map(|local| g.first_run + local)
-                .collect()
+            _ => SampleRule::Flat {
+                len: campaign.len(),
+                seed: campaign.seed,
+            },
         }
-        _ => sample_flat(campaign.len(), campaign.seed, n),
+    }
+
+    /// Runs the rule covers (the campaign's length for a campaign's own rule), or `None`
+    /// when the lengths overflow u64 (a rule read from a damaged file).
+    pub fn len(&self) -> Option<u64> {
+        match self {
+            SampleRule::Grid {
+                lengths, first_run, ..
+            } => lengths
+                .iter()
+                .try_fold(1u64, |acc, &l| acc.checked_mul(l))
+                .and_then(|n| n.checked_add(*first_run)),
+            SampleRule::Flat { len, .. } => Some(*len),
+        }
+    }
+
+    /// The `min(n, len)` sampled ids, sorted. Memory is O(n + Σ min(n_a, 2²⁰)).
+    pub fn ids(&self, n: u64) -> Vec<u64> {
+        match self {
+            SampleRule::Grid {
+                lengths,
+                first_run,
+                seed,
+            } => sample_grid(lengths, *seed, n)
+                .into_iter()
+                .map(|local| first_run + local)
+                .collect(),
+            SampleRule::Flat { len, seed } => sample_flat(*len, *seed, n),
+        }
     }
 }
 
@@ -207,26 +273,47 @@ fn sample_key(seed: u64) -> [u8; 32] {
     key
 }
 
+/// Axes up to this length are permuted by Fisher-Yates on a table of their indices (8 bytes
+/// an index); a longer axis by a keyed Feistel permutation evaluated per index
+/// ([`super::montecarlo::permute`]), so a 2³²-value axis costs no table.
+pub const PERMUTED_BY_TABLE: u64 = 1 << 20;
+
 /// Successive permutations of one axis's indices, drawn from that axis's stream.
 struct AxisDraw {
     rng: ChaCha8Rng,
     perm: Vec<u64>,
+    len: u64,
+    /// The Feistel key of the current block, for an axis longer than [`PERMUTED_BY_TABLE`].
+    key: u64,
 }
 
 impl AxisDraw {
     fn new(key: [u8; 32], axis: u64, len: u64) -> Self {
         let mut rng = ChaCha8Rng::from_seed(key);
         rng.set_stream(axis);
+        let perm = if len <= PERMUTED_BY_TABLE {
+            (0..len).collect()
+        } else {
+            Vec::new()
+        };
         Self {
             rng,
-            perm: (0..len).collect(),
+            perm,
+            len,
+            key: 0,
         }
     }
 
     /// The axis index of sample `i`; samples must be asked for in order 0, 1, 2, …
     fn index(&mut self, i: u64) -> u64 {
-        let len = self.perm.len() as u64;
+        let len = self.len;
         let j = i % len;
+        if len > PERMUTED_BY_TABLE {
+            if j == 0 {
+                self.key = self.rng.random();
+            }
+            return super::montecarlo::permute(self.key, len, j);
+        }
         if j == 0 {
             // Fisher-Yates on u64 draws, portable across word sizes.
             for k in (1..len).rev() {

@@ -9,9 +9,9 @@
 use super::batch::{BatchOptions, Summary, run_campaign};
 use super::{EngineError, pool, provenance};
 use crate::campaign::Campaign;
-use crate::campaign::sample::{SampleSize, sample};
+use crate::campaign::sample::{SampleRule, SampleSize};
 use crate::dataset::{ParquetSink, PartPolicy, metrics_layout, trajectories_layout};
-use crate::resume::{self, Manifest, RunState, Scan};
+use crate::resume::{self, Manifest, RunState, SampleRecord, Scan};
 use crate::scenario::Recording;
 use crate::shard::Shard;
 use std::path::PathBuf;
@@ -82,6 +82,8 @@ pub struct Outcome {
     pub summary: Summary,
     /// Runs of the shard (of the sample, with one) that are ok.
     pub done: u64,
+    /// True when the counts are over a sample's runs.
+    pub sampled: bool,
     /// Runs of the shard that failed.
     pub failed: u64,
     /// Runs of the shard that have no row.
@@ -113,26 +115,54 @@ impl Job {
             campaign.set_recording(Some(Recording { every: 1 }));
         }
         let (next_seq, orphans) = resume::recover(out, shard.index)?;
+        let n = campaign.len();
+        let record = request.sample.map(|s| SampleRecord {
+            size: s.to_string(),
+            runs: s.count(n),
+            rule: SampleRule::of(&campaign),
+        });
+        let chosen = record.as_ref().map(SampleRecord::ids);
         let retried = match request.resume {
-            Resume::RetryFailed => Some(
-                resume::drop_failed(
+            Resume::RetryFailed => {
+                let dropped = resume::drop_failed(
                     out,
                     shard,
                     &metrics_layout(&campaign),
                     &trajectories_layout(),
-                )?
-                .len(),
-            ),
+                )?;
+                // Only the sample's runs run again; the others are left missing.
+                Some(
+                    dropped
+                        .iter()
+                        .filter(|&&id| in_sample(chosen.as_deref(), id))
+                        .count(),
+                )
+            }
             _ => None,
         };
-        let n = campaign.len();
-        let chosen = request.sample.map(|s| sample(&campaign, s.count(n)));
-        let mut ids = resume::scan(out, n)?.ids(shard, &[RunState::Missing]);
-        ids.retain(|id| in_sample(chosen.as_deref(), *id));
+        let scan = resume::scan(out, n)?;
+        let ids = match &chosen {
+            Some(c) => c
+                .iter()
+                .copied()
+                .filter(|&id| shard.owns(id) && scan.state(id) == RunState::Missing)
+                .collect(),
+            None => scan.ids(shard, &[RunState::Missing]),
+        };
+        drop(scan);
         let started_at = utc_now();
-        if manifest.is_none() {
-            let first = first_manifest(&campaign, request, trajectories, &started_at);
-            resume::write_manifest(out, &first)?;
+        match manifest {
+            None => {
+                let mut first = first_manifest(&campaign, request, trajectories, &started_at);
+                first.sample = record;
+                resume::write_manifest(out, &first)?;
+            }
+            // The folder now aims at this run's sample, or at the whole campaign.
+            Some(mut m) if m.sample != record => {
+                m.sample = record;
+                resume::write_manifest(out, &m)?;
+            }
+            Some(_) => {}
         }
         let mut kv = provenance(&campaign);
         kv.push(("start_time".to_string(), started_at));
@@ -183,6 +213,13 @@ impl Job {
         self.ids.len() as u64
     }
 
+    /// With a sample, how many of its runs the shard owns (done or not).
+    pub fn sampled(&self) -> Option<u64> {
+        let shard = self.shard;
+        let owned = |c: &Vec<u64>| c.iter().filter(|&&id| shard.owns(id)).count() as u64;
+        self.chosen.as_ref().map(owned)
+    }
+
     /// Worker threads of the pool.
     pub fn threads(&self) -> usize {
         self.pool.current_num_threads()
@@ -211,6 +248,7 @@ impl Job {
         Ok(Outcome {
             summary,
             done,
+            sampled: self.chosen.is_some(),
             failed,
             missing,
         })
@@ -260,6 +298,7 @@ fn first_manifest(
             .iter()
             .map(|(k, v)| format!("{k}={v}"))
             .collect(),
+        sample: None,
     }
 }
 
@@ -267,19 +306,12 @@ fn in_sample(chosen: Option<&[u64]>, id: u64) -> bool {
     chosen.is_none_or(|c| c.binary_search(&id).is_ok())
 }
 
-/// (done, failed, missing) runs of `shard`, counting only the sample's runs when there is one.
+/// (ok, failed, missing) runs of `shard`, counting only the sample's runs when there is one.
 fn shard_counts(after: &Scan, shard: Shard, chosen: Option<&[u64]>) -> (u64, u64, u64) {
-    if chosen.is_none() {
-        return after.counts(shard);
+    match chosen {
+        Some(c) => after.counts_among(shard, c),
+        None => after.counts(shard),
     }
-    let count = |states: &[RunState]| {
-        let mut v = after.ids(shard, states);
-        v.retain(|id| in_sample(chosen, *id));
-        v.len() as u64
-    };
-    let (failed, missing) = (count(&[RunState::Failed]), count(&[RunState::Missing]));
-    let all = count(&[RunState::Ok, RunState::Failed, RunState::Missing]);
-    (all - failed - missing, failed, missing)
 }
 
 /// The current UTC time as RFC 3339 (`2026-12-17T12:42:09Z`), for manifests and footers.

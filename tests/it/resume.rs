@@ -267,6 +267,11 @@ fn failed_runs_are_rows_exit_1_and_retry_reruns_exactly_them_once() {
     let msg = String::from_utf8_lossy(&retry.stderr);
     assert!(msg.contains("18 failed runs to run again"), "{msg}");
     assert!(msg.contains("18 of 36 paired runs to do"), "{msg}");
+    // 18 ok and 18 diverged: each run counted once, and the counts add up to 36.
+    assert!(
+        msg.contains("shard 0/1: 18 of 36 runs done, 18 failed, 0 missing"),
+        "{msg}"
+    );
     let after = read_sorted(&out.join("metrics"));
     assert_each_run_once(&after, 36, "after retry");
     assert_same_metrics(&after, &before, "retry of deterministic failures");
@@ -280,7 +285,7 @@ fn failed_runs_are_rows_exit_1_and_retry_reruns_exactly_them_once() {
         assert_eq!(per_run[&id], 2 * 501, "run {id}");
     }
 
-    // `status` agrees.
+    // `status` agrees: done counts the ok runs only.
     let s = Command::new(bin())
         .arg("status")
         .arg(&out)
@@ -289,7 +294,7 @@ fn failed_runs_are_rows_exit_1_and_retry_reruns_exactly_them_once() {
     assert_eq!(s.status.code(), Some(1));
     let text = String::from_utf8_lossy(&s.stdout);
     assert!(
-        text.contains("shard 0/1: done 36, failed 18, missing 0"),
+        text.contains("shard 0/1: done 18, failed 18, missing 0"),
         "{text}"
     );
 }
