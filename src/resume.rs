@@ -235,7 +235,7 @@ fn check_counts(m: &Manifest, path: &Path) -> Result<(), ResumeError> {
             ));
         }
         // The rule must cover exactly the campaign's runs, or its ids would fall outside.
-        let covered = s.rule.len().unwrap_or(u64::MAX);
+        let covered = s.rule.covered_runs().unwrap_or(u64::MAX);
         if covered != m.runs_total || covered == 0 {
             return Err(implausible(
                 "runs in its sample rule",
@@ -392,8 +392,8 @@ impl States {
     }
 }
 
-/// What the metrics dataset of a folder holds: the state of each run_id, stored where
-/// rows are ([`States`]), so the cost follows the folder's rows, not the run count.
+/// What the metrics dataset of a folder holds: the state of each run_id, two bits a run in
+/// pages allocated only where rows are, so the cost follows the rows, not the run count.
 #[derive(Debug, Clone)]
 pub struct Scan {
     runs: u64,

@@ -146,7 +146,7 @@ impl SampleRule {
 
     /// Runs the rule covers (the campaign's length for a campaign's own rule), or `None`
     /// when the lengths overflow u64 (a rule read from a damaged file).
-    pub fn len(&self) -> Option<u64> {
+    pub fn covered_runs(&self) -> Option<u64> {
         match self {
             SampleRule::Grid {
                 lengths, first_run, ..
