@@ -281,3 +281,67 @@ fn design_checks_a_campaign_against_the_facility() {
     ));
     assert!(close(&json["admissible"]["lambda_x"]["max"], 0.25));
 }
+
+/// The smoke campaign with its axes replaced by `axes`.
+fn smoke_with(axes: &str) -> Campaign {
+    let text = std::fs::read_to_string("campaigns/smoke.toml").unwrap();
+    let head = &text[..text.find("[[axis]]").unwrap()];
+    Campaign::from_toml(&format!("{head}{axes}"), "c.toml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A zip moves its axes together: each point is probed once (1 + 2 probes for 3 points),
+/// no run is listed twice, and no label claims the other axes stay at their first values.
+/// λ_x1 = 0.5 and 1.0 against λ_x = 0.25 break eq. (7)'s λ_x1 = λ_x at points 1 and 2.
+#[test]
+fn a_zip_grid_is_probed_once_per_point() {
+    let c = smoke_with(
+        "[[grid]]\nmode = \"zip\"\n\
+         [[grid.axis]]\nparam = \"scaling.lambda_x1\"\nvalues = [0.25, 0.5, 1.0]\n\
+         [[grid.axis]]\nparam = \"controller.gain_scale\"\nvalues = [0.8, 1.0, 1.25]\n",
+    );
+    let r = audit(&c);
+    assert_eq!(r.probed, 3);
+    let f = r
+        .findings
+        .iter()
+        .find(|f| f.parameter == "scaling.lambda_x1")
+        .expect("the constraint finding");
+    assert_eq!(f.runs, 2);
+    let ids: Vec<u64> = f.first_runs.iter().map(|r| r.run_id).collect();
+    assert_eq!(ids, [1, 2]);
+    for run in &f.first_runs {
+        assert!(
+            run.at.contains("zip point") && !run.at.contains("other axes"),
+            "{}",
+            run.at
+        );
+    }
+    assert_eq!(
+        f.first_runs[1].at,
+        "scaling.lambda_x1 = 1, controller.gain_scale = 1.25 (zip point 2)"
+    );
+}
+
+/// A long axis is probed at MAX_PROBED_VALUES values, both ends included: a 5000-value
+/// λ_x1 linspace from 0.25 (= λ_x) up gives run 0 plus 999 probes, every one but run 0
+/// breaking λ_x1 = λ_x, the last at run 4999.
+#[test]
+fn a_long_axis_is_probed_at_a_bounded_number_of_values() {
+    let c = smoke_with(
+        "[[axis]]\nparam = \"scaling.lambda_x1\"\n\
+         linspace = { start = 0.25, stop = 1.0, num = 5000 }\n",
+    );
+    let r = audit(&c);
+    assert_eq!(r.probed as u64, dfsim::audit::MAX_PROBED_VALUES);
+    let f = r
+        .findings
+        .iter()
+        .find(|f| f.parameter == "scaling.lambda_x1")
+        .expect("the constraint finding");
+    assert_eq!(f.runs, 999);
+    assert_eq!(
+        f.ratio_range.unwrap()[1],
+        4.0,
+        "the last value, 1.0, over λ_x = 0.25"
+    );
+}

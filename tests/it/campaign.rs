@@ -1067,3 +1067,43 @@ mod registry_walk {
         }
     }
 }
+
+/// An axis is evaluated per index with the expansion's own expressions: the values are
+/// those of `(start·(n−1−i) + stop·i)/(n−1)` (stop itself last) and of
+/// `start·(stop/start)^(i/(n−1))`, bit for bit.
+#[test]
+fn generated_axes_give_the_expansion_values_bit_for_bit() {
+    let c = ok(&with_axes(
+        "[[axis]]\nparam = \"controller.gain_scale\"\nlinspace = { start = 0.1, stop = 0.7, num = 1001 }\n\
+         [[axis]]\nparam = \"scaling.lambda_t\"\nlogspace = { start = 0.01, stop = 1.0, num = 7 }\n",
+    ));
+    let (lin, log) = (nums(&c, 0), nums(&c, 1));
+    let last = 1000.0;
+    for (i, x) in lin.iter().enumerate() {
+        let want = if i == 1000 {
+            0.7
+        } else {
+            (0.1 * (last - i as f64) + 0.7 * i as f64) / last
+        };
+        assert_eq!(x.to_bits(), want.to_bits(), "linspace value {i}");
+    }
+    for (i, x) in log.iter().enumerate() {
+        let want = if i == 6 {
+            1.0
+        } else {
+            0.01 * (1.0f64 / 0.01).powf(i as f64 / 6.0)
+        };
+        assert_eq!(x.to_bits(), want.to_bits(), "logspace value {i}");
+    }
+    assert_eq!(c.len(), 1001 * 7);
+}
+
+/// A linspace finer than f64 resolves repeats values, and is refused at its key.
+#[test]
+fn a_linspace_finer_than_f64_is_refused() {
+    let e = err(&with_axes(
+        "[[axis]]\nparam = \"controller.gain_scale\"\nlinspace = { start = 1.0, stop = 1.000000000000001, num = 100 }\n",
+    ));
+    assert!(e.message.contains("twice"), "{e}");
+    assert!(e.line > 0, "{e}");
+}
