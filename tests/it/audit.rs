@@ -289,6 +289,14 @@ fn smoke_with(axes: &str) -> Campaign {
     Campaign::from_toml(&format!("{head}{axes}"), "c.toml").unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The finding on λ_x1 = λ_x of a report.
+fn lambda_x1_finding(r: &dfsim::audit::AuditReport) -> &dfsim::audit::Finding {
+    r.findings
+        .iter()
+        .find(|f| f.parameter == "scaling.lambda_x1")
+        .expect("the constraint finding")
+}
+
 /// A zip moves its axes together: each point is probed once (1 + 2 probes for 3 points),
 /// no run is listed twice, and no label claims the other axes stay at their first values.
 /// λ_x1 = 0.5 and 1.0 against λ_x = 0.25 break eq. (7)'s λ_x1 = λ_x at points 1 and 2.
@@ -301,11 +309,7 @@ fn a_zip_grid_is_probed_once_per_point() {
     );
     let r = audit(&c);
     assert_eq!(r.probed, 3);
-    let f = r
-        .findings
-        .iter()
-        .find(|f| f.parameter == "scaling.lambda_x1")
-        .expect("the constraint finding");
+    let f = lambda_x1_finding(&r);
     assert_eq!(f.runs, 2);
     let ids: Vec<u64> = f.first_runs.iter().map(|r| r.run_id).collect();
     assert_eq!(ids, [1, 2]);
@@ -333,11 +337,7 @@ fn a_long_axis_is_probed_at_a_bounded_number_of_values() {
     );
     let r = audit(&c);
     assert_eq!(r.probed as u64, dfsim::audit::MAX_PROBED_VALUES);
-    let f = r
-        .findings
-        .iter()
-        .find(|f| f.parameter == "scaling.lambda_x1")
-        .expect("the constraint finding");
+    let f = lambda_x1_finding(&r);
     assert_eq!(f.runs, 999);
     assert_eq!(
         f.ratio_range.unwrap()[1],
