@@ -71,7 +71,52 @@ pub enum TimingError {
         /// The time (s).
         value_s: f64,
     },
+    /// The integration step is longer than the control period it must divide.
+    #[error(
+        "integration step = {step_s} s is longer than the control period of {period_s} s; \
+         choose a step that divides the control period"
+    )]
+    StepExceedsPeriod {
+        /// The step (s).
+        step_s: f64,
+        /// The control period (s).
+        period_s: f64,
+    },
+    /// A time spans more integration steps than an integer count can hold exactly.
+    #[error(
+        "{what} = {value_s} s is {ratio:e} integration steps of {step_s} s, more than \
+         2^53; {fix}"
+    )]
+    TooManySteps {
+        /// Which time.
+        what: &'static str,
+        /// The time (s).
+        value_s: f64,
+        /// The step (s).
+        step_s: f64,
+        /// value / step.
+        ratio: f64,
+        /// How to fix it.
+        fix: &'static str,
+    },
 }
+
+impl TimingError {
+    /// The quantity to change: "integration step", "control period", "duration",
+    /// "disturbance start", "disturbance end" or "disturbance start and duration".
+    pub fn what(&self) -> &'static str {
+        match self {
+            TimingError::NotMultipleOfStep { what, .. }
+            | TimingError::NotPositive { what, .. }
+            | TimingError::TooManySteps { what, .. } => what,
+            TimingError::StepExceedsPeriod { .. } => "integration step",
+        }
+    }
+}
+
+/// Above 2^53 an f64 no longer holds every whole number, so "a whole number of steps"
+/// means nothing there; far below it, [`Limits`] caps what a campaign may ask.
+const MAX_EXACT_STEPS: f64 = 9_007_199_254_740_992.0;
 
 /// Which integration steps a run keeps as its trajectory; the steps are [`Timing`]'s.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -93,10 +138,25 @@ pub struct Timing {
     pub pulse_end_step: u64,
 }
 
-/// `value / step` as an integer, when it is one to within 1e-9 relative.
-fn whole_steps(what: &'static str, value_s: f64, step_s: f64) -> Result<u64, TimingError> {
+/// `value / step` as an integer, when it is one to within 1e-9 relative and at most
+/// 2^53 (`too_many` then says how to fix the input): never a saturated `as u64`.
+fn whole_steps(
+    what: &'static str,
+    value_s: f64,
+    step_s: f64,
+    too_many: &'static str,
+) -> Result<u64, TimingError> {
     let ratio = value_s / step_s;
     let n = ratio.round();
+    if ratio.is_finite() && n > MAX_EXACT_STEPS || ratio == f64::INFINITY {
+        return Err(TimingError::TooManySteps {
+            what,
+            value_s,
+            step_s,
+            ratio,
+            fix: too_many,
+        });
+    }
     if !(ratio.is_finite() && n >= 0.0 && (ratio - n).abs() <= 1e-9 * n.max(1.0)) {
         return Err(TimingError::NotMultipleOfStep {
             what,
@@ -124,13 +184,28 @@ impl Scenario {
                 return Err(TimingError::NotPositive { what, value_s: v });
             }
         }
-        let steps_per_control = whole_steps("control period", self.control_period_s, self.step_s)?;
-        if steps_per_control == 0 {
-            return Err(TimingError::NotPositive {
-                what: "control period",
-                value_s: self.control_period_s,
+        if self.step_s > self.control_period_s {
+            return Err(TimingError::StepExceedsPeriod {
+                step_s: self.step_s,
+                period_s: self.control_period_s,
             });
         }
+        // A period of 2^53 steps is a step far too fine, not a period too long.
+        let steps_per_control = whole_steps(
+            "integration step",
+            self.control_period_s,
+            self.step_s,
+            "lengthen the integration step",
+        )
+        .map_err(|e| match e {
+            TimingError::NotMultipleOfStep { .. } => TimingError::NotMultipleOfStep {
+                what: "control period",
+                value_s: self.control_period_s,
+                step_s: self.step_s,
+                ratio: self.control_period_s / self.step_s,
+            },
+            e => e,
+        })?;
         let d = &self.disturbance;
         if !(d.start_s.is_finite()
             && d.start_s >= 0.0
@@ -142,11 +217,17 @@ impl Scenario {
                 value_s: d.start_s.min(d.duration_s),
             });
         }
+        let shorter = "shorten it or lengthen the integration step";
         Ok(Timing {
-            steps: whole_steps("duration", self.duration_s, self.step_s)?,
+            steps: whole_steps("duration", self.duration_s, self.step_s, shorter)?,
             steps_per_control,
-            pulse_start_step: whole_steps("disturbance start", d.start_s, self.step_s)?,
-            pulse_end_step: whole_steps("disturbance end", d.start_s + d.duration_s, self.step_s)?,
+            pulse_start_step: whole_steps("disturbance start", d.start_s, self.step_s, shorter)?,
+            pulse_end_step: whole_steps(
+                "disturbance end",
+                d.start_s + d.duration_s,
+                self.step_s,
+                shorter,
+            )?,
         })
     }
 
@@ -184,5 +265,135 @@ impl Scenario {
         m.duration_s *= f.time();
         m.step_s *= f.time();
         m
+    }
+}
+
+/// Caps on the work of one run, the `[campaign]` keys of the same names.
+///
+/// A run above a cap is refused at load (or, for a combination of axis values the load
+/// does not try, set up as an `invalid` row) before anything is allocated for it. The
+/// defaults are far above any shipped campaign and far below saturating a `u64` or the
+/// memory of one machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// Integration steps per side (default 10^9).
+    pub max_steps_per_run: u64,
+    /// Control updates per side (default 10^9).
+    pub max_control_updates_per_run: u64,
+    /// Noise record length per side, one sample per control instant (default 10^6: the
+    /// record of a run is held in memory for its Welch estimates).
+    pub max_noise_samples_per_run: u64,
+    /// Trajectory rows of one run (default 10^7: a run's trajectory is held in memory
+    /// until it is written).
+    pub max_trajectory_rows_per_run: u64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_steps_per_run: 1_000_000_000,
+            max_control_updates_per_run: 1_000_000_000,
+            max_noise_samples_per_run: 1_000_000,
+            max_trajectory_rows_per_run: 10_000_000,
+        }
+    }
+}
+
+/// A run whose work exceeds a [`Limits`] cap, or whose noise record is too short for its
+/// Welch segment.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{message}")]
+pub struct LimitError {
+    /// The quantities that cause it, most likely first: "integration step", "duration",
+    /// "control period", "welch segment" or "trajectory every" (as [`TimingError::what`]).
+    pub causes: [&'static str; 2],
+    /// What is wrong and how to fix it.
+    pub message: String,
+}
+
+impl Limits {
+    /// Checks both sides of a pair (prototype, model) against the caps: `recording` when
+    /// trajectories are kept, `welch_segment` when the run has noise.
+    pub fn check_pair(
+        &self,
+        sides: [&Scenario; 2],
+        recording: Option<Recording>,
+        welch_segment: Option<u64>,
+    ) -> Result<(), LimitError> {
+        for s in sides {
+            // The scenarios were checked, so their timing is known to exist.
+            if let Ok(t) = s.timing() {
+                self.check(&t, recording, welch_segment)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks one side's timing against the caps.
+    pub fn check(
+        &self,
+        t: &Timing,
+        recording: Option<Recording>,
+        welch_segment: Option<u64>,
+    ) -> Result<(), LimitError> {
+        let above = |causes, what: String, n: u64, key: &str, cap: u64| LimitError {
+            causes,
+            message: format!(
+                "{what} gives {n} per run, above the cap of {cap}; change it, or raise \
+                 [campaign] {key} if the machine can take it"
+            ),
+        };
+        let spc = t.steps_per_control;
+        let updates = t.steps.div_ceil(spc);
+        let steps_cap = self.max_steps_per_run;
+        if spc > steps_cap {
+            let what = "the integration step (steps per control period)".to_string();
+            let causes = ["integration step", "control period"];
+            return Err(above(causes, what, spc, "max_steps_per_run", steps_cap));
+        }
+        if updates > self.max_control_updates_per_run {
+            let what = "the duration over the control period (control updates)".to_string();
+            let (key, cap) = ("max_control_updates_per_run", self.max_control_updates_per_run);
+            return Err(above(["duration", "control period"], what, updates, key, cap));
+        }
+        if t.steps > steps_cap {
+            // steps = updates × steps per control period: the larger factor is the cause.
+            let causes = if updates >= spc {
+                ["duration", "integration step"]
+            } else {
+                ["integration step", "duration"]
+            };
+            let what = "the duration over the integration step (steps)".to_string();
+            return Err(above(causes, what, t.steps, "max_steps_per_run", steps_cap));
+        }
+        if let Some(segment) = welch_segment {
+            let cap = self.max_noise_samples_per_run;
+            if updates > cap {
+                let what = "the noise record (one sample per control instant)".to_string();
+                let key = "max_noise_samples_per_run";
+                return Err(above(["duration", "control period"], what, updates, key, cap));
+            }
+            if segment > updates {
+                return Err(LimitError {
+                    causes: ["welch segment", "duration"],
+                    message: format!(
+                        "welch_segment = {segment} is longer than the noise record of {updates} \
+                         samples (duration / control period), so no spectrum could be \
+                         estimated; shorten welch_segment or lengthen sim.duration_s"
+                    ),
+                });
+            }
+        }
+        if let Some(r) = recording {
+            let rows = t.steps / r.every.max(1) + 2;
+            let cap = self.max_trajectory_rows_per_run;
+            if rows > cap {
+                let what = "the duration over trajectory_every × step (trajectory rows)";
+                let key = "max_trajectory_rows_per_run";
+                let causes = ["trajectory every", "duration"];
+                return Err(above(causes, what.to_string(), rows, key, cap));
+            }
+        }
+        Ok(())
     }
 }

@@ -15,6 +15,7 @@ use super::{
 };
 use crate::allocation::{Allocator, EfficiencyMatrix, Thruster, ThrusterLayout};
 use crate::noise::NoiseDecl;
+use crate::scenario::{Limits, Recording, Scenario};
 use std::collections::{HashMap, HashSet};
 use std::ops::Range;
 use toml::Spanned;
@@ -131,6 +132,13 @@ pub(super) fn base_params(
         };
         (d.set)(&mut base, &Value::Num(value)).expect("a registered scalar takes a number");
     }
+    // Keys that bound a run's work besides the parameters, for errors at the cap.
+    if let Some(w) = spec.noise.as_ref().and_then(|n| n.welch_segment.as_ref()) {
+        spans.insert("noise.welch_segment", w.span());
+    }
+    if let Some(e) = spec.output.as_ref().and_then(|o| o.trajectory_every.as_ref()) {
+        spans.insert("output.trajectory_every", e.span());
+    }
     Ok((base, spans))
 }
 
@@ -227,6 +235,8 @@ pub(super) struct Overrides<'a> {
     pub seed: u64,
     /// `campaign.max_runs`.
     pub max_runs: u64,
+    /// The `[campaign]` caps on one run's work, `--set` ones applied.
+    pub limits: Limits,
     /// `montecarlo.samples`.
     pub samples: Option<u64>,
     /// `noise.generator`.
@@ -239,9 +249,31 @@ pub(super) struct Overrides<'a> {
 pub const OVERRIDE_EXTRA_PATHS: &[&str] = &[
     "campaign.seed",
     "campaign.max_runs",
+    "campaign.max_steps_per_run",
+    "campaign.max_control_updates_per_run",
+    "campaign.max_noise_samples_per_run",
+    "campaign.max_trajectory_rows_per_run",
     "montecarlo.samples",
     "noise.generator",
 ];
+
+/// The `[campaign]` caps on one run's work, each key or its default.
+fn limits(m: &spec::MetaSpec) -> Limits {
+    let d = Limits::default();
+    let or = |k: &Option<Spanned<u64>>, v: u64| k.as_ref().map_or(v, |k| *k.get_ref());
+    Limits {
+        max_steps_per_run: or(&m.max_steps_per_run, d.max_steps_per_run),
+        max_control_updates_per_run: or(
+            &m.max_control_updates_per_run,
+            d.max_control_updates_per_run,
+        ),
+        max_noise_samples_per_run: or(&m.max_noise_samples_per_run, d.max_noise_samples_per_run),
+        max_trajectory_rows_per_run: or(
+            &m.max_trajectory_rows_per_run,
+            d.max_trajectory_rows_per_run,
+        ),
+    }
+}
 
 /// `--set`: the base changes before anything is checked against it.
 pub(super) fn apply_overrides<'a>(
@@ -256,6 +288,7 @@ pub(super) fn apply_overrides<'a>(
             .max_runs
             .as_ref()
             .map_or(DEFAULT_MAX_RUNS, |m| *m.get_ref()),
+        limits: limits(&spec.campaign),
         samples: None,
         generator: None,
         params: Vec::new(),
@@ -275,6 +308,16 @@ pub(super) fn apply_overrides<'a>(
         match path.as_str() {
             "campaign.seed" => out.seed = whole()?,
             "campaign.max_runs" => out.max_runs = whole()?,
+            "campaign.max_steps_per_run" => out.limits.max_steps_per_run = whole()?,
+            "campaign.max_control_updates_per_run" => {
+                out.limits.max_control_updates_per_run = whole()?;
+            }
+            "campaign.max_noise_samples_per_run" => {
+                out.limits.max_noise_samples_per_run = whole()?;
+            }
+            "campaign.max_trajectory_rows_per_run" => {
+                out.limits.max_trajectory_rows_per_run = whole()?;
+            }
             "montecarlo.samples" if spec.montecarlo.is_none() => {
                 return Err(missing("montecarlo", "samples"));
             }
@@ -318,14 +361,99 @@ pub(super) struct Checker<'a> {
     pub overridden: Vec<(&'static str, &'a str, &'a str)>,
     pub derived: Vec<Derived>,
     pub derived_spans: Vec<Range<usize>>,
+    pub work: Work,
+}
+
+/// What bounds the work of each run: the caps, and what the file records per run.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Work {
+    pub limits: Limits,
+    pub recording: Option<Recording>,
+    /// The Welch segment, when the campaign has noise.
+    pub welch_segment: Option<u64>,
+}
+
+impl Work {
+    /// The caps from `limits` and the recording and Welch segment the file declares (an
+    /// invalid `trajectory_every` or `welch_segment` is refused later, at its key).
+    pub fn of(spec: &CampaignSpec, limits: Limits) -> Self {
+        let recording = spec.output.as_ref().filter(|o| o.trajectories).map(|o| {
+            let every = o.trajectory_every.as_ref().map_or(1, |e| *e.get_ref());
+            Recording { every }
+        });
+        let welch_segment = spec.noise.as_ref().map(|n| {
+            n.welch_segment
+                .as_ref()
+                .map_or(DEFAULT_WELCH_SEGMENT as u64, |w| *w.get_ref())
+        });
+        Self {
+            limits,
+            recording,
+            welch_segment,
+        }
+    }
+
+    /// The pair of `p` within the caps, or the error at the parameter `blame` picks among
+    /// its causes.
+    pub fn check(
+        &self,
+        p: &Params,
+        blame: impl Fn([&'static str; 2]) -> &'static str,
+    ) -> Result<(), ParamError> {
+        let (prototype, model, _) = p.scenarios()?;
+        self.limits
+            .check_pair([&prototype, &model], self.recording, self.welch_segment)
+            .map_err(|e| ParamError {
+                path: blame(e.causes.map(cause_path)),
+                message: e.message,
+            })
+    }
+}
+
+/// The path of a quantity a [`crate::scenario::LimitError`] names.
+fn cause_path(what: &'static str) -> &'static str {
+    match what {
+        "integration step" => "sim.step_s",
+        "control period" => "controller.period_s",
+        "welch segment" => "noise.welch_segment",
+        "trajectory every" => "output.trajectory_every",
+        _ => "sim.duration_s",
+    }
+}
+
+impl super::Campaign {
+    /// The run of `prototype` and `model` within the campaign's caps, for a combination of
+    /// axis values the load did not check (the load checks each value at the base).
+    pub fn check_limits(&self, prototype: &Scenario, model: &Scenario) -> Result<(), ParamError> {
+        let welch = self.noise.as_ref().map(|n| n.welch_segment as u64);
+        self.limits
+            .check_pair([prototype, model], self.recording, welch)
+            .map_err(|e| ParamError {
+                path: cause_path(e.causes[0]),
+                message: e.message,
+            })
+    }
 }
 
 impl Checker<'_> {
-    /// `p` with the `[derived]` rules applied makes a runnable pair.
+    /// `p` with the `[derived]` rules applied makes a runnable pair within the caps.
     pub fn check(&self, p: &Params) -> Result<(), ParamError> {
         let mut p = p.clone();
         derived::apply(&self.derived, &mut p);
-        p.check()
+        p.check()?;
+        self.work.check(&p, |causes| self.blame(causes))
+    }
+
+    /// Of the parameters that cause an error, the one overridden last, else the first the
+    /// file gives, else the first.
+    fn blame(&self, causes: [&'static str; 2]) -> &'static str {
+        let overridden = self
+            .overridden
+            .iter()
+            .rev()
+            .find_map(|(s, ..)| causes.iter().find(|c| *c == s));
+        let in_file = || causes.iter().find(|c| self.spans.contains_key(*c));
+        overridden.or_else(in_file).copied().unwrap_or(causes[0])
     }
 
     /// The error of a base that fails [`Checker::check`], at its source.

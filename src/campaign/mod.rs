@@ -105,6 +105,8 @@ pub struct Campaign {
     pub source_hash: String,
     /// Wall-time limit per run.
     pub run_time_limit: Option<Duration>,
+    /// Caps on one run's work (`[campaign] max_*_per_run`).
+    pub limits: crate::scenario::Limits,
     /// Record trajectories, and how often.
     pub recording: Option<Recording>,
     /// How the ideal plant is advanced (`[sim] integrator`).
@@ -174,6 +176,7 @@ impl Campaign {
             overridden: set.params,
             derived,
             derived_spans,
+            work: build::Work::of(&spec, set.limits),
         };
         ck.check(&base).map_err(|e| ck.at(e))?;
         let noise = spec
@@ -236,6 +239,7 @@ impl Campaign {
             seed: set.seed,
             source_hash: source_hash(text, overrides),
             run_time_limit,
+            limits: set.limits,
             recording: output.trajectories.then_some(Recording { every }),
             integrator: spec
                 .sim

@@ -312,14 +312,11 @@ impl Params {
             step_s: self.step_s,
         };
         prototype.timing().map_err(|e| {
-            let path = match &e {
-                crate::scenario::TimingError::NotMultipleOfStep { what, .. }
-                | crate::scenario::TimingError::NotPositive { what, .. } => match *what {
-                    "control period" => "controller.period_s",
-                    "duration" => "sim.duration_s",
-                    "integration step" => "sim.step_s",
-                    _ => "disturbance.duration_s",
-                },
+            let path = match e.what() {
+                "control period" => "controller.period_s",
+                "duration" => "sim.duration_s",
+                "integration step" => "sim.step_s",
+                _ => "disturbance.duration_s",
             };
             ParamError {
                 path,

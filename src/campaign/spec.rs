@@ -79,6 +79,23 @@ pub struct MetaSpec {
     #[serde(default)]
     #[schemars(with = "Option<f64>")]
     pub run_time_limit_s: Option<Spanned<f64>>,
+    /// Refuse runs of more integration steps per side than this (default 10^9).
+    #[serde(default)]
+    #[schemars(with = "Option<u64>")]
+    pub max_steps_per_run: Option<Spanned<u64>>,
+    /// Refuse runs of more control updates per side than this (default 10^9).
+    #[serde(default)]
+    #[schemars(with = "Option<u64>")]
+    pub max_control_updates_per_run: Option<Spanned<u64>>,
+    /// Refuse noisy runs whose noise record (one sample per control instant) is longer
+    /// than this (default 10^6).
+    #[serde(default)]
+    #[schemars(with = "Option<u64>")]
+    pub max_noise_samples_per_run: Option<Spanned<u64>>,
+    /// Refuse runs whose trajectory has more rows than this (default 10^7).
+    #[serde(default)]
+    #[schemars(with = "Option<u64>")]
+    pub max_trajectory_rows_per_run: Option<Spanned<u64>>,
 }
 
 /// `[scaling]`.

@@ -22,6 +22,9 @@ impl CampaignSetup for Campaign {
 
     fn setup_params(&self, p: &Params) -> Result<PairSetup, ParamError> {
         let (prototype, model, factors) = p.scenarios()?;
+        // Before anything is allocated for the run: a combination of axis values can
+        // exceed a cap that each value alone, checked at load, does not.
+        self.check_limits(&prototype, &model)?;
         let testbed = p.testbed_setup(&prototype, &model, &factors)?;
         // The allocator of the other side is the declared one seen through the laws: the
         // torque row scales with λ_x (lever arms), the force rows not at all.
