@@ -25,7 +25,12 @@ pub struct Factors {
 
 /// A basic factor that cannot scale anything.
 #[derive(Debug, Error, PartialEq)]
-#[error("scale factor {name} = {value} is not usable; a scale factor must be finite and > 0")]
+#[error(
+    "scale factor {name} = {value} is not usable; a scale factor must be a normal number \
+     in [{min:e}, {max:e}]",
+    min = Factors::MIN,
+    max = Factors::MAX
+)]
 pub struct FactorError {
     /// Which factor (`lambda_m`, `lambda_x`, `lambda_x1` or `lambda_t`).
     pub name: &'static str,
@@ -34,7 +39,13 @@ pub struct FactorError {
 }
 
 impl Factors {
-    /// Checks that every factor is finite and strictly positive.
+    /// The smallest basic factor accepted: a subnormal or tiny λ makes the derived factors
+    /// (λ_F = λ_M λ_x / λ_t², ...) overflow or vanish, and the metrics NaN or ∞.
+    pub const MIN: f64 = 1e-12;
+    /// The largest basic factor accepted (the reciprocal of [`Factors::MIN`]).
+    pub const MAX: f64 = 1e12;
+
+    /// Checks that every factor is a normal float in [[`Factors::MIN`], [`Factors::MAX`]].
     pub fn new(
         lambda_m: f64,
         lambda_x: f64,
@@ -47,7 +58,7 @@ impl Factors {
             ("lambda_x1", lambda_x1),
             ("lambda_t", lambda_t),
         ] {
-            if !(value.is_finite() && value > 0.0) {
+            if !(value.is_normal() && (Self::MIN..=Self::MAX).contains(&value)) {
                 return Err(FactorError { name, value });
             }
         }
@@ -189,5 +200,21 @@ mod tests {
         assert!(Factors::new(f64::NAN, 1.0, 1.0, 1.0).is_err());
         assert!(Factors::new(1.0, 1.0, 1.0, -0.1).is_err());
         assert!(Factors::new(1.0, 1.0, f64::INFINITY, 1.0).is_err());
+    }
+
+    /// The smallest subnormal passes "finite and > 0" but not the range; the range's
+    /// ends are accepted.
+    #[test]
+    fn rejects_subnormal_and_out_of_range_factors() {
+        assert_eq!(
+            Factors::new(1.0, 1.0, 5e-324, 1.0),
+            Err(FactorError {
+                name: "lambda_x1",
+                value: 5e-324
+            })
+        );
+        assert!(Factors::new(1.0, 1.0, 1.0, 1e-13).is_err());
+        assert!(Factors::new(1e13, 1.0, 1.0, 1.0).is_err());
+        assert!(Factors::new(Factors::MIN, Factors::MAX, 1.0, 1.0).is_ok());
     }
 }
