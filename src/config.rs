@@ -63,3 +63,35 @@ impl Locator<'_> {
         }
     }
 }
+
+/// The text of a configuration file read as `bytes`, or an error at the `line:col` of its
+/// first byte that is not UTF-8 (TOML files are UTF-8).
+pub fn utf8<'a>(bytes: &'a [u8], file: &str) -> Result<&'a str, ConfigError> {
+    std::str::from_utf8(bytes).map_err(|e| {
+        let valid = &bytes[..e.valid_up_to()];
+        let text = std::str::from_utf8(valid).expect("the prefix is valid UTF-8");
+        let loc = Locator { file, text };
+        let bad = bytes[e.valid_up_to()];
+        loc.error(
+            Some(text.len()..text.len()),
+            format!(
+                "byte 0x{bad:02x} is not valid UTF-8; save the file as UTF-8 (TOML files are UTF-8)"
+            ),
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The first bad byte is located in characters, after multi-byte ones on its line.
+    #[test]
+    fn invalid_utf8_is_located_at_its_first_bad_byte() {
+        let bytes = b"[campaign]\nname = \"\xc3\xa9t\xff\"\n";
+        let e = utf8(bytes, "c.toml").unwrap_err();
+        assert_eq!((e.line, e.col), (2, 11), "{e}");
+        assert!(e.message.contains("0xff"), "{e}");
+        assert_eq!(utf8(b"a = 1\n", "c.toml"), Ok("a = 1\n"));
+    }
+}

@@ -244,13 +244,11 @@ const EXIT_INTERRUPTED: u8 = 130;
 
 /// A campaign file with `--set` overrides applied.
 fn load_with(path: &Path, set: &[(String, String)]) -> Result<Campaign> {
-    let text = std::fs::read_to_string(path)
+    let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read campaign file {}", path.display()))?;
-    Ok(Campaign::from_toml_with_overrides(
-        &text,
-        &path.display().to_string(),
-        set,
-    )?)
+    let file = path.display().to_string();
+    let text = dfsim::config::utf8(&bytes, &file)?;
+    Ok(Campaign::from_toml_with_overrides(text, &file, set)?)
 }
 
 /// An error that means the input or the environment is unusable (exit status 2).
@@ -460,10 +458,11 @@ fn golden(
     quiet: bool,
 ) -> Result<ExitCode> {
     let file = campaign_path.display().to_string();
-    let text = std::fs::read_to_string(campaign_path)
+    let bytes = std::fs::read(campaign_path)
         .with_context(|| format!("cannot read campaign file {file}"))?;
-    let campaign = Campaign::from_toml(&text, &file)?;
-    let rules = dfsim::golden::tolerance::rules_from_toml(&text, &file)?;
+    let text = dfsim::config::utf8(&bytes, &file)?;
+    let campaign = Campaign::from_toml(text, &file)?;
+    let rules = dfsim::golden::tolerance::rules_from_toml(text, &file)?;
     let request = GoldenRequest {
         campaign_file: &file,
         rules: &rules,
