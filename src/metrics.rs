@@ -261,6 +261,67 @@ pub struct NoiseMetrics {
     pub asd_ratio: Vec<[f64; 5]>,
 }
 
+/// The invariant of the `metrics` table on `ok` rows, as `schemas/metrics.md` ends.
+pub const OK_ROW_INVARIANT_MD: &str = "
+## Invariant: an `ok` row has only finite metrics
+
+On a row whose `status` is `ok`, every metric column (`pi_max_rel_error`, `nrmse_*`,
+`max_err_*`, `peak_*`, `peak_model_*`, `rms_*`, `rms_model_*`, `asd_ratio_*`) is a finite
+number: never NaN, never ±∞. The campaign is refused at load where non-finiteness is
+predictable (a scale factor that is not a normal number in [1e-12, 1e12], a
+`welch_segment` longer than the noise record); otherwise a run that finishes with a
+non-finite metric gets the status `non_finite`, and its `message` names the first such
+column. Rows of the other statuses may hold NaN metrics (an `invalid` row has no metrics).
+";
+
+/// The first metric of a run that is NaN or ±∞, as its column name and value, in the
+/// column order of `schemas/metrics.md`; `None` when every one is finite.
+///
+/// An `ok` row carries only finite metrics (the invariant of `schemas/metrics.md`): the
+/// engine gives a run this finds anything in a non-ok status naming the column.
+pub fn first_non_finite(
+    channels: &[ChannelMetrics; 6],
+    noise: Option<&NoiseMetrics>,
+) -> Option<(String, f64)> {
+    let ch = |c: usize| Channel::ALL[c].name();
+    let per_channel = |stem: &str, v: &dyn Fn(&ChannelMetrics) -> f64| {
+        (0..6).find_map(|c| {
+            let x = v(&channels[c]);
+            (!x.is_finite()).then(|| (format!("{stem}_{}", ch(c)), x))
+        })
+    };
+    let find_noise = |n: &NoiseMetrics| {
+        let rms = (0..5).find_map(|c| {
+            [("rms", n.rms_prototype[c]), ("rms_model", n.rms_model[c])]
+                .into_iter()
+                .find(|(_, x)| !x.is_finite())
+                .map(|(stem, x)| (format!("{stem}_{}", ch(c)), x))
+        });
+        let asd = || {
+            n.asd_ratio.iter().enumerate().find_map(|(b, band)| {
+                (0..5).find_map(|c| {
+                    let x = band[c];
+                    (!x.is_finite()).then(|| (format!("asd_ratio_{}_band{b}", ch(c)), x))
+                })
+            })
+        };
+        rms.or_else(asd)
+    };
+    let peaks = || {
+        (0..6).find_map(|c| {
+            let m = &channels[c];
+            [("peak", m.peak_prototype), ("peak_model", m.peak_model)]
+                .into_iter()
+                .find(|(_, x)| !x.is_finite())
+                .map(|(stem, x)| (format!("{stem}_{}", ch(c)), x))
+        })
+    };
+    per_channel("nrmse", &|m| m.nrmse)
+        .or_else(|| per_channel("max_err", &|m| m.max_err))
+        .or_else(peaks)
+        .or_else(|| noise.and_then(find_noise))
+}
+
 /// Root mean square of `v` (0 when empty), summed four ways (one sum would be a chain of
 /// dependent additions as long as the run).
 fn rms(v: &[f64]) -> f64 {

@@ -118,6 +118,7 @@ impl Prepared {
             }
             Err(e) => (PairResult::invalid(e.to_string()), None, f64::NAN),
         };
+        let result = flag_non_finite(result, pi);
         RunRecord {
             run: self.run,
             lambda: self.params.lambda,
@@ -128,6 +129,28 @@ impl Prepared {
             result,
         }
     }
+}
+
+/// `r`, or, when it finished `ok` with a metric that is NaN or ±∞, `r` as
+/// [`Status::NonFinite`] with a message naming the first such column: the last line of
+/// defence of the invariant that an `ok` row has only finite metrics
+/// (`schemas/metrics.md`), behind the checks at load.
+fn flag_non_finite(mut r: PairResult, pi_max_rel_error: f64) -> PairResult {
+    if r.status != Status::Ok {
+        return r;
+    }
+    let pi =
+        (!pi_max_rel_error.is_finite()).then(|| ("pi_max_rel_error".to_string(), pi_max_rel_error));
+    let bad = pi.or_else(|| crate::metrics::first_non_finite(&r.metrics, r.noise.as_ref()));
+    if let Some((column, value)) = bad {
+        r.status = Status::NonFinite;
+        r.message = Some(format!(
+            "the run finished but its metric {column} = {value} is not finite: the inputs \
+             leave it undefined (e.g. a channel the prototype never moves while the model \
+             does); change the run's parameters"
+        ));
+    }
+    r
 }
 
 /// Runs per parallel task: two AVX-512 groups of 8, so lanes fill and tasks stay small.
@@ -144,6 +167,20 @@ pub fn run_block(
     ids: &[u64],
     time_limit: Option<std::time::Duration>,
 ) -> Vec<RunRecord> {
+    run_block_until(campaign, ids, time_limit, &AtomicBool::new(false))
+}
+
+/// [`run_block`], stopping when `cancel` is raised: a run cancelled before its end (or
+/// not started) has no record, since it is not done and a resume computes it again.
+pub fn run_block_until(
+    campaign: &Campaign,
+    ids: &[u64],
+    time_limit: Option<std::time::Duration>,
+    cancel: &AtomicBool,
+) -> Vec<RunRecord> {
+    if cancel.load(Ordering::Relaxed) {
+        return Vec::new();
+    }
     let prepared: Vec<Prepared> = ids
         .iter()
         .map(|&id| Prepared::new(campaign, campaign.run(id), time_limit))
@@ -152,13 +189,14 @@ pub fn run_block(
         .iter()
         .filter_map(|p| p.setup.as_ref().ok().cloned())
         .collect();
-    let mut results = crate::sim::lanes::run_pairs(&ok, campaign.integrator).into_iter();
+    let mut results = crate::sim::run_pairs_until(&ok, campaign.integrator, cancel).into_iter();
     prepared
         .into_iter()
         .map(|p| {
             let result = p.setup.is_ok().then(|| results.next()).flatten();
             p.record(result)
         })
+        .filter(|r| r.result.status != Status::Cancelled)
         .collect()
 }
 
@@ -192,8 +230,9 @@ fn by_prototype(campaign: &Campaign, chunk: &[u64]) -> Option<Vec<u64>> {
 /// Runs the given run_ids (ascending) of `campaign` on the current rayon pool.
 ///
 /// `progress` is called from the caller's thread after each chunk with the number of runs
-/// computed so far; `cancel` stops the run between chunks. Every chunk computed before
-/// the stop reaches the sink, so a graceful stop loses no finished run. The sink is not
+/// computed so far; `cancel` stops the run within [`crate::sim::lanes::POLL_STEPS`] steps
+/// of each worker's current group. Every run finished before the stop reaches the sink,
+/// so a graceful stop loses no finished run; the runs it cut short have no record. The sink is not
 /// finished here: the caller commits it, which lets it decide what a stop means.
 pub fn run_campaign(
     campaign: &Campaign,
@@ -222,8 +261,9 @@ pub fn run_campaign(
                 .as_deref()
                 .unwrap_or(chunk)
                 .par_chunks(LANE_BLOCK)
-                .flat_map_iter(|ids| run_block(campaign, ids, options.time_limit))
+                .flat_map_iter(|ids| run_block_until(campaign, ids, options.time_limit, cancel))
                 .collect();
+            let cancelled = cancel.load(Ordering::Relaxed);
             if reordered.is_some() {
                 records.sort_unstable_by_key(|r| r.run.run_id);
             }
@@ -238,6 +278,10 @@ pub fn run_campaign(
                 break;
             }
             progress(summary.runs);
+            if cancelled {
+                summary.stopped_early = summary.runs < run_ids.len() as u64;
+                break;
+            }
             if failed && options.fail_fast {
                 summary.stopped_early = summary.runs < run_ids.len() as u64;
                 break;
@@ -283,6 +327,55 @@ values = [0.8, 1.0, 1.25]
             self.0.extend_from_slice(records);
             Ok(())
         }
+    }
+
+    /// The last line of defence: an ok result with a NaN or infinite metric becomes
+    /// non_finite, naming the first such column in column order; other results pass.
+    #[test]
+    fn an_ok_run_with_a_non_finite_metric_is_not_ok() {
+        let c = interleaved();
+        let ok = run_one(&c, c.run(0)).result;
+        assert_eq!(ok.status, Status::Ok);
+        assert_eq!(flag_non_finite(ok.clone(), 0.0), ok, "finite metrics pass");
+        let mut r = ok.clone();
+        r.metrics[2].max_err = f64::NAN;
+        r.metrics[4].nrmse = f64::INFINITY;
+        let flagged = flag_non_finite(r, 0.0);
+        assert_eq!(flagged.status, Status::NonFinite);
+        let message = flagged.message.expect("a message");
+        // nrmse_* come before max_err_* in the table.
+        assert!(message.contains("nrmse_x2 = inf"), "{message}");
+        let mut r = ok.clone();
+        r.noise = Some(crate::metrics::NoiseMetrics {
+            rms_prototype: [1.0; 5],
+            rms_model: [1.0; 5],
+            asd_ratio: vec![[1.0; 5], [1.0, f64::NAN, 1.0, 1.0, 1.0]],
+        });
+        let m = flag_non_finite(r, 0.0).message.expect("a message");
+        assert!(m.contains("asd_ratio_y_band1 = NaN"), "{m}");
+        let m = flag_non_finite(ok.clone(), f64::NAN)
+            .message
+            .expect("a message");
+        assert!(m.contains("pi_max_rel_error"), "{m}");
+        // A run that already failed keeps its status and message.
+        let invalid = PairResult::invalid("bad".into());
+        let kept = flag_non_finite(invalid, f64::NAN);
+        assert_eq!(
+            (kept.status, kept.message.as_deref()),
+            (Status::Invalid, Some("bad"))
+        );
+    }
+
+    /// A raised cancel flag stops a block before it starts, and no record is made.
+    #[test]
+    fn a_cancelled_block_makes_no_record() {
+        let c = interleaved();
+        let ids: Vec<u64> = (0..4).collect();
+        assert!(run_block_until(&c, &ids, None, &AtomicBool::new(true)).is_empty());
+        assert_eq!(
+            run_block_until(&c, &ids, None, &AtomicBool::new(false)).len(),
+            4
+        );
     }
 
     /// Runs of one prototype are made adjacent, in run_id order; a chunk whose prototypes

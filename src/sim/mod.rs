@@ -23,7 +23,7 @@ pub mod reference;
 mod trace;
 mod workspace;
 
-pub use lanes::{run_pair, run_pairs};
+pub use lanes::{run_pair, run_pairs, run_pairs_until};
 pub use workspace::Workspace;
 
 use crate::allocation::Allocator;
@@ -52,10 +52,13 @@ pub enum Status {
     Timeout,
     /// The run could not start: its parameters are inconsistent (e.g. timing, sensor layout).
     Invalid,
+    /// The run was stopped before its end by a cancellation: it is not done, and no row
+    /// is written for it (not in [`Status::ALL`]).
+    Cancelled,
 }
 
 impl Status {
-    /// All statuses, for summaries.
+    /// All statuses a row can have, for summaries.
     pub const ALL: [Status; 5] = [
         Status::Ok,
         Status::NonFinite,
@@ -72,6 +75,7 @@ impl Status {
             Status::Diverged => "diverged",
             Status::Timeout => "timeout",
             Status::Invalid => "invalid",
+            Status::Cancelled => "cancelled",
         }
     }
 }

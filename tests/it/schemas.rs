@@ -19,7 +19,11 @@ fn check(path: &str, rendered: String) {
 fn column_documents_match_the_layouts() {
     let metrics = metrics_layout_for(&[(AXIS_PLACEHOLDER, false)], Some(&[[0.01, 0.1]]), true);
     check("schemas/metrics.json", layout_json(&metrics, "metrics"));
-    check("schemas/metrics.md", layout_markdown(&metrics, "metrics"));
+    let invariant = dfsim::metrics::OK_ROW_INVARIANT_MD;
+    check(
+        "schemas/metrics.md",
+        layout_markdown(&metrics, "metrics") + invariant,
+    );
     let traj = trajectories_layout();
     check(
         "schemas/trajectories.json",

@@ -11,7 +11,14 @@ use crate::plant::NX;
 use crate::real::Real;
 use crate::sim::{PairResult, RunStats, Status, Trajectory, Workspace};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+/// Steps between two polls of the cancellation flag and the time limit, besides the
+/// health check of every control period: a power of two (the test is a mask), and a few
+/// milliseconds of work for a group of the slowest lanes, so that a stop takes effect
+/// within a second whatever the control period.
+pub const POLL_STEPS: u64 = 4096;
 
 /// How a lane ended, captured the moment it did.
 pub(super) struct Ended {
@@ -106,31 +113,33 @@ impl<T: Real> Group<T> {
     /// nothing. `plan` says whether the prototype side is stepped, stepped and recorded,
     /// or read from a trace.
     #[inline(always)]
-    pub(super) fn run(&mut self, plan: &mut Plan) {
+    pub(super) fn run(&mut self, plan: &mut Plan, cancel: &AtomicBool) {
         let phys = self.sides[1].physical.is_some();
         match plan {
             Plan::Replay(t) => {
                 self.trace = Some(t.clone());
                 if phys {
-                    self.run_as::<true, true>(None)
+                    self.run_as::<true, true>(None, cancel)
                 } else {
-                    self.run_as::<false, true>(None)
+                    self.run_as::<false, true>(None, cancel)
                 }
             }
-            Plan::Record(_, t) if phys => self.run_as::<true, false>(Some(t)),
-            Plan::Record(_, t) => self.run_as::<false, false>(Some(t)),
-            Plan::Step if phys => self.run_as::<true, false>(None),
-            Plan::Step => self.run_as::<false, false>(None),
+            Plan::Record(_, t) if phys => self.run_as::<true, false>(Some(t), cancel),
+            Plan::Record(_, t) => self.run_as::<false, false>(Some(t), cancel),
+            Plan::Step if phys => self.run_as::<true, false>(None, cancel),
+            Plan::Step => self.run_as::<false, false>(None, cancel),
         }
     }
 
     /// [`Group::run`] with the model side's dynamics fixed at compile time, and with the
     /// prototype read from `self.trace` (`TRACED`) or stepped, and then recorded from lane 0
-    /// into `recording` when given.
+    /// into `recording` when given. `cancel` and the time limits are polled every
+    /// [`POLL_STEPS`] steps as well as at each health check.
     #[inline(always)]
     pub(super) fn run_as<const PHYS: bool, const TRACED: bool>(
         &mut self,
         mut recording: Option<&mut PrototypeTrace>,
+        cancel: &AtomicBool,
     ) {
         let trace = self.trace.clone().filter(|_| TRACED);
         let steps = self.sides[0].timing.steps;
@@ -209,6 +218,18 @@ impl<T: Real> Group<T> {
                 }
                 let timed_out = min_limit.is_some_and(|l| self.started.elapsed() > l);
                 if (timed_out || self.suspicious::<TRACED>()) && self.check(done, timed_out) {
+                    break;
+                }
+            }
+            // A control period can be many steps: a poll between health checks bounds the
+            // time to stop without moving the checks, whose instants the results depend on.
+            if done.is_multiple_of(POLL_STEPS) {
+                if cancel.load(Ordering::Relaxed) {
+                    self.cancel_active(done);
+                    break;
+                }
+                let timed_out = min_limit.is_some_and(|l| self.started.elapsed() > l);
+                if timed_out && self.check(done, true) {
                     break;
                 }
             }
@@ -364,6 +385,16 @@ impl<T: Real> Group<T> {
             }
         }
         !self.active[..T::LANES].iter().any(|a| *a)
+    }
+
+    /// Ends every active lane as cancelled after `done` steps.
+    fn cancel_active(&mut self, done: u64) {
+        for l in 0..T::LANES {
+            if self.active[l] {
+                let message = format!("cancelled after {done} steps");
+                self.end(l, Status::Cancelled, Some(message), done);
+            }
+        }
     }
 
     /// Freezes lane `l`'s outcome now and masks it.

@@ -54,6 +54,10 @@ use crate::discretize::Integrator;
 use crate::real::Real;
 use group::Group;
 use prep::{Prep, prepare};
+use std::sync::atomic::AtomicBool;
+
+/// A flag that is never raised, for runs that cannot be cancelled.
+static NEVER: AtomicBool = AtomicBool::new(false);
 
 /// The widest lane type of this build, and the size of per-lane scratch buffers.
 const MAX_LANES: usize = 8;
@@ -111,11 +115,17 @@ impl LaneWidth {
 }
 
 /// Runs one group of `T::LANES` prepared runs: gather, loop, scatter. `plan` is what to do
-/// with the prototype side ([`super::trace`]).
+/// with the prototype side ([`super::trace`]); `cancel` raised ends the group's active
+/// lanes as [`super::Status::Cancelled`].
 #[inline(always)]
-fn run_group<T: Real>(preps: Vec<Prep>, plan: &mut Plan, ws: &mut Workspace) -> Vec<PairResult> {
+fn run_group<T: Real>(
+    preps: Vec<Prep>,
+    plan: &mut Plan,
+    ws: &mut Workspace,
+    cancel: &AtomicBool,
+) -> Vec<PairResult> {
     let mut g = Group::<T>::new(preps, ws);
-    g.run(plan);
+    g.run(plan, cancel);
     g.finish(ws)
 }
 
@@ -123,21 +133,36 @@ crate::real::fma_dispatch! {
     /// [`run_group`] on the scalar path: compiled with FMA where the CPU has it, so that
     /// [`Real::mul_add`] is one instruction instead of a call into libm. Both give the
     /// same correctly rounded result.
-    fn run_group_scalar(preps: Vec<Prep>, plan: &mut Plan, ws: &mut Workspace) -> Vec<PairResult> {
-        run_group::<f64>(preps, plan, ws)
+    fn run_group_scalar(
+        preps: Vec<Prep>,
+        plan: &mut Plan,
+        ws: &mut Workspace,
+        cancel: &AtomicBool,
+    ) -> Vec<PairResult> {
+        run_group::<f64>(preps, plan, ws, cancel)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn run_group_avx2(preps: Vec<Prep>, plan: &mut Plan, ws: &mut Workspace) -> Vec<PairResult> {
-    run_group::<crate::real::simd::F64x4>(preps, plan, ws)
+fn run_group_avx2(
+    preps: Vec<Prep>,
+    plan: &mut Plan,
+    ws: &mut Workspace,
+    cancel: &AtomicBool,
+) -> Vec<PairResult> {
+    run_group::<crate::real::simd::F64x4>(preps, plan, ws, cancel)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn run_group_avx512(preps: Vec<Prep>, plan: &mut Plan, ws: &mut Workspace) -> Vec<PairResult> {
-    run_group::<crate::real::simd::F64x8>(preps, plan, ws)
+fn run_group_avx512(
+    preps: Vec<Prep>,
+    plan: &mut Plan,
+    ws: &mut Workspace,
+    cancel: &AtomicBool,
+) -> Vec<PairResult> {
+    run_group::<crate::real::simd::F64x8>(preps, plan, ws, cancel)
 }
 
 /// What a group of `preps` does with its prototype side: step it unless every lane runs
@@ -175,16 +200,17 @@ fn run_at(
     preps: Vec<Prep>,
     plan: &mut Plan,
     ws: &mut Workspace,
+    cancel: &AtomicBool,
 ) -> Vec<PairResult> {
     assert!(width.is_available(), "{} is not available", width.as_str());
     match width {
-        LaneWidth::Scalar => run_group_scalar(preps, plan, ws),
+        LaneWidth::Scalar => run_group_scalar(preps, plan, ws, cancel),
         #[cfg(target_arch = "x86_64")]
         // SAFETY: checked above.
-        LaneWidth::Avx2 => unsafe { run_group_avx2(preps, plan, ws) },
+        LaneWidth::Avx2 => unsafe { run_group_avx2(preps, plan, ws, cancel) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: checked above.
-        LaneWidth::Avx512 => unsafe { run_group_avx512(preps, plan, ws) },
+        LaneWidth::Avx512 => unsafe { run_group_avx512(preps, plan, ws, cancel) },
         #[cfg(not(target_arch = "x86_64"))]
         _ => unreachable!("no SIMD width is available off x86_64"),
     }
@@ -196,9 +222,10 @@ fn dispatch(
     preps: Vec<Prep>,
     prototypes: Prototypes,
     ws: &mut Workspace,
+    cancel: &AtomicBool,
 ) -> Vec<PairResult> {
     let mut plan = plan(&preps, prototypes, &mut ws.traces);
-    let results = run_at(width, preps, &mut plan, ws);
+    let results = run_at(width, preps, &mut plan, ws, cancel);
     if let Plan::Record(key, trace) = plan {
         ws.traces.keep(key, trace);
     }
@@ -224,7 +251,7 @@ pub enum Prototypes {
 pub fn run_pair(setup: &PairSetup, integrator: Integrator) -> PairResult {
     let ws = &mut Workspace::default();
     match prepare(setup, integrator, &mut ws.maps) {
-        Ok(p) => run_group_scalar(vec![p], &mut Plan::Step, ws)
+        Ok(p) => run_group_scalar(vec![p], &mut Plan::Step, ws, &NEVER)
             .pop()
             .expect("one lane"),
         Err(invalid) => *invalid,
@@ -234,17 +261,24 @@ pub fn run_pair(setup: &PairSetup, integrator: Integrator) -> PairResult {
 /// Runs every setup at the widest lane width of this CPU with this thread's workspace,
 /// tracing shared prototypes ([`Prototypes::Traced`]); results in input order.
 pub fn run_pairs(setups: &[PairSetup], integrator: Integrator) -> Vec<PairResult> {
+    run_pairs_until(setups, integrator, &NEVER)
+}
+
+/// [`run_pairs`], stopping when `cancel` is raised: the runs then unfinished end as
+/// [`super::Status::Cancelled`] within [`POLL_STEPS`] steps.
+pub fn run_pairs_until(
+    setups: &[PairSetup],
+    integrator: Integrator,
+    cancel: &AtomicBool,
+) -> Vec<PairResult> {
     Workspace::with_thread(|ws| {
-        run_pairs_at(
-            ws,
-            setups,
-            integrator,
-            LaneWidth::detect(),
-            Prototypes::Traced,
-        )
+        let (width, prototypes) = (LaneWidth::detect(), Prototypes::Traced);
+        run_pairs_in(ws, setups, integrator, width, prototypes, cancel)
     })
     .expect("detected width is available")
 }
+
+pub use group::POLL_STEPS;
 
 /// Runs sharing one [`Prep::key`], with their input positions.
 type KeyedGroup = ([u64; 16], Vec<(usize, Prep)>);
@@ -263,6 +297,18 @@ pub fn run_pairs_at(
     integrator: Integrator,
     width: LaneWidth,
     prototypes: Prototypes,
+) -> Option<Vec<PairResult>> {
+    run_pairs_in(ws, setups, integrator, width, prototypes, &NEVER)
+}
+
+/// [`run_pairs_at`], stopping when `cancel` is raised (see [`run_pairs_until`]).
+fn run_pairs_in(
+    ws: &mut Workspace,
+    setups: &[PairSetup],
+    integrator: Integrator,
+    width: LaneWidth,
+    prototypes: Prototypes,
+    cancel: &AtomicBool,
 ) -> Option<Vec<PairResult>> {
     if !width.is_available() {
         return None;
@@ -293,7 +339,10 @@ pub fn run_pairs_at(
                 let copy = prepare(&setups[ids[0]], integrator, &mut ws.maps);
                 preps.push(copy.expect("prepared once"));
             }
-            for (i, r) in ids.iter().zip(dispatch(width, preps, prototypes, ws)) {
+            for (i, r) in ids
+                .iter()
+                .zip(dispatch(width, preps, prototypes, ws, cancel))
+            {
                 out[*i] = Some(r);
             }
         }

@@ -39,7 +39,7 @@ impl SteppingProbe {
         let mut plan = Self::recording_plan(&prepare(setup, integrator, &mut ws.maps)?);
         if let Plan::Record(..) = plan {
             let first = prepare(setup, integrator, &mut ws.maps)?;
-            run_group_scalar(vec![first], &mut plan, &mut ws);
+            run_group_scalar(vec![first], &mut plan, &mut ws, &super::NEVER);
         }
         Self::with_plan(setup, integrator, ws, |_| match plan {
             Plan::Record(_, t) if t.is_complete() => Plan::Replay(Arc::new(t)),
@@ -85,7 +85,7 @@ impl SteppingProbe {
     /// The stepping loop, the part that must not allocate. (A lane that fails formats its
     /// status message when it fails; a run that ends `ok` allocates nothing here.)
     pub fn run(&mut self) {
-        self.group.run(&mut self.plan);
+        self.group.run(&mut self.plan, &super::NEVER);
     }
 
     /// The result.

@@ -47,15 +47,23 @@ fn hardware_and_library_fma_agree_bit_for_bit() {
             let setup = c.setup(&c.run(id)).expect("setup");
             for &integrator in integrators {
                 let prep = || prepare_fresh(&setup, integrator).expect("prepares");
-                let library =
-                    run_group::<f64>(vec![prep()], &mut Plan::Step, &mut Workspace::default())
-                        .pop()
-                        .expect("one lane");
+                let library = run_group::<f64>(
+                    vec![prep()],
+                    &mut Plan::Step,
+                    &mut Workspace::default(),
+                    &NEVER,
+                )
+                .pop()
+                .expect("one lane");
                 // FMA was detected above, so the scalar path takes its FMA build.
-                let hardware =
-                    run_group_scalar(vec![prep()], &mut Plan::Step, &mut Workspace::default())
-                        .pop()
-                        .expect("one lane");
+                let hardware = run_group_scalar(
+                    vec![prep()],
+                    &mut Plan::Step,
+                    &mut Workspace::default(),
+                    &NEVER,
+                )
+                .pop()
+                .expect("one lane");
                 assert_eq!(library.status, Status::Ok);
                 for (x, y) in library.metrics.iter().zip(&hardware.metrics) {
                     assert_eq!(x.nrmse.to_bits(), y.nrmse.to_bits());
@@ -94,12 +102,22 @@ fn replaying_the_prototypes_draws_is_drawing_them_again() {
         }
         let mut drawing = prepare_fresh(&setup, Integrator::Rk4).expect("prepares");
         drawing.sides[1].replays_prototype = false;
-        let a = run_group::<f64>(vec![replaying], &mut Plan::Step, &mut Workspace::default())
-            .pop()
-            .expect("one lane");
-        let b = run_group::<f64>(vec![drawing], &mut Plan::Step, &mut Workspace::default())
-            .pop()
-            .expect("one lane");
+        let a = run_group::<f64>(
+            vec![replaying],
+            &mut Plan::Step,
+            &mut Workspace::default(),
+            &NEVER,
+        )
+        .pop()
+        .expect("one lane");
+        let b = run_group::<f64>(
+            vec![drawing],
+            &mut Plan::Step,
+            &mut Workspace::default(),
+            &NEVER,
+        )
+        .pop()
+        .expect("one lane");
         assert_eq!(a.status, Status::Ok);
         for (x, y) in a.metrics.iter().zip(&b.metrics) {
             assert_eq!(x.nrmse.to_bits(), y.nrmse.to_bits());
@@ -226,12 +244,19 @@ fn a_traced_prototype_gives_the_stepped_results() {
                     );
                     let p = &first[0].sides[0];
                     let (t, n) = (p.timing, p.allocator.thruster_count());
-                    let stepped = run_at(width, first, &mut Plan::Step, &mut Workspace::default());
+                    let stepped = run_at(
+                        width,
+                        first,
+                        &mut Plan::Step,
+                        &mut Workspace::default(),
+                        &NEVER,
+                    );
                     let mut plan = Plan::Record(
                         key,
                         PrototypeTrace::with_capacity(t.steps, t.steps_per_control, n),
                     );
-                    let recorded = run_at(width, preps(), &mut plan, &mut Workspace::default());
+                    let recorded =
+                        run_at(width, preps(), &mut plan, &mut Workspace::default(), &NEVER);
                     for (l, s) in stepped.iter().enumerate() {
                         let what = format!("{} {integrator:?} lane {l}", width.as_str());
                         assert_eq!(bits(s), bits(&recorded[l]), "{what}, recording");
@@ -246,7 +271,8 @@ fn a_traced_prototype_gives_the_stepped_results() {
                     }
                     assert!(trace.is_complete());
                     let mut plan = Plan::Replay(Arc::new(trace));
-                    let replayed = run_at(width, preps(), &mut plan, &mut Workspace::default());
+                    let replayed =
+                        run_at(width, preps(), &mut plan, &mut Workspace::default(), &NEVER);
                     for (l, s) in stepped.iter().enumerate() {
                         let what = format!("{} {integrator:?} lane {l}", width.as_str());
                         assert_eq!(bits(s), bits(&replayed[l]), "{what}, replayed");
@@ -303,6 +329,7 @@ fn a_prototype_failing_its_last_check_is_not_kept() {
         vec![prep],
         &mut plan,
         &mut Workspace::default(),
+        &NEVER,
     )
     .remove(0);
     assert_eq!(r.status, Status::Diverged, "{:?}", r.message);

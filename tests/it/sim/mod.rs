@@ -280,3 +280,53 @@ fn a_single_run_and_the_batched_lanes_give_identical_records() {
 
 mod alloc_free;
 mod lanes;
+
+/// The paper's scenario over 10^6 s of prototype time: 10^8 steps, far more than the
+/// ~0.2 s of work after which the tests below stop it.
+fn long_setup(c: &Campaign) -> dfsim::sim::PairSetup {
+    let mut p = c.base().clone();
+    p.duration_s = 1e6;
+    c.setup_params(&p)
+        .expect("10^8 steps are within the default cap")
+}
+
+/// A raised cancel flag stops a run inside its step loop, within a second, as cancelled
+/// (not done: no row is written for it).
+#[test]
+fn cancellation_takes_effect_inside_a_long_run() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let c = paper();
+    let setup = long_setup(&c);
+    let cancel = AtomicBool::new(false);
+    let started = std::time::Instant::now();
+    let r = std::thread::scope(|s| {
+        s.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(200));
+            cancel.store(true, Ordering::Relaxed);
+        });
+        dfsim::sim::run_pairs_until(&[setup], c.integrator, &cancel).remove(0)
+    });
+    let waited = started.elapsed().as_secs_f64();
+    assert_eq!(r.status, Status::Cancelled, "{:?}", r.message);
+    assert!(r.stats.steps < 100_000_000, "stopped before its end");
+    assert!(
+        waited < 1.2,
+        "stopped {waited} s after the start, 1 s after the flag"
+    );
+}
+
+/// The per-run time limit takes effect inside the step loop, whatever the run's length.
+#[test]
+fn the_time_limit_takes_effect_inside_a_long_run() {
+    let c = paper();
+    let mut setup = long_setup(&c);
+    setup.time_limit = Some(std::time::Duration::from_millis(200));
+    let started = std::time::Instant::now();
+    let r = dfsim::sim::run_pairs(&[setup], c.integrator).remove(0);
+    let waited = started.elapsed().as_secs_f64();
+    assert_eq!(r.status, Status::Timeout, "{:?}", r.message);
+    assert!(
+        waited < 1.2,
+        "timed out after {waited} s, for a limit of 0.2 s"
+    );
+}
