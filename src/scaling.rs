@@ -26,8 +26,9 @@ pub struct Factors {
 /// A basic factor that cannot scale anything.
 #[derive(Debug, Error, PartialEq)]
 #[error(
-    "scale factor {name} = {value} is not usable; a scale factor must be a normal number \
+    "scale factor {name} = {shown} is not usable; a scale factor must be a normal number \
      in [{min:e}, {max:e}]",
+    shown = crate::config::short_num(*value),
     min = Factors::MIN,
     max = Factors::MAX
 )]

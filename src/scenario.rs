@@ -6,6 +6,7 @@
 //! laws are applied; explicit model-side values are applied afterwards and are what an
 //! audit reports as distortions.
 
+use crate::config::short_num;
 use crate::controller::PidGains;
 use crate::plant::Plant;
 use crate::scaling::Factors;
@@ -73,8 +74,10 @@ pub enum TimingError {
     },
     /// The integration step is longer than the control period it must divide.
     #[error(
-        "integration step = {step_s} s is longer than the control period of {period_s} s; \
-         choose a step that divides the control period"
+        "integration step = {} s is longer than the control period of {} s; \
+         choose a step that divides the control period",
+        short_num(*step_s),
+        short_num(*period_s)
     )]
     StepExceedsPeriod {
         /// The step (s).
@@ -84,12 +87,15 @@ pub enum TimingError {
     },
     /// A time spans more integration steps than an integer count can hold exactly.
     #[error(
-        "{what} = {value_s} s is {ratio:e} integration steps of {step_s} s, more than \
-         2^53; {fix}"
+        "{over} = {} s is {ratio:e} integration steps of {} s, more than 2^53; {fix}",
+        short_num(*value_s),
+        short_num(*step_s)
     )]
     TooManySteps {
-        /// Which time.
+        /// The quantity to change.
         what: &'static str,
+        /// The time counted in steps.
+        over: &'static str,
         /// The time (s).
         value_s: f64,
         /// The step (s).
@@ -144,17 +150,18 @@ fn whole_steps(
     what: &'static str,
     value_s: f64,
     step_s: f64,
-    too_many: &'static str,
+    too_many: (&'static str, &'static str),
 ) -> Result<u64, TimingError> {
     let ratio = value_s / step_s;
     let n = ratio.round();
     if ratio.is_finite() && n > MAX_EXACT_STEPS || ratio == f64::INFINITY {
         return Err(TimingError::TooManySteps {
-            what,
+            what: too_many.0,
+            over: what,
             value_s,
             step_s,
             ratio,
-            fix: too_many,
+            fix: too_many.1,
         });
     }
     if !(ratio.is_finite() && n >= 0.0 && (ratio - n).abs() <= 1e-9 * n.max(1.0)) {
@@ -192,20 +199,11 @@ impl Scenario {
         }
         // A period of 2^53 steps is a step far too fine, not a period too long.
         let steps_per_control = whole_steps(
-            "integration step",
+            "control period",
             self.control_period_s,
             self.step_s,
-            "lengthen the integration step",
-        )
-        .map_err(|e| match e {
-            TimingError::NotMultipleOfStep { .. } => TimingError::NotMultipleOfStep {
-                what: "control period",
-                value_s: self.control_period_s,
-                step_s: self.step_s,
-                ratio: self.control_period_s / self.step_s,
-            },
-            e => e,
-        })?;
+            ("integration step", "lengthen the integration step"),
+        )?;
         let d = &self.disturbance;
         if !(d.start_s.is_finite()
             && d.start_s >= 0.0
@@ -217,17 +215,19 @@ impl Scenario {
                 value_s: d.start_s.min(d.duration_s),
             });
         }
-        let shorter = "shorten it or lengthen the integration step";
+        let shorter = |what| (what, "shorten it or lengthen the integration step");
+        let start = "disturbance start";
+        let end = "disturbance end";
         Ok(Timing {
-            steps: whole_steps("duration", self.duration_s, self.step_s, shorter)?,
-            steps_per_control,
-            pulse_start_step: whole_steps("disturbance start", d.start_s, self.step_s, shorter)?,
-            pulse_end_step: whole_steps(
-                "disturbance end",
-                d.start_s + d.duration_s,
+            steps: whole_steps(
+                "duration",
+                self.duration_s,
                 self.step_s,
-                shorter,
+                shorter("duration"),
             )?,
+            steps_per_control,
+            pulse_start_step: whole_steps(start, d.start_s, self.step_s, shorter(start))?,
+            pulse_end_step: whole_steps(end, d.start_s + d.duration_s, self.step_s, shorter(end))?,
         })
     }
 
@@ -353,8 +353,17 @@ impl Limits {
         }
         if updates > self.max_control_updates_per_run {
             let what = "the duration over the control period (control updates)".to_string();
-            let (key, cap) = ("max_control_updates_per_run", self.max_control_updates_per_run);
-            return Err(above(["duration", "control period"], what, updates, key, cap));
+            let (key, cap) = (
+                "max_control_updates_per_run",
+                self.max_control_updates_per_run,
+            );
+            return Err(above(
+                ["duration", "control period"],
+                what,
+                updates,
+                key,
+                cap,
+            ));
         }
         if t.steps > steps_cap {
             // steps = updates × steps per control period: the larger factor is the cause.
@@ -371,7 +380,13 @@ impl Limits {
             if updates > cap {
                 let what = "the noise record (one sample per control instant)".to_string();
                 let key = "max_noise_samples_per_run";
-                return Err(above(["duration", "control period"], what, updates, key, cap));
+                return Err(above(
+                    ["duration", "control period"],
+                    what,
+                    updates,
+                    key,
+                    cap,
+                ));
             }
             if segment > updates {
                 return Err(LimitError {

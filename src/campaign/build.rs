@@ -136,7 +136,11 @@ pub(super) fn base_params(
     if let Some(w) = spec.noise.as_ref().and_then(|n| n.welch_segment.as_ref()) {
         spans.insert("noise.welch_segment", w.span());
     }
-    if let Some(e) = spec.output.as_ref().and_then(|o| o.trajectory_every.as_ref()) {
+    if let Some(e) = spec
+        .output
+        .as_ref()
+        .and_then(|o| o.trajectory_every.as_ref())
+    {
         spans.insert("output.trajectory_every", e.span());
     }
     Ok((base, spans))

@@ -1067,3 +1067,159 @@ mod registry_walk {
         }
     }
 }
+
+const SMOKE: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/smoke.toml"));
+const NOISE: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/noise.toml"));
+
+/// 1-based (line, col) of the value of the first `key = value` line `line`.
+fn value_pos(text: &str, line: &str) -> (usize, usize) {
+    let (l, c) = pos(text, line);
+    (l, c + line.find("= ").expect("a key = value line") + 2)
+}
+
+/// smoke.toml (30 s at a step of 10 ms, a control period of 100 ms: 3000 steps and 300
+/// control updates per run) with `line` added to `[campaign]`.
+fn smoke_with_campaign_key(line: &str) -> String {
+    SMOKE.replacen("seed = 0\n", &format!("seed = 0\n{line}\n"), 1)
+}
+
+/// A time beyond 2^53 steps is refused at the key that makes it, not saturated.
+#[test]
+fn step_counts_beyond_two_to_the_53_are_refused_at_their_key() {
+    let t = SMOKE.replace("step_s = 0.01", "step_s = 1e-300");
+    assert_at(&err(&t), &t, "1e-300", "1e299 integration steps");
+    let t = SMOKE.replace("duration_s = 30.0", "duration_s = 1e300");
+    assert_at(&err(&t), &t, "1e300", "1e302 integration steps");
+    // A step longer than the control period names the step, not the period.
+    let t = SMOKE.replace("step_s = 0.01", "step_s = 1e300");
+    assert_at(
+        &err(&t),
+        &t,
+        "1e300",
+        "longer than the control period of 0.1 s",
+    );
+    for (path, value, says) in [
+        ("sim.step_s", "1e-300", "1e299 integration steps"),
+        ("sim.duration_s", "1e300", "1e302 integration steps"),
+        ("sim.step_s", "1e300", "longer than the control period"),
+    ] {
+        let e = set_on(SMOKE, &[(path, value)]).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with(&format!("--set {path}={value}: {path}: ")),
+            "{e}"
+        );
+        assert!(e.message.contains(says), "{e}");
+    }
+}
+
+/// Each `[campaign]` cap refuses a run above it at the key that causes it, and a run at
+/// the cap passes.
+#[test]
+fn caps_on_one_run_are_refused_at_the_key_that_causes_them() {
+    let at_duration = |t: &str, says: &str| {
+        let e = err(t);
+        assert_eq!((e.line, e.col), value_pos(t, "duration_s = 30.0"), "{e}");
+        assert!(e.message.contains(says), "{e}");
+    };
+    let t = smoke_with_campaign_key("max_steps_per_run = 2999");
+    at_duration(&t, "gives 3000 per run, above the cap of 2999");
+    let t = smoke_with_campaign_key("max_steps_per_run = 3000");
+    Campaign::from_toml(&t, "c.toml").expect("3000 steps are at the cap");
+    let t = smoke_with_campaign_key("max_control_updates_per_run = 299");
+    at_duration(&t, "gives 300 per run, above the cap of 299");
+    // 3000 / 10 + 2 = 302 rows (room for step 0, every 10th step, and the last).
+    let t = format!(
+        "{}\n[output]\ntrajectories = true\ntrajectory_every = 10\n",
+        smoke_with_campaign_key("max_trajectory_rows_per_run = 301")
+    );
+    let e = err(&t);
+    assert_eq!(
+        (e.line, e.col),
+        value_pos(&t, "trajectory_every = 10"),
+        "{e}"
+    );
+    assert!(
+        e.message
+            .contains("gives 302 per run, above the cap of 301"),
+        "{e}"
+    );
+    // An override of the cap, and an override that crosses it, are named as given.
+    let e = set_on(SMOKE, &[("campaign.max_steps_per_run", "100")]).unwrap_err();
+    assert!(e.to_string().contains("above the cap of 100"), "{e}");
+    // 1e9 s is 10^10 control periods of 0.1 s.
+    let e = set_on(SMOKE, &[("sim.duration_s", "1e9")]).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("--set sim.duration_s=1e9: sim.duration_s: ")
+            && e.message.contains("[campaign] max_control_updates_per_run"),
+        "{e}"
+    );
+}
+
+/// An axis value above a cap is refused at that value.
+#[test]
+fn an_axis_value_above_a_cap_is_refused_at_the_value() {
+    let t = format!(
+        "{}\n[[axis]]\nparam = \"sim.duration_s\"\nvalues = [30.0, 40.25]\n",
+        smoke_with_campaign_key("max_steps_per_run = 3000")
+    );
+    assert_at(
+        &err(&t),
+        &t,
+        "40.25",
+        "gives 4025 per run, above the cap of 3000",
+    );
+}
+
+/// noise.toml shortened to 20 s has a noise record of 200 samples (20 s / 0.1 s), shorter
+/// than its welch_segment of 256: refused at load rather than 80 ok rows of NaN ratios.
+#[test]
+fn a_welch_segment_longer_than_the_noise_record_is_refused() {
+    let t = NOISE.replace("duration_s = 100.0", "duration_s = 20.0");
+    assert_at(
+        &err(&t),
+        &t,
+        "256",
+        "welch_segment = 256 is longer than the noise record of 200 samples",
+    );
+    let e = set_on(NOISE, &[("sim.duration_s", "20")]).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("--set sim.duration_s=20: sim.duration_s: "),
+        "{e}"
+    );
+    // 25.6 s is exactly one segment.
+    set_on(NOISE, &[("sim.duration_s", "25.6")]).expect("one whole segment");
+}
+
+/// The smallest subnormal passes "finite and > 0" but is no usable scale factor.
+#[test]
+fn a_subnormal_scale_factor_is_refused_at_its_key() {
+    let t = PAPER.replacen("lambda_x1 = 0.25", "lambda_x1 = 5e-324", 1);
+    assert_at(&err(&t), &t, "5e-324", "lambda_x1 = 5e-324 is not usable");
+    let t = PAPER.replacen("lambda_x1 = 0.25", "lambda_x1 = 1e13", 1);
+    assert_at(&err(&t), &t, "1e13", "a normal number in [1e-12, 1e12]");
+}
+
+/// A combination of axis values each within the caps at the base can exceed one: the run
+/// is then set up as invalid, before anything is allocated for it.
+#[test]
+fn a_combination_above_a_cap_is_an_invalid_run() {
+    let t = format!(
+        "{}\n[[grid]]\n[[grid.axis]]\nparam = \"sim.duration_s\"\nvalues = [30.0, 60.0]\n\
+         [[grid.axis]]\nparam = \"sim.step_s\"\nvalues = [0.01, 0.005]\n",
+        smoke_with_campaign_key("max_steps_per_run = 6000")
+            .split("[[axis]]")
+            .next()
+            .unwrap()
+    );
+    let c = Campaign::from_toml(&t, "c.toml").expect("each value alone is within the cap");
+    // Runs: (30, 0.01), (30, 0.005), (60, 0.01), (60, 0.005) = 3000, 6000, 6000, 12000 steps.
+    for (id, ok) in [(0, true), (1, true), (2, true), (3, false)] {
+        let r = c.setup(&c.run(id));
+        assert_eq!(r.is_ok(), ok, "run {id}: {r:?}");
+    }
+    let e = c.setup(&c.run(3)).unwrap_err();
+    assert!(e.message.contains("gives 12000 per run"), "{e}");
+}

@@ -173,3 +173,151 @@ fn a_missing_campaign_file_exits_2() {
 fn predicates_contains(s: &str) -> impl predicates::Predicate<str> {
     predicates::str::contains(s.to_string())
 }
+
+/// smoke.toml without its axes (one run, 30 s of prototype time) and `axes` appended.
+fn one_run_campaign(dir: &Path, axes: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string("campaigns/smoke.toml").unwrap();
+    let base = text.split("[[axis]]").next().unwrap();
+    let path = dir.join("long.toml");
+    std::fs::write(&path, format!("{base}\n{axes}\n")).unwrap();
+    path
+}
+
+/// The repros: each is refused at once (exit 2) at the override that causes it.
+#[test]
+fn unbounded_runs_are_refused_at_load_with_exit_2() {
+    for (set, says) in [
+        ("sim.step_s=1e-300", "--set sim.step_s=1e-300: sim.step_s: "),
+        (
+            "sim.duration_s=1e300",
+            "--set sim.duration_s=1e300: sim.duration_s: ",
+        ),
+        (
+            "sim.step_s=1e300",
+            "--set sim.step_s=1e300: sim.step_s: integration step = 1e300 s",
+        ),
+        (
+            "scaling.lambda_x1=5e-324",
+            "scaling.lambda_x1: scale factor lambda_x1 = 5e-324",
+        ),
+    ] {
+        let out = tempfile::tempdir().unwrap();
+        dfsim()
+            .args(["run", "campaigns/smoke.toml", "--set", set, "--out"])
+            .arg(out.path().join("o"))
+            .timeout(std::time::Duration::from_secs(20))
+            .assert()
+            .code(2)
+            .stderr(predicates_contains(says));
+    }
+    dfsim()
+        .args(["plan", "campaigns/noise.toml", "--set", "sim.duration_s=20"])
+        .assert()
+        .code(2)
+        .stderr(predicates_contains(
+            "welch_segment = 256 is longer than the noise record of 200 samples",
+        ));
+}
+
+/// A file that is not UTF-8 is refused at the line and column of its first bad byte.
+#[test]
+fn invalid_utf8_is_refused_at_its_position() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, b"[campaign]\nname = \"sm\xffoke\"\n").unwrap();
+    dfsim()
+        .arg("plan")
+        .arg(&path)
+        .assert()
+        .code(2)
+        .stderr(predicates_contains(&format!(
+            "{}:2:11: byte 0xff is not valid UTF-8",
+            path.display()
+        )));
+}
+
+/// A single run of 10^9 steps (10^7 s at 10 ms, the default cap), which would take
+/// minutes, gives a timeout row within seconds under `--run-time-limit 1`.
+#[test]
+fn the_run_time_limit_stops_a_long_single_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = one_run_campaign(
+        dir.path(),
+        "[[axis]]\nparam = \"sim.duration_s\"\nvalues = [1e7]",
+    );
+    let out = dir.path().join("o");
+    let started = std::time::Instant::now();
+    dfsim()
+        .arg("run")
+        .arg(&campaign)
+        .args(["--quiet", "--run-time-limit", "1", "--out"])
+        .arg(&out)
+        .timeout(std::time::Duration::from_secs(60))
+        .assert()
+        .code(1);
+    let waited = started.elapsed().as_secs_f64();
+    assert!(waited < 10.0, "took {waited} s for a limit of 1 s");
+    let b = crate::common::read_sorted(&out.join("metrics"));
+    assert_eq!(crate::common::statuses_of(&b), ["timeout"]);
+}
+
+/// SIGTERM during a long run ends the process within seconds with the finished runs kept
+/// and the cut run not written; `--resume` then gives every run exactly once.
+#[test]
+fn sigterm_during_a_long_run_keeps_the_finished_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    // Runs 0 and 1 take milliseconds; run 2 is 10^9 steps.
+    let axes = "[[axis]]\nparam = \"sim.duration_s\"\nvalues = [10.0, 20.0, 1e7]";
+    let campaign = one_run_campaign(dir.path(), axes);
+    let out = dir.path().join("o");
+    let mut child = std::process::Command::new(crate::common::bin())
+        .arg("run")
+        .arg(&campaign)
+        .args(["--quiet", "--threads", "1", "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let sent = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if sent.elapsed().as_secs() > 10 {
+            child.kill().unwrap();
+            panic!("still running 10 s after SIGTERM");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    assert_eq!(
+        status.code(),
+        Some(130),
+        "the exit status of an interrupted run"
+    );
+    let b = crate::common::read_sorted(&out.join("metrics"));
+    assert_eq!(
+        crate::common::run_ids_of(&b),
+        [0, 1],
+        "finished runs kept, run 2 not written"
+    );
+    dfsim()
+        .arg("run")
+        .arg(&campaign)
+        .args(["--quiet", "--resume", "--run-time-limit", "1", "--out"])
+        .arg(&out)
+        .timeout(std::time::Duration::from_secs(60))
+        .assert()
+        .code(1);
+    let b = crate::common::read_sorted(&out.join("metrics"));
+    assert_eq!(
+        crate::common::run_ids_of(&b),
+        [0, 1, 2],
+        "every run exactly once"
+    );
+    assert_eq!(crate::common::statuses_of(&b), ["ok", "ok", "timeout"]);
+}
