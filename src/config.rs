@@ -81,6 +81,16 @@ pub fn utf8<'a>(bytes: &'a [u8], file: &str) -> Result<&'a str, ConfigError> {
     })
 }
 
+/// `v` for a message: as written in a file (`0.1`, `-1`), or in exponent form when that
+/// would be a long run of zeros (`5e-324`, `1e300`).
+pub fn short_num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-6..1e16).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -93,15 +103,5 @@ mod tests {
         assert_eq!((e.line, e.col), (2, 11), "{e}");
         assert!(e.message.contains("0xff"), "{e}");
         assert_eq!(utf8(b"a = 1\n", "c.toml"), Ok("a = 1\n"));
-    }
-}
-
-/// `v` for a message: as written in a file (`0.1`, `-1`), or in exponent form when that
-/// would be a long run of zeros (`5e-324`, `1e300`).
-pub fn short_num(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-6..1e16).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
     }
 }
