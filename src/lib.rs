@@ -22,8 +22,8 @@
 //!    turns a run into a [`sim::PairSetup`] ([`engine::CampaignSetup`]), runs a campaign in
 //!    parallel into one [`record::Sink`], and applies an output folder's resume policy.
 //! 6. [`dataset`] and [`output`]: one row per [`record::RunRecord`] into Parquet parts,
-//!    staged and renamed; [`resume`], [`shard`] and [`merge`] make long and distributed
-//!    campaigns safe; [`golden`] compares slices with recorded data, and [`plot`] draws them.
+//!    staged and renamed; [`resume`], [`shard`], [`lock`] and [`merge`] make long and
+//!    distributed campaigns safe; [`golden`] compares slices with recorded data, and [`plot`] draws them.
 //!
 //! [`config`] holds the `file:line:col` error every configuration reader shares.
 //!
@@ -40,6 +40,7 @@ pub mod dimensions;
 pub mod discretize;
 pub mod engine;
 pub mod golden;
+pub mod lock;
 pub mod merge;
 pub mod metrics;
 pub mod noise;

@@ -6,7 +6,13 @@
 //! arrays), which suits metrics; a large trajectories dataset is better read as a folder.
 //! Like every writer here it builds its output in a staging folder and renames it into
 //! place, and it never changes the folder it reads.
+//!
+//! It holds the folder's lock exclusively while it runs ([`FolderLock`]): a merge refuses
+//! a folder whose writers are still running, and a writer that starts meanwhile waits for
+//! the merge, so the merged files are one consistent state of the folder, never a part
+//! being rewritten by `--retry-failed` or deleted by `--force`.
 
+use crate::lock::{FolderLock, LockError};
 use crate::output::{
     ColumnKind, ColumnSpec, OutputError, PartOptions, PartWriter, TableLayout, list_parts,
     read_part,
@@ -21,6 +27,9 @@ pub enum MergeError {
     /// Reading or writing a part failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// Writers are running in the folder.
+    #[error(transparent)]
+    Lock(#[from] LockError),
     /// The folder has no metrics parts.
     #[error("{0} holds no metrics parts; run a campaign into it first")]
     Empty(PathBuf),
@@ -91,6 +100,12 @@ pub fn merge(dir: &Path, out: &Path) -> Result<MergeSummary, MergeError> {
         return Err(MergeError::OutputExists(out.to_path_buf()));
     }
     let metrics_dir = dir.join("metrics");
+    // No folder, nothing to lock: `load` reports it empty.
+    let _lock = if dir.is_dir() {
+        lock_to_read(dir)?
+    } else {
+        None
+    };
     let (metrics, kv, hash) = load(&metrics_dir, None)?;
     let Some(metrics) = metrics else {
         return Err(MergeError::Empty(metrics_dir));
@@ -130,6 +145,23 @@ pub fn merge(dir: &Path, out: &Path) -> Result<MergeSummary, MergeError> {
         metrics_rows,
         files,
     })
+}
+
+/// The folder's lock, exclusively; `None` when the folder is read-only to this user, where
+/// no writer of this user can run either.
+fn lock_to_read(dir: &Path) -> Result<Option<FolderLock>, MergeError> {
+    match FolderLock::try_exclusive(dir, "merge") {
+        Ok(lock) => Ok(Some(lock)),
+        Err(LockError::Io { source, .. })
+            if matches!(
+                source.kind(),
+                std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem
+            ) =>
+        {
+            Ok(None)
+        }
+        Err(e) => Err(e.into()),
+    }
 }
 
 type Loaded = (Option<RecordBatch>, Vec<(String, String)>, String);

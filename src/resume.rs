@@ -8,12 +8,17 @@
 //! - a part pair is committed trajectories first and metrics last, so the metrics
 //!   dataset is the authority on which runs are done.
 //!
+//! Whatever rewrites the folder holds a [lock](crate::lock) that proves it may: cleaning
+//! up after a crash of a shard, or dropping its failed rows, needs the shard's
+//! [`WriterLock`]; clearing the folder needs the exclusive [`FolderLock`].
+//!
 //! It must not run simulations or choose which runs a shard owns beyond asking
 //! [`Shard::owns`].
 
+use crate::lock::{FolderLock, LockError, WriterLock};
 use crate::output::{
     OutputError, PartFile, PartOptions, PartWriter, TableLayout, list_parts, read_part,
-    read_run_status,
+    read_run_status, staged_prefix,
 };
 use crate::shard::Shard;
 use serde::{Deserialize, Serialize};
@@ -77,6 +82,9 @@ pub enum ResumeError {
     /// Reading or writing a part failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// Another process holds a lock this one needs.
+    #[error(transparent)]
+    Lock(#[from] LockError),
     /// Reading or writing the manifest failed.
     #[error("cannot {action} {path}: {source}")]
     Io {
@@ -167,16 +175,28 @@ pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>, ResumeError> {
         })
 }
 
-/// Writes `DIR/manifest.json` atomically (staged under `DIR/.staging`, then renamed), so
-/// concurrent shards and crashes never leave half a manifest.
+/// Writes `DIR/manifest.json` atomically (staged under `DIR/.staging` under a name no
+/// other process shares, then renamed), so concurrent shards and crashes never leave half
+/// a manifest.
 pub fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<(), ResumeError> {
+    use std::io::Write;
     let staging = dir.join(".staging");
     std::fs::create_dir_all(&staging).map_err(io("create", &staging))?;
-    let staged = staging.join(format!("manifest-{}.json", std::process::id()));
+    let mut staged = tempfile::Builder::new()
+        .prefix("manifest-")
+        .suffix(".json")
+        .tempfile_in(&staging)
+        .map_err(io("create a staged manifest in", &staging))?;
     let text = serde_json::to_string_pretty(manifest).expect("a manifest serialises") + "\n";
-    std::fs::write(&staged, text).map_err(io("write", &staged))?;
+    let at = staged.path().to_path_buf();
+    staged
+        .write_all(text.as_bytes())
+        .map_err(io("write", &at))?;
     let path = dir.join(MANIFEST);
-    std::fs::rename(&staged, &path).map_err(io("rename into place", &path))
+    staged
+        .persist(&path)
+        .map(drop)
+        .map_err(|e| io("rename into place", &path)(e.error))
 }
 
 /// Checks that `dir` holds nothing, or results of the campaign with hash `hash`.
@@ -221,9 +241,11 @@ pub fn check_campaign(dir: &Path, hash: &str) -> Result<Option<Manifest>, Resume
     Ok(manifest)
 }
 
-/// Deletes what a previous campaign left in `dir`: the datasets, the staging folder and
-/// the manifest. Other files (a report, a merged copy) are left alone. This is `--force`.
-pub fn clear(dir: &Path) -> Result<(), ResumeError> {
+/// Deletes what a previous campaign left in the locked folder: the datasets, the staging
+/// folder and the manifest. Other files (a report, a merged copy, the lock files) are left
+/// alone. This is `--force`; the exclusive lock means no writer is running there.
+pub fn clear(lock: &FolderLock) -> Result<(), ResumeError> {
+    let dir = lock.dir();
     for sub in ["metrics", "trajectories", ".staging"] {
         let p = dir.join(sub);
         match std::fs::remove_dir_all(&p) {
@@ -340,14 +362,19 @@ pub fn scan(dir: &Path, runs: u64) -> Result<Scan, ResumeError> {
     })
 }
 
-/// Cleans up after a crash of shard `shard`'s writer and returns the next free part
-/// sequence number of that shard.
+/// Cleans up after a crash of the locked shard's writer and returns the next free part
+/// sequence number of that shard, and the orphan parts removed.
 ///
 /// A trajectories part of this shard whose metrics twin is absent was committed just
-/// before a crash; its runs are not done, so it is removed and they run again. Staged
-/// files of this shard are removed too. Other shards' files are left alone: they may
-/// belong to a writer that is running right now.
-pub fn recover(dir: &Path, shard: u32) -> Result<(u32, Vec<PathBuf>), ResumeError> {
+/// before a crash; its runs are not done, so it is removed and they run again.
+///
+/// Staged files of this shard are removed too, and only they. This is safe because the
+/// caller holds the shard's lock, so no other live process writes this shard, and every
+/// staged name begins with its writer's shard ([`staged_prefix`]): a staged file with
+/// this shard's prefix was left by a writer that is gone. Other shards' files are left
+/// alone: they may belong to a writer that is running right now.
+pub fn recover(lock: &WriterLock) -> Result<(u32, Vec<PathBuf>), ResumeError> {
+    let (dir, shard) = (lock.dir(), lock.shard());
     let metrics = list_parts(&dir.join("metrics"))?;
     let trajectories = list_parts(&dir.join("trajectories"))?;
     let names: HashSet<_> = metrics.iter().map(|p| p.path.file_name()).collect();
@@ -358,7 +385,7 @@ pub fn recover(dir: &Path, shard: u32) -> Result<(u32, Vec<PathBuf>), ResumeErro
             removed.push(t.path.clone());
         }
     }
-    let prefix = format!("part-{shard:05}-");
+    let prefix = staged_prefix(shard);
     for sub in ["metrics", "trajectories"] {
         let staging = dir.join(".staging").join(sub);
         if let Ok(entries) = std::fs::read_dir(&staging) {
@@ -386,12 +413,21 @@ pub fn recover(dir: &Path, shard: u32) -> Result<(u32, Vec<PathBuf>), ResumeErro
 /// deleted when nothing is left), trajectories before metrics. A crash midway leaves every
 /// part whole: the runs already dropped count as missing, the others as still failed, and
 /// the next `--retry-failed` finishes the job. Returns the run_ids dropped.
+///
+/// `lock` is the lock of `shard`'s writer: it keeps a second writer of the shard from
+/// rewriting the same parts, and a merge or a clear from reading them meanwhile.
 pub fn drop_failed(
-    dir: &Path,
+    lock: &WriterLock,
     shard: Shard,
     metrics_layout: &TableLayout,
     trajectories_layout: &TableLayout,
 ) -> Result<Vec<u64>, ResumeError> {
+    assert_eq!(
+        lock.shard(),
+        shard.index,
+        "drop_failed needs the shard's own lock"
+    );
+    let dir = lock.dir();
     let mut dropped = Vec::new();
     for part in list_parts(&dir.join("metrics"))? {
         let drop: HashSet<u64> = read_run_status(&part.path)?
@@ -410,9 +446,9 @@ pub fn drop_failed(
             .into_owned();
         let twin = dir.join("trajectories").join(&name);
         if twin.exists() {
-            rewrite_without(&twin, &name, trajectories_layout, &drop)?;
+            rewrite_without(&twin, &name, shard.index, trajectories_layout, &drop)?;
         }
-        rewrite_without(&part.path, &name, metrics_layout, &drop)?;
+        rewrite_without(&part.path, &name, shard.index, metrics_layout, &drop)?;
         dropped.extend(drop);
     }
     dropped.sort_unstable();
@@ -424,6 +460,7 @@ pub fn drop_failed(
 fn rewrite_without(
     path: &Path,
     name: &str,
+    shard: u32,
     layout: &TableLayout,
     drop: &HashSet<u64>,
 ) -> Result<(), ResumeError> {
@@ -459,7 +496,7 @@ fn rewrite_without(
     if kept_rows == 0 {
         return std::fs::remove_file(path).map_err(io("remove", path));
     }
-    let mut w = PartWriter::rewrite(dataset, name, layout, &options)?;
+    let mut w = PartWriter::rewrite(dataset, name, shard, layout, &options)?;
     for b in &kept {
         w.write_record_batch(b)?;
     }

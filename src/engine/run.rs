@@ -11,7 +11,8 @@ use super::{EngineError, pool, provenance};
 use crate::campaign::Campaign;
 use crate::campaign::sample::{SampleSize, sample};
 use crate::dataset::{ParquetSink, PartPolicy, metrics_layout, trajectories_layout};
-use crate::resume::{self, Manifest, RunState, Scan};
+use crate::lock::{ShardLock, WriterLock};
+use crate::resume::{self, Manifest, ResumeError, RunState, Scan};
 use crate::scenario::Recording;
 use crate::shard::Shard;
 use std::path::PathBuf;
@@ -73,6 +74,8 @@ pub struct Job {
     pub orphans: Vec<PathBuf>,
     /// With [`Resume::RetryFailed`], how many failed runs run again.
     pub retried: Option<usize>,
+    /// Held until the job is dropped: no other writer of the shard runs meanwhile.
+    _lock: WriterLock,
 }
 
 /// What a job did, and where its shard stands afterwards.
@@ -92,12 +95,18 @@ impl Job {
     /// Applies the folder's resume policy to `request` and makes the job ready to run.
     pub fn prepare(mut campaign: Campaign, request: &RunRequest) -> Result<Self, EngineError> {
         let (out, shard) = (request.out.as_path(), request.shard);
+        // The shard's lock comes before anything in the folder is read or written.
+        let lock = ShardLock::try_acquire(out, shard.index).map_err(ResumeError::from)?;
         if request.force {
-            resume::clear(out).map_err(|source| EngineError::Clear {
-                dir: out.to_path_buf(),
-                source: Box::new(source),
-            })?;
+            lock.try_folder_exclusive("--force")
+                .map_err(ResumeError::from)
+                .and_then(|folder| resume::clear(&folder))
+                .map_err(|source| EngineError::Clear {
+                    dir: out.to_path_buf(),
+                    source: Box::new(source),
+                })?;
         }
+        let lock = lock.join().map_err(ResumeError::from)?;
         let manifest = resume::check_campaign(out, &campaign.source_hash)?;
         let own_parts = crate::output::list_parts(&out.join("metrics"))?
             .iter()
@@ -112,11 +121,11 @@ impl Job {
         if trajectories && campaign.recording.is_none() {
             campaign.set_recording(Some(Recording { every: 1 }));
         }
-        let (next_seq, orphans) = resume::recover(out, shard.index)?;
+        let (next_seq, orphans) = resume::recover(&lock)?;
         let retried = match request.resume {
             Resume::RetryFailed => Some(
                 resume::drop_failed(
-                    out,
+                    &lock,
                     shard,
                     &metrics_layout(&campaign),
                     &trajectories_layout(),
@@ -170,6 +179,7 @@ impl Job {
             sink,
             orphans,
             retried,
+            _lock: lock,
         })
     }
 

@@ -148,6 +148,19 @@ pub enum OutputError {
         source: ParquetError,
     },
 
+    /// A part's bytes do not match its checksum: a page checksum, or the one dfsim keeps
+    /// in the footer.
+    #[error(
+        "{path} is corrupt: {reason}; delete it and run the campaign again with --resume to \
+         recompute its runs"
+    )]
+    Corrupt {
+        /// The part.
+        path: PathBuf,
+        /// Which checksum failed.
+        reason: String,
+    },
+
     /// A part lacks a column that was asked for.
     #[error("{path} has no column '{column}'")]
     ColumnNotFound {
@@ -239,6 +252,14 @@ impl OutputError {
     }
 
     pub(crate) fn parquet(path: impl Into<PathBuf>, source: ParquetError) -> Self {
+        // The reader's only word for a page whose CRC (written by another tool) fails; it
+        // may arrive wrapped in an Arrow error.
+        if source.to_string().contains("Page CRC checksum mismatch") {
+            return OutputError::Corrupt {
+                path: path.into(),
+                reason: "a page's CRC32 does not match its page header".into(),
+            };
+        }
         OutputError::Parquet {
             path: path.into(),
             source,

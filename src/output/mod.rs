@@ -9,9 +9,10 @@
 //!
 //! A dataset is a folder, such as `DIR/metrics/`, that holds nothing but
 //! `part-NNNNN.parquet` or `part-NNNNN-MMMMM.parquet` files (shard, then sequence). A [`PartWriter`] builds its part under
-//! `DIR/.staging/metrics/`, beside the dataset, then `fsync`s and renames it into place,
-//! so a reader never sees a half-written or stray file, and a writer dropped before
-//! [`PartWriter::finish`] leaves the dataset folder untouched.
+//! `DIR/.staging/metrics/`, beside the dataset, under a name unique to that writer, then
+//! `fsync`s and renames it into place, so a reader never sees a half-written or stray file,
+//! and a writer dropped before [`PartWriter::finish`] leaves the dataset folder untouched.
+//! Each part's footer carries the CRC32 of its pages, which every reader here verifies.
 //!
 //! What it must not do: run simulations, compute metrics, choose part indices, or know
 //! what the columns mean. Column meaning comes from the caller's layout, and the part
@@ -30,7 +31,8 @@ pub use doc::{layout_json, layout_markdown};
 pub use error::{Difference, Mismatch, OutputError};
 pub use layout::{ColumnKind, ColumnSpec, TableLayout};
 pub use part::{
-    PartOptions, PartSummary, PartWriter, part_file_name, part_file_name_seq, staging_dir,
+    DATA_BYTES_KEY, DATA_CRC32_KEY, PartOptions, PartSummary, PartWriter, part_file_name,
+    part_file_name_seq, staged_prefix, staging_dir,
 };
 pub use read::{
     PartContents, PartFile, check_file_against_layout, list_parts, parse_part_name, read_part,

@@ -1,6 +1,8 @@
-//! Writing one Parquet part: staged beside the dataset, synced, then renamed into place.
+//! Writing one Parquet part: staged beside the dataset under a name no other writer
+//! shares, checksummed, synced, then renamed into place.
 
 use std::fs::{self, File};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
 use parquet::arrow::ArrowWriter;
@@ -8,6 +10,7 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use parquet::schema::types::ColumnPath;
+use tempfile::NamedTempFile;
 
 use super::batch::{Cell, RowBatch};
 use super::error::OutputError;
@@ -15,6 +18,15 @@ use super::layout::{ColumnKind, TableLayout};
 
 /// Name of the hidden folder, beside the dataset folders, where parts are built.
 const STAGING: &str = ".staging";
+
+/// Footer key of the CRC32 (IEEE, 8 lowercase hex digits) of the part's first
+/// [`DATA_BYTES_KEY`] bytes: the magic and every page of every row group. parquet-rs does
+/// not write page checksums, so dfsim writes this one; readers verify it on open.
+pub const DATA_CRC32_KEY: &str = "dfsim.data_crc32";
+
+/// Footer key of how many leading bytes [`DATA_CRC32_KEY`] covers (decimal): everything
+/// written before the page indexes and the footer.
+pub const DATA_BYTES_KEY: &str = "dfsim.data_bytes";
 
 /// Most rows buffered as Arrow arrays before they are handed to the Parquet encoder.
 const BATCH_ROWS: usize = 4096;
@@ -65,6 +77,14 @@ impl PartOptions {
                 return Err(OutputError::InvalidOption {
                     option: "key_value",
                     reason: format!("key '{key}' is reserved by Arrow; choose another key"),
+                });
+            }
+            if key == DATA_CRC32_KEY || key == DATA_BYTES_KEY {
+                return Err(OutputError::InvalidOption {
+                    option: "key_value",
+                    reason: format!(
+                        "key '{key}' is the part's checksum, which the writer adds; drop it"
+                    ),
                 });
             }
             if self.key_value[..i].iter().any(|(k, _)| k == key) {
@@ -142,9 +162,11 @@ pub fn staging_dir(dataset_dir: &Path) -> Result<PathBuf, OutputError> {
 /// in the footer.
 ///
 /// The part is built in the [staging folder](staging_dir) and appears in the dataset
-/// folder only when [`finish`](Self::finish) has written, synced and renamed it. Dropping
-/// the writer before then removes the staged file and leaves the dataset folder as it
-/// was, so an interrupted campaign never leaves a partial part for readers to trip on.
+/// folder only when [`finish`](Self::finish) has written, synced and renamed it. The
+/// staged file's name is unique to this writer, so `finish` publishes exactly the bytes
+/// this writer wrote. Dropping the writer before then removes the staged file and leaves
+/// the dataset folder as it was, so an interrupted campaign never leaves a partial part
+/// for readers to trip on.
 ///
 /// ```no_run
 /// use dfsim::output::{Cell, ColumnKind, ColumnSpec, PartOptions, PartWriter, TableLayout};
@@ -164,16 +186,49 @@ pub fn staging_dir(dataset_dir: &Path) -> Result<PathBuf, OutputError> {
 /// ```
 pub struct PartWriter {
     layout: TableLayout,
-    writer: Option<ArrowWriter<File>>,
+    writer: Option<ArrowWriter<Staged>>,
     batch: RowBatch,
     batch_rows: usize,
     staged: PathBuf,
     dataset_dir: PathBuf,
     final_path: PathBuf,
     rows: u64,
-    finished: bool,
     /// Replace an existing part of the same name on finish (see [`PartWriter::rewrite`]).
     replace: bool,
+}
+
+/// The staged file, wrapped so that every byte the encoder writes is counted and
+/// checksummed on its way to disk.
+type Staged = Checksummed<NamedTempFile>;
+
+/// Passes bytes through and keeps the CRC32 and the count of all of them, so the footer
+/// can carry the checksum of the pages without reading the file back.
+struct Checksummed<W> {
+    inner: W,
+    crc: crc32fast::Hasher,
+    bytes: u64,
+}
+
+impl<W: Write> Write for Checksummed<W> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.crc.update(&buf[..n]);
+        self.bytes += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// Prefix of every file the writer of shard `shard` stages: `part-NNNNN-`. The staged
+/// name continues with the part's (or, for a rewrite, `rewrite-` and the part's) name and
+/// a random suffix, so two writers never share a staged file, and a process that holds
+/// the shard's lock knows every staged file with this prefix belongs to a writer that is
+/// gone.
+pub fn staged_prefix(shard: u32) -> String {
+    format!("part-{shard:05}-")
 }
 
 impl PartWriter {
@@ -192,29 +247,66 @@ impl PartWriter {
     }
 
     /// Starts the part called `file_name` (see [`part_file_name_seq`]) of the dataset in
-    /// `dataset_dir`; otherwise as [`create`](Self::create).
+    /// `dataset_dir`; otherwise as [`create`](Self::create). The staged file is named
+    /// after it (see [`staged_prefix`]).
     pub fn create_named(
         dataset_dir: &Path,
         file_name: &str,
         layout: &TableLayout,
         options: &PartOptions,
     ) -> Result<Self, OutputError> {
+        let final_path = dataset_dir.join(file_name);
+        if final_path.exists() {
+            return Err(OutputError::PartExists { path: final_path });
+        }
+        Self::start(dataset_dir, file_name, file_name, layout, options, false)
+    }
+
+    /// Starts a new version of the existing part `file_name`, which
+    /// [`finish`](Self::finish) renames over the old one in a single atomic step, so a
+    /// reader or a crash sees either the old part or the new one, never both or neither.
+    /// Retrying failed runs uses it to drop their rows; `shard` is the rewriting writer's
+    /// shard, whose [prefix](staged_prefix) the staged file carries.
+    pub fn rewrite(
+        dataset_dir: &Path,
+        file_name: &str,
+        shard: u32,
+        layout: &TableLayout,
+        options: &PartOptions,
+    ) -> Result<Self, OutputError> {
+        let staged = format!("{}rewrite-{file_name}", staged_prefix(shard));
+        Self::start(dataset_dir, file_name, &staged, layout, options, true)
+    }
+
+    fn start(
+        dataset_dir: &Path,
+        file_name: &str,
+        staged_name: &str,
+        layout: &TableLayout,
+        options: &PartOptions,
+        replace: bool,
+    ) -> Result<Self, OutputError> {
         assert!(
             super::read::parse_part_name(file_name).is_some(),
             "part names are part-NNNNN.parquet or part-NNNNN-MMMMM.parquet, not {file_name}"
         );
         let props = options.properties(layout)?;
-        let final_path = dataset_dir.join(file_name);
-        if final_path.exists() {
-            return Err(OutputError::PartExists { path: final_path });
-        }
         let staging = staging_dir(dataset_dir)?;
         fs::create_dir_all(&staging)
             .map_err(|e| OutputError::io("create the staging folder", &staging, e))?;
-        let staged = staging.join(file_name);
-        // A staged file left by a crashed writer is ours to replace.
-        let file = File::create(&staged).map_err(|e| OutputError::io("create", &staged, e))?;
-        let writer = ArrowWriter::try_new(file, layout.schema().clone(), Some(props))
+        // Created with O_EXCL under a random suffix: no other writer opens this file.
+        let file = tempfile::Builder::new()
+            .prefix(&format!("{staged_name}."))
+            .suffix(".tmp")
+            .tempfile_in(&staging)
+            .map_err(|e| OutputError::io("create a staged part in", &staging, e))?;
+        let staged = file.path().to_path_buf();
+        let sink = Checksummed {
+            inner: file,
+            crc: crc32fast::Hasher::new(),
+            bytes: 0,
+        };
+        let writer = ArrowWriter::try_new(sink, layout.schema().clone(), Some(props))
             .map_err(|e| OutputError::parquet(&staged, e))?;
         let batch_rows = options.max_row_group_rows.min(BATCH_ROWS);
         Ok(PartWriter {
@@ -224,30 +316,10 @@ impl PartWriter {
             batch_rows,
             staged,
             dataset_dir: dataset_dir.to_path_buf(),
-            final_path,
+            final_path: dataset_dir.join(file_name),
             rows: 0,
-            finished: false,
-            replace: false,
+            replace,
         })
-    }
-
-    /// Starts a new version of the existing part `file_name`, which
-    /// [`finish`](Self::finish) renames over the old one in a single atomic step, so a
-    /// reader or a crash sees either the old part or the new one, never both or neither.
-    /// Retrying failed runs uses it to drop their rows.
-    pub fn rewrite(
-        dataset_dir: &Path,
-        file_name: &str,
-        layout: &TableLayout,
-        options: &PartOptions,
-    ) -> Result<Self, OutputError> {
-        let staging = staging_dir(dataset_dir)?;
-        // Build under a name the dataset cannot hold, so the existence check passes.
-        let mut w = Self::create_named(&staging.join("rewrite"), file_name, layout, options)?;
-        w.dataset_dir = dataset_dir.to_path_buf();
-        w.final_path = dataset_dir.join(file_name);
-        w.replace = true;
-        Ok(w)
     }
 
     /// The layout this part is written with.
@@ -258,6 +330,11 @@ impl PartWriter {
     /// Where the part will be once finished.
     pub fn path(&self) -> &Path {
         &self.final_path
+    }
+
+    /// Where the part is staged until then.
+    pub fn staged_path(&self) -> &Path {
+        &self.staged
     }
 
     /// Rows accepted so far.
@@ -320,47 +397,53 @@ impl PartWriter {
         Ok(())
     }
 
-    /// Writes the footer, syncs the file, renames it into the dataset folder and syncs
-    /// that folder, so that after a crash the part is either whole or absent.
+    /// Writes the checksum and the footer, syncs the file, renames exactly this file into
+    /// the dataset folder and syncs that folder, so that after a crash the part is either
+    /// whole or absent.
     pub fn finish(mut self) -> Result<PartSummary, OutputError> {
         self.flush_batch()?;
         let mut writer = self
             .writer
             .take()
             .expect("the Arrow writer lives until finish consumes the part");
+        let staged = self.staged.clone();
+        let parquet_err = |e| OutputError::parquet(&staged, e);
+        // Every row group reaches the file before the checksum is read, so it covers every
+        // page; what follows (page indexes, footer) is not covered.
+        writer.flush().map_err(parquet_err)?;
         writer
-            .flush()
-            .map_err(|e| OutputError::parquet(&self.staged, e))?;
+            .sync()
+            .map_err(|e| OutputError::io("write", &staged, e))?;
         let row_groups = writer.flushed_row_groups().len();
+        let sink = writer.inner();
+        let (crc, covered) = (sink.crc.clone().finalize(), sink.bytes);
+        writer.append_key_value_metadata(KeyValue::new(
+            DATA_CRC32_KEY.to_string(),
+            format!("{crc:08x}"),
+        ));
+        writer.append_key_value_metadata(KeyValue::new(
+            DATA_BYTES_KEY.to_string(),
+            covered.to_string(),
+        ));
         // `into_inner` writes the footer; calling `finish` first would write it twice.
-        let file = writer
-            .into_inner()
-            .map_err(|e| OutputError::parquet(&self.staged, e))?;
-        file.sync_all()
-            .map_err(|e| OutputError::io("sync", &self.staged, e))?;
+        let sink = writer.into_inner().map_err(parquet_err)?;
+        let file = sink.inner;
+        file.as_file()
+            .sync_all()
+            .map_err(|e| OutputError::io("sync", &staged, e))?;
         let bytes = file
+            .as_file()
             .metadata()
-            .map_err(|e| OutputError::io("read the size of", &self.staged, e))?
+            .map_err(|e| OutputError::io("read the size of", &staged, e))?
             .len();
-        drop(file);
-
-        if !self.dataset_dir.is_dir() {
-            fs::create_dir_all(&self.dataset_dir)
-                .map_err(|e| OutputError::io("create the dataset folder", &self.dataset_dir, e))?;
-            if let Some(parent) = self.dataset_dir.parent() {
-                sync_dir(parent)?;
-            }
+        if bytes != sink.bytes {
+            let e = io::Error::other(format!(
+                "the staged file holds {bytes} bytes but {} were written",
+                sink.bytes
+            ));
+            return Err(OutputError::io("publish", &staged, e));
         }
-        // `rename` replaces silently, so check again in case another writer got here first.
-        if !self.replace && self.final_path.exists() {
-            return Err(OutputError::PartExists {
-                path: self.final_path.clone(),
-            });
-        }
-        fs::rename(&self.staged, &self.final_path)
-            .map_err(|e| OutputError::io("rename into place", &self.final_path, e))?;
-        self.finished = true;
-        sync_dir(&self.dataset_dir)?;
+        self.publish(file)?;
         Ok(PartSummary {
             path: self.final_path.clone(),
             rows: self.rows,
@@ -368,14 +451,36 @@ impl PartWriter {
             bytes,
         })
     }
-}
 
-impl Drop for PartWriter {
-    fn drop(&mut self) {
-        if !self.finished {
-            // Close the file before removing it; errors are moot for an abandoned part.
-            drop(self.writer.take());
-            let _ = fs::remove_file(&self.staged);
+    /// Renames the staged file into the dataset folder: over the old part for a rewrite,
+    /// and otherwise only if no part of that name exists (atomically, so two writers
+    /// racing for one name cannot both win).
+    fn publish(&self, file: NamedTempFile) -> Result<(), OutputError> {
+        if !self.dataset_dir.is_dir() {
+            fs::create_dir_all(&self.dataset_dir)
+                .map_err(|e| OutputError::io("create the dataset folder", &self.dataset_dir, e))?;
+            if let Some(parent) = self.dataset_dir.parent() {
+                sync_dir(parent)?;
+            }
+        }
+        let persisted = if self.replace {
+            file.persist(&self.final_path)
+        } else {
+            file.persist_noclobber(&self.final_path)
+        };
+        // On failure the staged file is dropped with the error, which removes it.
+        match persisted {
+            Ok(_) => sync_dir(&self.dataset_dir),
+            Err(e) if e.error.kind() == io::ErrorKind::AlreadyExists => {
+                Err(OutputError::PartExists {
+                    path: self.final_path.clone(),
+                })
+            }
+            Err(e) => Err(OutputError::io(
+                "rename into place",
+                &self.final_path,
+                e.error,
+            )),
         }
     }
 }
@@ -392,7 +497,7 @@ impl std::fmt::Debug for PartWriter {
 
 /// Encodes and empties `batch`, returning how many rows it held.
 fn write_rows(
-    writer: &mut Option<ArrowWriter<File>>,
+    writer: &mut Option<ArrowWriter<Staged>>,
     staged: &Path,
     batch: &mut RowBatch,
 ) -> Result<u64, OutputError> {

@@ -1,18 +1,24 @@
 //! Reading a dataset back: listing its parts, one column across parts, and checking a
 //! part's schema against a layout.
+//!
+//! Every part is opened through one function, which verifies the checksum dfsim writes in
+//! the footer ([`DATA_CRC32_KEY`]) before anything is decoded, so `status`, `--resume`,
+//! `merge` and `compare` all refuse a corrupt part by name ([`OutputError::Corrupt`]).
 
 use std::collections::HashMap;
 use std::fs::{self, File};
-use std::io;
+use std::io::{self, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use arrow_array::{Array, UInt64Array};
 use arrow_schema::DataType;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::file::metadata::ParquetMetaData;
 
 use super::error::{Difference, Mismatch, OutputError};
 use super::layout::TableLayout;
+use super::part::{DATA_BYTES_KEY, DATA_CRC32_KEY};
 
 /// A part found in a dataset folder.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
@@ -72,9 +78,98 @@ pub fn list_parts(dataset_dir: &Path) -> Result<Vec<PartFile>, OutputError> {
     Ok(parts)
 }
 
-fn open_reader(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, OutputError> {
+/// Opens a part for reading, after checking its footer's checksum, if it has one.
+///
+/// Page checksums written by other tools are verified as the pages are decoded.
+pub(super) fn open_reader(
+    path: &Path,
+) -> Result<ParquetRecordBatchReaderBuilder<File>, OutputError> {
     let file = File::open(path).map_err(|e| OutputError::io("open", path, e))?;
-    ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| OutputError::parquet(path, e))
+    let for_check = file
+        .try_clone()
+        .map_err(|e| OutputError::io("open", path, e))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| OutputError::parquet(path, e))?;
+    verify_checksum(path, for_check, builder.metadata())?;
+    Ok(builder)
+}
+
+/// Recomputes the CRC32 of the bytes [`DATA_CRC32_KEY`] covers and compares it with the
+/// footer's. A file without the key (another tool, an older dfsim) passes unchecked.
+fn verify_checksum(path: &Path, file: File, meta: &ParquetMetaData) -> Result<(), OutputError> {
+    let kv = meta.file_metadata().key_value_metadata();
+    let get = |key: &str| {
+        kv.and_then(|kv| kv.iter().find(|e| e.key == key))
+            .map(|e| e.value.as_deref().unwrap_or_default())
+    };
+    let corrupt = |reason: String| OutputError::Corrupt {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let (expected, covered) = match (get(DATA_CRC32_KEY), get(DATA_BYTES_KEY)) {
+        (None, None) => return Ok(()),
+        (Some(crc), Some(bytes)) => (
+            u32::from_str_radix(crc, 16).ok().filter(|_| crc.len() == 8),
+            bytes.parse::<u64>().ok(),
+        ),
+        _ => (None, None),
+    };
+    let (Some(expected), Some(covered)) = (expected, covered) else {
+        return Err(corrupt(format!(
+            "its footer's {DATA_CRC32_KEY} and {DATA_BYTES_KEY} are not a checksum and a length"
+        )));
+    };
+    let mut file = file;
+    let read = |e| OutputError::io("read", path, e);
+    let len = file.metadata().map_err(read)?.len();
+    // The footer is the last 8 + footer_len bytes: metadata, its length (u32 LE), "PAR1".
+    let mut tail = [0; 8];
+    file.seek(SeekFrom::Start(len.saturating_sub(8)))
+        .and_then(|_| file.read_exact(&mut tail))
+        .map_err(read)?;
+    let footer_len = u64::from(u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]));
+    if len
+        .checked_sub(8 + footer_len)
+        .is_none_or(|data| covered > data)
+    {
+        return Err(corrupt(format!(
+            "its footer says the checksum covers {covered} bytes, more than the {len}-byte file \
+             holds before its footer"
+        )));
+    }
+    file.rewind().map_err(read)?;
+    let mut hasher = crc32fast::Hasher::new();
+    let mut buf = vec![0; 1 << 16];
+    let mut data = file.take(covered);
+    loop {
+        let n = data.read(&mut buf).map_err(read)?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+    }
+    let found = hasher.finalize();
+    if found != expected || data.limit() > 0 {
+        return Err(corrupt(format!(
+            "the CRC32 of its first {covered} bytes is {found:08x}, but its footer records \
+             {expected:08x}"
+        )));
+    }
+    Ok(())
+}
+
+/// The footer's key-value pairs, without the checksum keys, which describe one file's
+/// bytes and must not be copied into another's footer.
+pub(super) fn footer_key_values(meta: &ParquetMetaData) -> Vec<(String, String)> {
+    meta.file_metadata()
+        .key_value_metadata()
+        .map(|kv| {
+            kv.iter()
+                .filter(|e| e.key != DATA_CRC32_KEY && e.key != DATA_BYTES_KEY)
+                .map(|e| (e.key.clone(), e.value.clone().unwrap_or_default()))
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 /// Every value of the `UInt64` column `name`, across all parts of the dataset in part
@@ -227,19 +322,11 @@ pub fn check_file_against_layout(path: &Path, layout: &TableLayout) -> Result<()
 pub type PartContents = (Vec<arrow_array::RecordBatch>, Vec<(String, String)>);
 
 /// Every record batch of one part file, with all columns, and its footer key-value
-/// metadata; merge and retry use it to rewrite parts.
+/// metadata (without the checksum, which belongs to this file's bytes); merge and retry
+/// use it to rewrite parts.
 pub fn read_part(path: &Path) -> Result<PartContents, OutputError> {
     let builder = open_reader(path)?;
-    let kv = builder
-        .metadata()
-        .file_metadata()
-        .key_value_metadata()
-        .map(|kv| {
-            kv.iter()
-                .map(|e| (e.key.clone(), e.value.clone().unwrap_or_default()))
-                .collect()
-        })
-        .unwrap_or_default();
+    let kv = footer_key_values(builder.metadata());
     let reader = builder.build().map_err(|e| OutputError::parquet(path, e))?;
     let mut batches = Vec::new();
     for batch in reader {

@@ -6,20 +6,18 @@
 //! its meaning (that is [`crate::dataset`]'s). Metrics datasets are small (one row per
 //! run), so reading them whole is fine.
 
-use std::fs::File;
 use std::path::Path;
 
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, Int32Type, UInt64Type};
 use arrow_array::{Array, ArrayRef};
 use arrow_schema::DataType;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::batch::Cell;
 use super::error::OutputError;
 use super::layout::{ColumnKind, ColumnSpec, TableLayout};
 use super::part::{PartOptions, PartSummary, PartWriter};
-use super::read::list_parts;
+use super::read::{footer_key_values, list_parts, open_reader};
 
 /// One column's values, one `Option` per row (`None` is a null).
 #[derive(Debug, Clone, PartialEq)]
@@ -171,9 +169,7 @@ impl MetricsTable {
         let mut table: Option<MetricsTable> = None;
         for part in parts {
             let path = &part.path;
-            let file = File::open(path).map_err(|e| OutputError::io("open", path, e))?;
-            let builder = ParquetRecordBatchReaderBuilder::try_new(file)
-                .map_err(|e| OutputError::parquet(path, e))?;
+            let builder = open_reader(path)?;
             let schema = builder.schema().clone();
             let t = match &mut table {
                 Some(t) => {
@@ -201,17 +197,8 @@ impl MetricsTable {
                             }
                         })?);
                     }
-                    let key_value = builder
-                        .metadata()
-                        .file_metadata()
-                        .key_value_metadata()
-                        .map(|kv| {
-                            kv.iter()
-                                .filter(|e| !e.key.starts_with("ARROW:"))
-                                .map(|e| (e.key.clone(), e.value.clone().unwrap_or_default()))
-                                .collect()
-                        })
-                        .unwrap_or_default();
+                    let mut key_value = footer_key_values(builder.metadata());
+                    key_value.retain(|(k, _)| !k.starts_with("ARROW:"));
                     table.insert(MetricsTable {
                         names: schema.fields().iter().map(|f| f.name().clone()).collect(),
                         nullable: schema.fields().iter().map(|f| f.is_nullable()).collect(),
