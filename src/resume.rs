@@ -182,10 +182,7 @@ pub fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<(), ResumeError
     use std::io::Write;
     let staging = dir.join(".staging");
     std::fs::create_dir_all(&staging).map_err(io("create", &staging))?;
-    let mut staged = tempfile::Builder::new()
-        .prefix("manifest-")
-        .suffix(".json")
-        .tempfile_in(&staging)
+    let mut staged = crate::output::stage_file(&staging, "manifest-", ".json")
         .map_err(io("create a staged manifest in", &staging))?;
     let text = serde_json::to_string_pretty(manifest).expect("a manifest serialises") + "\n";
     let at = staged.path().to_path_buf();

@@ -67,5 +67,15 @@ pub fn layout_markdown(layout: &TableLayout, table: &str) -> String {
             c.doc.replace('|', "\\|"),
         ));
     }
+    text.push_str(CHECKSUM_NOTE);
     text
 }
+
+/// What the footer checksum covers, said once for every table's document.
+const CHECKSUM_NOTE: &str = "\n## Checksum\n\nEach part's footer holds `dfsim.data_crc32`, the CRC32 \
+(IEEE, 8 hex digits) of its first `dfsim.data_bytes` bytes: the magic and every data and \
+dictionary page of every row group. dfsim verifies it whenever it opens a part and names a \
+part that fails it as corrupt. Not covered: the page indexes and the footer itself, where a \
+flipped byte is caught by the Thrift decoder or the layout check in most cases but not all. \
+Parts without the key (written by other tools or an older dfsim) are read unchecked, except \
+for page CRCs their writer stored.\n";

@@ -30,6 +30,7 @@ pub use batch::{Cell, RowBatch};
 pub use doc::{layout_json, layout_markdown};
 pub use error::{Difference, Mismatch, OutputError};
 pub use layout::{ColumnKind, ColumnSpec, TableLayout};
+pub(crate) use part::stage_file;
 pub use part::{
     DATA_BYTES_KEY, DATA_CRC32_KEY, PartOptions, PartSummary, PartWriter, part_file_name,
     part_file_name_seq, staged_prefix, staging_dir,

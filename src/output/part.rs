@@ -231,6 +231,20 @@ pub fn staged_prefix(shard: u32) -> String {
     format!("part-{shard:05}-")
 }
 
+/// Creates `DIR/PREFIX<random>SUFFIX` with `O_EXCL`, so that no other process opens
+/// the same file, with the permissions `File::create` gives (0666 less the umask) rather
+/// than tempfile's private 0600: results folders are shared.
+pub(crate) fn stage_file(dir: &Path, prefix: &str, suffix: &str) -> io::Result<NamedTempFile> {
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(prefix).suffix(suffix);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(fs::Permissions::from_mode(0o666));
+    }
+    builder.tempfile_in(dir)
+}
+
 impl PartWriter {
     /// Starts part `index` of the dataset in `dataset_dir`.
     ///
@@ -294,11 +308,7 @@ impl PartWriter {
         let staging = staging_dir(dataset_dir)?;
         fs::create_dir_all(&staging)
             .map_err(|e| OutputError::io("create the staging folder", &staging, e))?;
-        // Created with O_EXCL under a random suffix: no other writer opens this file.
-        let file = tempfile::Builder::new()
-            .prefix(&format!("{staged_name}."))
-            .suffix(".tmp")
-            .tempfile_in(&staging)
+        let file = stage_file(&staging, &format!("{staged_name}."), ".tmp")
             .map_err(|e| OutputError::io("create a staged part in", &staging, e))?;
         let staged = file.path().to_path_buf();
         let sink = Checksummed {

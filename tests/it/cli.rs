@@ -173,3 +173,109 @@ fn a_missing_campaign_file_exits_2() {
 fn predicates_contains(s: &str) -> impl predicates::Predicate<str> {
     predicates::str::contains(s.to_string())
 }
+
+/// Copies a results folder's manifest and metrics (what status and compare read).
+fn copy_results(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to.join("metrics")).unwrap();
+    std::fs::copy(from.join("manifest.json"), to.join("manifest.json")).unwrap();
+    for name in entries(&from.join("metrics")) {
+        std::fs::copy(
+            from.join("metrics").join(&name),
+            to.join("metrics").join(&name),
+        )
+        .unwrap();
+    }
+}
+
+/// One flipped bit in a metrics page: `status`, `run --resume`, `merge` and `compare`
+/// each exit 2 naming the part; unflipped, or without the checksum key, the same part
+/// passes; deleting it and resuming, as the message says, recomputes the same rows.
+#[test]
+fn a_flipped_byte_in_a_metrics_part_is_refused_by_every_command() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("smoke");
+    let run = |extra: &[&str]| {
+        dfsim()
+            .args([
+                "run",
+                "campaigns/smoke.toml",
+                "--threads",
+                "2",
+                "--quiet",
+                "--out",
+            ])
+            .arg(&dir)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    assert!(run(&[]).status.success());
+    let golden = tmp.path().join("golden");
+    copy_results(&dir, &golden);
+    let command = |args: &[&std::ffi::OsStr]| dfsim().args(args).output().unwrap();
+    let (d, g) = (dir.as_os_str(), golden.as_os_str());
+    let status = || command(&["status".as_ref(), d]);
+    let compare = |a, b| command(&["compare".as_ref(), a, b]);
+    assert_eq!(status().status.code(), Some(0));
+    assert_eq!(compare(d, g).status.code(), Some(0));
+
+    let part = dir.join("metrics/part-00000-00000.parquet");
+    let good = std::fs::read(&part).unwrap();
+    // The middle of the largest column chunk of the first row group: inside a page.
+    let reader = SerializedFileReader::new(File::open(&part).unwrap()).unwrap();
+    let (start, len) = reader
+        .metadata()
+        .row_group(0)
+        .columns()
+        .iter()
+        .map(|c| c.byte_range())
+        .max_by_key(|&(_, len)| len)
+        .unwrap();
+    let mut bad = good.clone();
+    bad[(start + len / 2) as usize] ^= 0x04;
+    std::fs::write(&part, &bad).unwrap();
+    let merged = tmp.path().join("merged");
+    let outputs = [
+        ("status", status()),
+        ("run --resume", run(&["--resume"])),
+        (
+            "merge",
+            command(&["merge".as_ref(), d, "--out".as_ref(), merged.as_os_str()]),
+        ),
+        ("compare", compare(d, g)),
+        ("compare (corrupt golden)", compare(g, d)),
+    ];
+    for (what, o) in outputs {
+        let msg = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {msg}");
+        assert!(
+            msg.contains("part-00000-00000.parquet is corrupt") && msg.contains("--resume"),
+            "{what}: {msg}"
+        );
+    }
+    assert!(!merged.exists(), "a refused merge writes nothing");
+
+    // Without the checksum key (another tool's copy), the flipped part is read unchecked.
+    let (batches, kv) =
+        dfsim::output::read_part(&golden.join("metrics/part-00000-00000.parquet")).unwrap();
+    let kv = kv
+        .into_iter()
+        .filter(|(k, _)| !k.starts_with("ARROW:"))
+        .map(|(k, v)| parquet::file::metadata::KeyValue::new(k, v))
+        .collect();
+    let props = parquet::file::properties::WriterProperties::builder()
+        .set_key_value_metadata(Some(kv))
+        .build();
+    let file = File::create(golden.join("metrics/part-00000-00000.parquet")).unwrap();
+    let mut w =
+        parquet::arrow::ArrowWriter::try_new(file, batches[0].schema(), Some(props)).unwrap();
+    batches.iter().for_each(|b| w.write(b).unwrap());
+    w.close().unwrap();
+    assert_eq!(command(&["status".as_ref(), g]).status.code(), Some(0));
+
+    // What the message says to do: delete the part and resume.
+    std::fs::remove_file(&part).unwrap();
+    assert!(run(&["--resume"]).status.success());
+    assert_eq!(compare(d, g).status.code(), Some(0));
+    assert_eq!(std::fs::read(&part).unwrap().len(), good.len());
+}

@@ -8,9 +8,10 @@ use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, Int32Type, UInt64Type};
 use arrow_array::{Array, RecordBatch};
 use dfsim::output::{
-    Cell, ColumnKind, ColumnSpec, Difference, OutputError, PartOptions, PartWriter, RowBatch,
-    TableLayout, check_file_against_layout, layout_json, layout_markdown, list_parts,
-    read_u64_column,
+    Cell, ColumnKind, ColumnSpec, DATA_BYTES_KEY, DATA_CRC32_KEY, Difference, MetricsTable,
+    OutputError, PartOptions, PartWriter, RowBatch, TableLayout, check_file_against_layout,
+    layout_json, layout_markdown, list_parts, read_part, read_run_status, read_u64_column,
+    staged_prefix,
 };
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::Compression;
@@ -565,6 +566,13 @@ fn invalid_options_are_refused() {
             },
             "key_value",
         ),
+        (
+            PartOptions {
+                key_value: vec![(DATA_CRC32_KEY.into(), "00000000".into())],
+                ..PartOptions::default()
+            },
+            "key_value",
+        ),
     ];
     for (opts, name) in cases {
         let err = PartWriter::create(&dataset, 0, &layout, &opts).unwrap_err();
@@ -824,4 +832,220 @@ fn writer_and_batch_are_send() {
     fn is_send<T: Send>() {}
     is_send::<PartWriter>();
     is_send::<RowBatch>();
+}
+
+// ---------------------------------------------------------------------------------------
+// Staged names and checksums.
+
+fn values_of(rows: &[Vec<Cell<'_>>]) -> Vec<Vec<Value>> {
+    rows.iter()
+        .map(|r| r.iter().map(Value::of).collect())
+        .collect()
+}
+
+/// Two processes that build the same part (a retried task beside the first) each stage
+/// their own file, and a finish publishes exactly the rows its own writer was given.
+#[test]
+fn two_writers_of_one_part_stage_apart_and_each_publishes_its_own_rows() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dataset = tmp.path().join("metrics");
+    let layout = every_kind_layout();
+    let messages = messages(30);
+    let rows = reference_rows(&messages);
+    let name = "part-00003-00000.parquet";
+    let mut a = PartWriter::create_named(&dataset, name, &layout, &options(16)).unwrap();
+    let mut b = PartWriter::create_named(&dataset, name, &layout, &options(16)).unwrap();
+    assert_ne!(a.staged_path(), b.staged_path());
+    for w in [&a, &b] {
+        let staged = w.staged_path().file_name().unwrap().to_str().unwrap();
+        assert!(staged.starts_with(&staged_prefix(3)), "{staged}");
+    }
+    rows[..10].iter().for_each(|r| a.push_row(r).unwrap());
+    rows[10..].iter().for_each(|r| b.push_row(r).unwrap());
+    let published = b.finish().unwrap().path;
+    assert_eq!(read_values(&published, &layout), values_of(&rows[10..]));
+    // The other writer finds the name taken: it publishes nothing, and removes its file.
+    let err = a.finish().unwrap_err();
+    assert!(matches!(err, OutputError::PartExists { .. }), "{err}");
+    assert_eq!(read_values(&published, &layout), values_of(&rows[10..]));
+    assert!(entries(&tmp.path().join(".staging/metrics")).is_empty());
+
+    // Rewrites replace the part; each publishes its own rows, whole.
+    let mut c = PartWriter::rewrite(&dataset, name, 3, &layout, &options(16)).unwrap();
+    let mut d = PartWriter::rewrite(&dataset, name, 3, &layout, &options(16)).unwrap();
+    assert_ne!(c.staged_path(), d.staged_path());
+    rows[..5].iter().for_each(|r| c.push_row(r).unwrap());
+    rows[5..12].iter().for_each(|r| d.push_row(r).unwrap());
+    c.finish().unwrap();
+    assert_eq!(read_values(&published, &layout), values_of(&rows[..5]));
+    d.finish().unwrap();
+    assert_eq!(read_values(&published, &layout), values_of(&rows[5..12]));
+    assert_eq!(entries(&dataset), [name]);
+    assert!(entries(&tmp.path().join(".staging/metrics")).is_empty());
+}
+
+fn footer_value(path: &Path, key: &str) -> Option<String> {
+    let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
+    let kv = builder.metadata().file_metadata().key_value_metadata()?;
+    kv.iter()
+        .find(|e| e.key == key)
+        .and_then(|e| e.value.clone())
+}
+
+/// The byte range of column `column`'s chunk in row group `group`.
+fn chunk_range(path: &Path, group: usize, column: usize) -> (u64, u64) {
+    let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
+    builder
+        .metadata()
+        .row_group(group)
+        .column(column)
+        .byte_range()
+}
+
+/// The checksum covers the file from its first byte to the end of the last column
+/// chunk, i.e. the magic and every data and dictionary page, and it is the IEEE CRC32.
+#[test]
+fn the_footer_holds_the_crc32_of_every_page() {
+    let tmp = tempfile::tempdir().unwrap();
+    let layout = every_kind_layout();
+    let messages = messages(1050);
+    let path = write_part(
+        &tmp.path().join("metrics"),
+        0,
+        &layout,
+        &reference_rows(&messages),
+        &options(100),
+    );
+    let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(&path).unwrap()).unwrap();
+    let meta = builder.metadata();
+    assert_eq!(meta.num_row_groups(), 11);
+    let pages_end = meta
+        .row_groups()
+        .iter()
+        .flat_map(|g| g.columns())
+        .map(|c| {
+            let (start, len) = c.byte_range();
+            start + len
+        })
+        .max()
+        .unwrap();
+    let covered: u64 = footer_value(&path, DATA_BYTES_KEY)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(covered, pages_end);
+    let bytes = fs::read(&path).unwrap();
+    let crc = crc32fast::hash(&bytes[..covered as usize]);
+    assert_eq!(
+        footer_value(&path, DATA_CRC32_KEY),
+        Some(format!("{crc:08x}"))
+    );
+    // A part read back and written again gets its own checksum, not a copy of the first.
+    let (batches, kv) = read_part(&path).unwrap();
+    assert!(
+        kv.iter()
+            .all(|(k, _)| k != DATA_CRC32_KEY && k != DATA_BYTES_KEY)
+    );
+    let again = tmp.path().join("again");
+    let mut w = PartWriter::create(&again, 0, &layout, &options(100)).unwrap();
+    batches
+        .iter()
+        .for_each(|b| w.write_record_batch(b).unwrap());
+    let copy = w.finish().unwrap().path;
+    read_part(&copy).unwrap();
+}
+
+fn assert_corrupt(result: Result<(), OutputError>, part: &Path, what: &str) {
+    match result {
+        Err(OutputError::Corrupt { ref path, .. }) if path == part => {
+            let message = result.unwrap_err().to_string();
+            assert!(message.contains("--resume"), "{what}: {message}");
+        }
+        other => panic!(
+            "{what}: expected a corrupt {}, got {other:?}",
+            part.display()
+        ),
+    }
+}
+
+/// One flipped bit in the middle of a metric's page: every reader of the output layer
+/// refuses the part by name, and the same part unflipped reads back.
+#[test]
+fn a_flipped_byte_in_a_page_is_refused_by_every_reader() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dataset = tmp.path().join("metrics");
+    let layout = every_kind_layout();
+    let messages = messages(1000);
+    let path = write_part(
+        &dataset,
+        0,
+        &layout,
+        &reference_rows(&messages),
+        &options(500),
+    );
+    let good = fs::read(&path).unwrap();
+    // The middle of settle_time_s's chunk (column 2) in the second row group.
+    let (start, len) = chunk_range(&path, 1, 2);
+    let mut bad = good.clone();
+    bad[(start + len / 2) as usize] ^= 0x10;
+    fs::write(&path, &bad).unwrap();
+
+    assert_corrupt(read_part(&path).map(drop), &path, "read_part");
+    assert_corrupt(read_run_status(&path).map(drop), &path, "read_run_status");
+    assert_corrupt(
+        read_u64_column(&dataset, "run_id").map(drop),
+        &path,
+        "read_u64_column",
+    );
+    assert_corrupt(
+        MetricsTable::read(&dataset).map(drop),
+        &path,
+        "MetricsTable::read",
+    );
+    assert_corrupt(
+        check_file_against_layout(&path, &layout),
+        &path,
+        "layout check",
+    );
+
+    fs::write(&path, &good).unwrap();
+    assert_eq!(read_run_status(&path).unwrap().len(), 1000);
+    assert_eq!(MetricsTable::read(&dataset).unwrap().rows(), 1000);
+}
+
+/// Parts written by other tools (or an older dfsim) carry no checksum key and are read
+/// unchecked; a footer with half of the checksum is corrupt.
+#[test]
+fn a_part_without_the_checksum_key_is_read_unchecked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dataset = tmp.path().join("metrics");
+    let layout = every_kind_layout();
+    let messages = messages(200);
+    let ours = write_part(
+        &dataset,
+        0,
+        &layout,
+        &reference_rows(&messages),
+        &options(64),
+    );
+    let (batches, _) = read_part(&ours).unwrap();
+    let rewrite = |path: &Path, kv: Option<Vec<parquet::file::metadata::KeyValue>>| {
+        let props = parquet::file::properties::WriterProperties::builder()
+            .set_key_value_metadata(kv)
+            .build();
+        let file = File::create(path).unwrap();
+        let mut w =
+            parquet::arrow::ArrowWriter::try_new(file, batches[0].schema(), Some(props)).unwrap();
+        batches.iter().for_each(|b| w.write(b).unwrap());
+        w.close().unwrap();
+    };
+    rewrite(&ours, None);
+    assert_eq!(footer_value(&ours, DATA_CRC32_KEY), None);
+    assert_eq!(read_run_status(&ours).unwrap().len(), 200);
+    assert_eq!(MetricsTable::read(&dataset).unwrap().rows(), 200);
+
+    let half =
+        parquet::file::metadata::KeyValue::new(DATA_CRC32_KEY.into(), "0badc0de".to_string());
+    rewrite(&ours, Some(vec![half]));
+    assert_corrupt(read_part(&ours).map(drop), &ours, "half a checksum");
 }

@@ -2,8 +2,12 @@
 //! real binary.
 
 use crate::common::*;
+use dfsim::lock::{FolderLock, LockError, ShardLock};
+use dfsim::output::{Cell, ColumnKind, ColumnSpec, PartOptions, PartWriter, TableLayout};
+use dfsim::resume::recover;
+use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// 3 × 2 × 3 × 2 = 36 runs of 8 s, written with trajectories in parts of 3 runs, so that
 /// the run lasts a few seconds and commits a part every few tenths of a second.
@@ -340,4 +344,185 @@ fn the_run_time_limit_flag_times_runs_out() {
     let m = read_sorted(&out.join("metrics"));
     assert!(statuses_of(&m).iter().all(|s| s == "timeout"));
     assert!(String::from_utf8_lossy(&o.stderr).contains("timeout 2"));
+}
+
+/// A writer of `shard` of the long campaign, resuming like a retried cluster task.
+fn shard_writer(campaign: &Path, out: &Path, shard: &str) -> Command {
+    let mut c = Command::new(bin());
+    c.arg("run").arg(campaign).arg("--out").arg(out).args([
+        "--shard",
+        shard,
+        "--threads",
+        "1",
+        "--part-runs",
+        "3",
+        "--resume",
+        "--quiet",
+    ]);
+    c
+}
+
+/// Waits until the lock file at `path` names its holder, i.e. the writer holds it.
+fn wait_for_holder(path: &Path, writer: &mut std::process::Child) -> String {
+    let t0 = Instant::now();
+    loop {
+        if let Ok(text) = std::fs::read_to_string(path)
+            && text.starts_with("pid=")
+        {
+            return text;
+        }
+        assert!(
+            writer.try_wait().unwrap().is_none(),
+            "the writer ended before its lock was seen"
+        );
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no lock after 2 min"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// A retried task of a shard that is still running (both with --resume): the second is
+/// refused at once, naming the first; --force and merge are refused too; another shard of
+/// the folder runs meanwhile; and in the end every run is there exactly once.
+#[test]
+fn a_second_writer_of_a_running_shard_exits_2_at_once_naming_the_first() {
+    let tmp = tempfile::tempdir().unwrap();
+    // 3 × 2 × 3 × 40 = 720 runs, a second or so per shard. The first writer is then
+    // stopped (SIGSTOP) while it holds its lock, so the checks cannot race its end.
+    let values: Vec<String> = (1..=40).map(|i| format!("{i}.0e-5")).collect();
+    let axis = format!(
+        "[[axis]]\nparam = \"disturbance.force_x_n\"\nvalues = [{}]",
+        values.join(", ")
+    );
+    let c = campaign(tmp.path(), "long.toml", 10.0, &axis);
+    let out = tmp.path().join("out");
+    let mut first = shard_writer(&c, &out, "0/2")
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let record = wait_for_holder(&out.join(".locks/shard-00000.lock"), &mut first);
+    assert!(
+        record.contains(&format!("pid={}\n", first.id())),
+        "{record}"
+    );
+    let pid = first.id().to_string();
+    let signal = |sig: &str| {
+        let sent = Command::new("kill").args([sig, &pid]).status().unwrap();
+        assert!(sent.success(), "kill {sig} {pid}");
+    };
+    signal("-STOP");
+
+    let refused = |extra: &[&str], what: &str| {
+        let t0 = Instant::now();
+        let o = shard_writer(&c, &out, "0/2").args(extra).output().unwrap();
+        let msg = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(2), "{what}: {msg}");
+        assert!(t0.elapsed() < Duration::from_secs(10), "{what} waited");
+        assert!(
+            msg.contains(&format!("pid {}", first.id())),
+            "{what}: {msg}"
+        );
+        msg
+    };
+    let msg = refused(&[], "second writer");
+    assert!(
+        msg.contains("shard 0 of") && msg.contains("wait for it"),
+        "{msg}"
+    );
+    refused(&["--force"], "--force");
+    let merge = Command::new(bin()).arg("merge").arg(&out).output().unwrap();
+    let msg = String::from_utf8_lossy(&merge.stderr);
+    assert_eq!(merge.status.code(), Some(2), "merge: {msg}");
+    assert!(
+        msg.contains(&format!("shard 00000 by pid {}", first.id())),
+        "{msg}"
+    );
+    assert!(
+        first.try_wait().unwrap().is_none(),
+        "a stopped writer runs on"
+    );
+
+    // Another shard of the same folder is no conflict, while the first still holds its lock.
+    let other = shard_writer(&c, &out, "1/2").status().unwrap();
+    assert_eq!(other.code(), Some(0));
+    signal("-CONT");
+    assert_eq!(first.wait().unwrap().code(), Some(0));
+    assert_each_run_once(&read_sorted(&out.join("metrics")), 720, "two shards");
+    let merged = Command::new(bin()).arg("merge").arg(&out).status().unwrap();
+    assert_eq!(merged.code(), Some(0), "merge once the writers are done");
+}
+
+/// While a shard's lock is held, every staged file of that shard is a dead writer's:
+/// recover removes those and only those, and a live writer of another shard finishes.
+#[test]
+fn recover_under_the_lock_removes_only_that_shards_dead_staged_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let metrics = dir.join("metrics");
+    let layout = TableLayout::new(vec![
+        ColumnSpec::new("run_id", ColumnKind::U64, "Run identifier"),
+        ColumnSpec::new("status", ColumnKind::Utf8Dict, "Run status"),
+    ])
+    .unwrap();
+    let options = PartOptions::default();
+    let staged = |name: &str, rows: u64| {
+        let mut w = PartWriter::create_named(&metrics, name, &layout, &options).unwrap();
+        (0..rows).for_each(|id| w.push_row(&[Cell::U64(id), Cell::Str("ok")]).unwrap());
+        w
+    };
+    let mut live = staged("part-00002-00000.parquet", 3);
+    // Writers that died mid-part: shard 1 (a part and a rewrite) and shard 10.
+    std::mem::forget(staged("part-00001-00004.parquet", 5));
+    let mut rewrite =
+        PartWriter::rewrite(&metrics, "part-00001-00002.parquet", 1, &layout, &options).unwrap();
+    rewrite.push_row(&[Cell::U64(1), Cell::Str("ok")]).unwrap();
+    std::mem::forget(rewrite);
+    std::mem::forget(staged("part-00010-00000.parquet", 2));
+    let staging = dir.join(".staging/metrics");
+    let names = || {
+        let mut v: Vec<String> = std::fs::read_dir(&staging)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names().len(), 4);
+
+    let lock = ShardLock::try_acquire(dir, 1).unwrap().join().unwrap();
+    let me = std::process::id();
+    match ShardLock::try_acquire(dir, 1).unwrap_err() {
+        LockError::ShardHeld {
+            shard: 1,
+            holder: Some(h),
+            ..
+        } => assert_eq!(h.pid, me),
+        e => panic!("expected the shard to be held: {e}"),
+    }
+    let busy = FolderLock::try_exclusive(dir, "merge")
+        .unwrap_err()
+        .to_string();
+    assert!(busy.contains(&format!("shard 00001 by pid {me}")), "{busy}");
+
+    let (next, orphans) = recover(&lock).unwrap();
+    assert_eq!((next, orphans.len()), (0, 0), "nothing was published");
+    let left = names();
+    assert_eq!(left.len(), 2, "{left:?}");
+    assert!(
+        left.iter()
+            .any(|n| n.starts_with("part-00002-00000.parquet."))
+    );
+    assert!(
+        left.iter()
+            .any(|n| n.starts_with("part-00010-00000.parquet."))
+    );
+    live.push_row(&[Cell::U64(3), Cell::Str("ok")]).unwrap();
+    assert_eq!(live.finish().unwrap().rows, 4);
+
+    drop(lock);
+    let again = ShardLock::try_acquire(dir, 1).unwrap();
+    drop(again);
+    FolderLock::try_exclusive(dir, "merge").unwrap();
 }
