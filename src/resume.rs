@@ -560,8 +560,10 @@ pub fn recover(lock: &WriterLock) -> Result<(u32, Vec<PathBuf>), ResumeError> {
     Ok((next, removed))
 }
 
-/// Removes the rows of failed runs that `shard` owns from every part that holds them, so
-/// that `--retry-failed` can run them again and each run_id stays once.
+/// Removes the rows of failed runs that `shard` owns and `retry` accepts from every part
+/// that holds them, so that `--retry-failed` can run them again and each run_id stays once.
+/// `retry` keeps a sampled retry to its sample: a failed row outside it is a finished
+/// result that this retry would not compute again, so it stays.
 ///
 /// Each affected part is rewritten without those rows and renamed over the old one (or
 /// deleted when nothing is left), trajectories before metrics. A crash midway leaves every
@@ -575,6 +577,7 @@ pub fn drop_failed(
     shard: Shard,
     metrics_layout: &TableLayout,
     trajectories_layout: &TableLayout,
+    retry: impl Fn(u64) -> bool,
 ) -> Result<Vec<u64>, ResumeError> {
     assert_eq!(
         lock.shard(),
@@ -586,7 +589,7 @@ pub fn drop_failed(
     for part in list_parts(&dir.join("metrics"))? {
         let drop: HashSet<u64> = read_run_status(&part.path)?
             .into_iter()
-            .filter(|(id, s)| s != "ok" && shard.owns(*id))
+            .filter(|(id, s)| s != "ok" && shard.owns(*id) && retry(*id))
             .map(|(id, _)| id)
             .collect();
         if drop.is_empty() {

@@ -132,21 +132,18 @@ impl Job {
         });
         let chosen = record.as_ref().map(SampleRecord::ids);
         let retried = match request.resume {
-            Resume::RetryFailed => {
-                let dropped = resume::drop_failed(
+            // Only the sample's failed runs are dropped and run again; the others keep
+            // their rows.
+            Resume::RetryFailed => Some(
+                resume::drop_failed(
                     &lock,
                     shard,
                     &metrics_layout(&campaign),
                     &trajectories_layout(),
-                )?;
-                // Only the sample's runs run again; the others are left missing.
-                Some(
-                    dropped
-                        .iter()
-                        .filter(|&&id| in_sample(chosen.as_deref(), id))
-                        .count(),
-                )
-            }
+                    |id| in_sample(chosen.as_deref(), id),
+                )?
+                .len(),
+            ),
             _ => None,
         };
         let scan = resume::scan(out, n)?;

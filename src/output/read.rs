@@ -80,10 +80,9 @@ pub fn list_parts(dataset_dir: &Path) -> Result<Vec<PartFile>, OutputError> {
 
 /// Opens a part for reading, after checking its footer's checksum, if it has one.
 ///
-/// Page checksums written by other tools are verified as the pages are decoded.
-pub(super) fn open_reader(
-    path: &Path,
-) -> Result<ParquetRecordBatchReaderBuilder<File>, OutputError> {
+/// Page checksums written by other tools are verified as the pages are decoded. Every
+/// reader of dfsim's datasets opens parts through here, so none reads a corrupt part.
+pub fn open_reader(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, OutputError> {
     let file = File::open(path).map_err(|e| OutputError::io("open", path, e))?;
     let for_check = file
         .try_clone()

@@ -64,12 +64,7 @@ pub struct RunTrajectory {
 }
 
 fn open(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, PlotError> {
-    let file = File::open(path).map_err(|source| PlotError::Io {
-        action: "read",
-        path: path.to_path_buf(),
-        source,
-    })?;
-    ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| OutputError::parquet(path, e).into())
+    Ok(crate::output::open_reader(path)?)
 }
 
 fn parts(dataset: &Path, hint: &'static str) -> Result<Vec<PathBuf>, PlotError> {

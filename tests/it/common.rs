@@ -14,9 +14,11 @@ pub fn bin() -> PathBuf {
 
 /// smoke.toml with `extra` appended (more axes) and the duration replaced.
 pub fn campaign(dir: &Path, name: &str, duration_s: f64, extra: &str) -> PathBuf {
-    let text = std::fs::read_to_string("campaigns/smoke.toml")
-        .unwrap()
-        .replace("duration_s = 30.0", &format!("duration_s = {duration_s:?}"));
+    let text = std::fs::read_to_string("campaigns/smoke.toml").unwrap();
+    // The simulated duration, `[sim] duration_s`; the disturbance's is 10 s.
+    let sim = "duration_s = 30.0";
+    assert_eq!(text.matches(sim).count(), 1, "smoke.toml keeps [sim] {sim}");
+    let text = text.replace(sim, &format!("duration_s = {duration_s:?}"));
     let path = dir.join(name);
     std::fs::write(&path, format!("{text}\n{extra}\n")).unwrap();
     path

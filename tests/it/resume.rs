@@ -531,3 +531,34 @@ fn recover_under_the_lock_removes_only_that_shards_dead_staged_files() {
     drop(again);
     FolderLock::try_exclusive(dir, "merge").unwrap();
 }
+
+/// `--retry-failed --sample N` reruns the failed runs of its sample only; a failed row
+/// outside the sample is a finished result and stays, so no run goes missing.
+#[test]
+fn a_sampled_retry_keeps_the_failed_rows_outside_its_sample() {
+    let tmp = tempfile::tempdir().unwrap();
+    let c = failing_campaign(tmp.path());
+    let out = tmp.path().join("out");
+    let run = |extra: &[&str]| {
+        Command::new(bin())
+            .arg("run")
+            .arg(&c)
+            .arg("--out")
+            .arg(&out)
+            .args(["--threads", "2", "--quiet"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    assert_eq!(run(&[]).status.code(), Some(1), "runs 0..18 diverge");
+    let before = read_sorted(&out.join("metrics"));
+    let retry = run(&["--retry-failed", "--sample", "6"]);
+    assert_eq!(
+        retry.status.code(),
+        Some(1),
+        "the sample's failures fail again"
+    );
+    let after = read_sorted(&out.join("metrics"));
+    assert_each_run_once(&after, 36, "after a sampled retry");
+    assert_same_metrics(&after, &before, "a sampled retry of deterministic failures");
+}
