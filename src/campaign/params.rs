@@ -244,11 +244,17 @@ impl Params {
             let Some(Value::Num(v)) = (d.get)(self) else {
                 continue;
             };
+            // A subnormal value (0 < |v| < 2.2e-308) is finite but has lost its precision,
+            // and its reciprocal overflows to ∞: no physical input is one.
+            let subnormal = v != 0.0 && v.is_finite() && !v.is_normal();
             let message = match d.bound {
                 Bound::Positive if !(v.is_finite() && v > 0.0) => {
                     format!("must be finite and > 0, got {v}")
                 }
                 Bound::Finite if !v.is_finite() => format!("must be finite, got {v}"),
+                Bound::Positive | Bound::Finite if subnormal => format!(
+                    "must be 0 or a normal number (|v| ≥ 2.2e-308), got the subnormal {v:e}"
+                ),
                 _ => continue,
             };
             return Err(ParamError {

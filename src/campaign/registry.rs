@@ -32,9 +32,9 @@ pub enum Kind {
 pub enum Bound {
     /// Checked elsewhere (the factors, the timing) or not at all.
     Free,
-    /// Finite.
+    /// Finite, and 0 or a normal number (not subnormal).
     Finite,
-    /// Finite and > 0.
+    /// Finite, > 0 and normal.
     Positive,
 }
 

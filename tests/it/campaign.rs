@@ -155,6 +155,24 @@ fn nan_value() {
     assert_at(&err(&t), &t, "nan", "must be finite and > 0");
 }
 
+/// A subnormal value is finite but its reciprocal is ∞: refused at the key, for a positive
+/// parameter and for a signed one, while 0 stays a valid signed value.
+#[test]
+fn subnormal_values_are_refused_and_zero_is_not() {
+    let t = PAPER.replace("mass_kg = 500.0", "mass_kg = 5e-324");
+    assert_at(&err(&t), &t, "5e-324", "got the subnormal 5e-324");
+    let t = PAPER.replacen(
+        "stiffness_per_s2 = -1.5e-4",
+        "stiffness_per_s2 = -1e-310",
+        1,
+    );
+    assert_at(&err(&t), &t, "-1e-310", "must be 0 or a normal number");
+    let t = PAPER.replacen("stiffness_per_s2 = -1.5e-4", "stiffness_per_s2 = 0.0", 1);
+    Campaign::from_toml(&t, "c.toml").expect("a zero stiffness is a valid input");
+    let t = PAPER.replace("mass_kg = 500.0", "mass_kg = 2.2250738585072014e-308");
+    Campaign::from_toml(&t, "c.toml").expect("the smallest normal number is accepted");
+}
+
 #[test]
 fn step_that_does_not_divide_the_control_period() {
     let t = PAPER.replace("step_s = 0.01", "step_s = 0.03");
