@@ -107,19 +107,20 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Print every variable's scale factor, its law and its value (eqs. 39, 56).
+    /// Print every variable's scale factor, its law and its value (eqs. 39, 56); exit 1
+    /// when a constraint of the governing equations (λ_x1 = λ_x, eq. 7) is violated.
     Scaling {
         /// λ_M, mass factor (model over prototype).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         lambda_m: f64,
         /// λ_x, body-frame length factor.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         lambda_x: f64,
         /// λ_x1, test-mass-frame length factor.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         lambda_x1: f64,
         /// λ_t, time factor.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         lambda_t: f64,
         /// Output format.
         #[arg(long, default_value = "text", value_parser = ["text", "json", "csv"])]
@@ -687,7 +688,7 @@ fn scaling(lambda: [f64; 4], format: &str) -> Result<ExitCode> {
     let factors = dfsim::scaling::Factors::new(lambda[0], lambda[1], lambda[2], lambda[3])?;
     let table = dfsim::dimensions::ScalingTable::new(&factors);
     print!("{}", table.render(format.parse()?));
-    Ok(ExitCode::SUCCESS)
+    Ok(ExitCode::from(u8::from(!table.all_hold())))
 }
 
 fn audit(path: &Path, format: &str) -> Result<ExitCode> {
@@ -800,8 +801,23 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("dfsim: error: {e:#}");
+            eprintln!("dfsim: error: {}", error_text(&e));
             ExitCode::from(2)
         }
     }
+}
+
+/// `e` and its causes, joined by ": ", each cause once: the library's messages already
+/// quote their operating-system cause, which the chain would otherwise print again.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain().map(|c| c.to_string()) {
+        if !text.contains(&cause) {
+            if !text.is_empty() {
+                text.push_str(": ");
+            }
+            text.push_str(&cause);
+        }
+    }
+    text
 }

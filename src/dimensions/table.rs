@@ -124,6 +124,12 @@ impl ScalingTable {
         ScalingTable::with_analysis(&Analysis::standard(), &basic_values(factors))
     }
 
+    /// Whether every constraint of the governing equations holds: a model at factors that
+    /// break one is not similar to its prototype, whatever the other factors.
+    pub fn all_hold(&self) -> bool {
+        self.constraints.iter().all(|c| c.holds)
+    }
+
     /// The table of any analysis; `values` holds one positive value per basic, in order.
     ///
     /// Constraints come from checking [`paper_equations`] with this analysis; equations

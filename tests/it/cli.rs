@@ -571,3 +571,46 @@ fn a_flipped_byte_in_a_metrics_part_is_refused_by_every_command() {
     assert_eq!(compare(d, g).status.code(), Some(0));
     assert_eq!(std::fs::read(&part).unwrap().len(), good.len());
 }
+
+/// `dfsim scaling` answers with its exit status too: 0 when the factors satisfy the
+/// governing equations' constraint λ_x1 = λ_x (eq. 7), 1 when they break it, and 2 for a
+/// negative factor, which clap passes through as a number for the library to refuse.
+#[test]
+fn scaling_exits_1_on_a_violated_constraint_and_2_on_a_negative_factor() {
+    let scaling = |lambda_x1: &str| {
+        dfsim()
+            .args(["scaling", "--lambda-m", "0.2", "--lambda-x", "0.25"])
+            .args(["--lambda-x1", lambda_x1, "--lambda-t", "1"])
+            .output()
+            .unwrap()
+    };
+    let holds = scaling("0.25");
+    assert_eq!(holds.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&holds.stdout).contains("0.25 vs 0.25, holds"));
+    let broken = scaling("0.5");
+    assert_eq!(broken.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&broken.stdout).contains("0.5 vs 0.25, VIOLATED"));
+    let negative = scaling("-1");
+    assert_eq!(negative.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&negative.stderr);
+    assert!(err.contains("lambda_x1") && err.contains("-1"), "{err}");
+    assert!(!err.contains("unexpected argument"), "{err}");
+}
+
+/// An `--out` that is a file is refused with exit 2, and the operating system's reason is
+/// said once, not once per layer of the error.
+#[test]
+fn an_out_that_is_a_file_is_refused_and_its_reason_said_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("afile");
+    std::fs::write(&file, "").unwrap();
+    let out = dfsim()
+        .args(["run", "campaigns/paper.toml", "--quiet", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("Not a directory").count(), 1, "{err}");
+    assert!(err.contains("afile"), "{err}");
+}
