@@ -335,7 +335,14 @@ pub(super) fn apply_overrides<'a>(
             p => {
                 let Some(def) = registry::find(p) else {
                     return Err(fail(format!(
-                        "unknown path '{p}'; expected {} or one of: {}",
+                        "unknown path '{p}'{}; expected {} or one of: {}",
+                        registry::did_you_mean(
+                            p,
+                            OVERRIDE_EXTRA_PATHS
+                                .iter()
+                                .copied()
+                                .chain(registry::paths())
+                        ),
                         OVERRIDE_EXTRA_PATHS.join(", "),
                         registry::paths().collect::<Vec<_>>().join(", ")
                     )));

@@ -131,12 +131,25 @@ pub fn paths() -> impl Iterator<Item = &'static str> {
     PARAMS.iter().map(|d| d.path)
 }
 
-/// "unknown parameter path 'p'; expected one of: …".
+/// "unknown parameter path 'p' (did you mean 'q'?); expected one of: …", the suggestion
+/// when a path is close enough to be a misspelling of it.
 pub fn unknown_path(path: &str) -> String {
     format!(
-        "unknown parameter path '{path}'; expected one of: {}",
+        "unknown parameter path '{path}'{}; expected one of: {}",
+        did_you_mean(path, paths()),
         paths().collect::<Vec<_>>().join(", ")
     )
+}
+
+/// " (did you mean 'q'?)" for the first of `known` nearest to `path` in edit distance,
+/// when that distance is at most 3 and at most a third of the path; "" otherwise, so that
+/// an unrelated word gets no suggestion.
+pub fn did_you_mean<'a>(path: &str, known: impl Iterator<Item = &'a str>) -> String {
+    known
+        .map(|k| (strsim::levenshtein(path, k), k))
+        .min_by_key(|&(d, _)| d)
+        .filter(|&(d, _)| d <= 3 && 3 * d <= path.chars().count())
+        .map_or_else(String::new, |(_, k)| format!(" (did you mean '{k}'?)"))
 }
 
 /// `'a' or 'b'`, `'a', 'b' or 'c'`.

@@ -124,7 +124,8 @@ fn unknown_axis_path() {
         &err(&t),
         &t,
         "\"scaling.lambda_q\"",
-        "unknown parameter path 'scaling.lambda_q'; expected one of",
+        "unknown parameter path 'scaling.lambda_q' (did you mean 'scaling.lambda_m'?); \
+         expected one of",
     );
 }
 
@@ -776,6 +777,20 @@ fn bad_overrides_name_the_override() {
             .starts_with("--set scaling.lambda_q=1: unknown path 'scaling.lambda_q'"),
         "{e}"
     );
+    // A misspelling gets the nearest path; a path like no other gets none.
+    let e = set(&[("prototype.mas_kg", "1")]).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("(did you mean 'prototype.mass_kg'?)"),
+        "{e}"
+    );
+    let e = set(&[("campaign.sed", "1")]).unwrap_err();
+    assert!(
+        e.to_string().contains("(did you mean 'campaign.seed'?)"),
+        "{e}"
+    );
+    let e = set(&[("nothing.like.this", "1")]).unwrap_err();
+    assert!(!e.to_string().contains("did you mean"), "{e}");
     let e = set(&[("controller.kp_x", "fast")]).unwrap_err();
     assert!(e.to_string().contains("takes a number, not 'fast'"), "{e}");
     let e = set(&[("scaling.lambda_t", "0.5")]).unwrap_err();
