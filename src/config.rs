@@ -81,6 +81,30 @@ pub fn utf8<'a>(bytes: &'a [u8], file: &str) -> Result<&'a str, ConfigError> {
     })
 }
 
+/// The dotted path (`table.key`) of the `key = value` line holding byte `offset` of a TOML
+/// `text`, with the nearest table header above it: a type error from the deserializer
+/// names the value's type, not its key, and the key is what the user looks for.
+/// `None` off such a line (inline tables and multi-line arrays are not followed).
+pub fn key_path_at(text: &str, offset: usize) -> Option<String> {
+    let start = text.get(..offset)?.rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next()?;
+    let (key, _) = line.split_once('=')?;
+    let key = key.trim();
+    if key.is_empty() || key.starts_with('#') || key.starts_with('[') {
+        return None;
+    }
+    let table = text[..start].lines().rev().find_map(|l| {
+        let l = l.trim_start();
+        let header = l.strip_prefix('[')?;
+        let header = header.strip_prefix('[').unwrap_or(header);
+        Some(header.split(']').next()?.trim().to_string())
+    });
+    Some(match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key.to_string(),
+    })
+}
+
 /// `v` for a message: as written in a file (`0.1`, `-1`), or in exponent form when that
 /// would be a long run of zeros (`5e-324`, `1e300`).
 pub fn short_num(v: f64) -> String {
@@ -94,6 +118,20 @@ pub fn short_num(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A value's key is found with its table, for plain and array-of-tables headers.
+    #[test]
+    fn key_path_at_names_the_table_and_key() {
+        let text =
+            "[campaign]\nname = \"x\"\n\n[[prototype.test_mass]]  # one\nmass_kg = \"abc\"\n";
+        let at = text.find("\"abc").unwrap();
+        assert_eq!(
+            key_path_at(text, at).as_deref(),
+            Some("prototype.test_mass.mass_kg")
+        );
+        assert_eq!(key_path_at(text, 3), None, "a header is no key");
+        assert_eq!(key_path_at("seed = true\n", 7).as_deref(), Some("seed"));
+    }
 
     /// The first bad byte is located in characters, after multi-byte ones on its line.
     #[test]

@@ -37,7 +37,14 @@ pub(super) fn override_error(path: &str, value: &str, message: impl Into<String>
 /// Stage one: the file as typed data, and its `[compare]` rules checked where they stand.
 pub(super) fn parse(loc: &Locator<'_>) -> Result<CampaignSpec, ConfigError> {
     let spec: CampaignSpec = toml::from_str(loc.text).map_err(|e| {
-        let msg = e.message().trim_end().to_string();
+        let mut msg = e.message().trim_end().to_string();
+        // A wrong type names the value's type; say whose value it is.
+        let path = e
+            .span()
+            .and_then(|s| crate::config::key_path_at(loc.text, s.start));
+        if let Some(path) = path.filter(|_| msg.starts_with("invalid type")) {
+            msg = format!("{path}: {msg}");
+        }
         loc.error(e.span(), msg)
     })?;
     if spec.compare.is_some() {

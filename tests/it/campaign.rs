@@ -156,6 +156,18 @@ fn nan_value() {
     assert_at(&err(&t), &t, "nan", "must be finite and > 0");
 }
 
+/// A value of the wrong type is refused at the value, naming its key with its table.
+#[test]
+fn a_wrong_type_names_its_path() {
+    let t = PAPER.replace("mass_kg = 500.0", "mass_kg = \"abc\"");
+    assert_at(
+        &err(&t),
+        &t,
+        "\"abc\"",
+        "prototype.mass_kg: invalid type: string \"abc\", expected f64",
+    );
+}
+
 /// A subnormal value is finite but its reciprocal is ∞: refused at the key, for a positive
 /// parameter and for a signed one, while 0 stays a valid signed value.
 #[test]
