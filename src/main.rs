@@ -162,6 +162,9 @@ enum Command {
         /// raw: the model as it ran; scaled: the model scaled up; both: two columns.
         #[arg(long, default_value = "both")]
         mode: dfsim::plot::ComparisonMode,
+        /// Print nothing but errors.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Write one self-contained HTML report of the campaign under DIR.
     Report {
@@ -176,6 +179,9 @@ enum Command {
         /// The metric of the heat map and of the best/worst tables.
         #[arg(long, default_value = "nrmse_x")]
         metric: String,
+        /// Print nothing but errors.
+        #[arg(long)]
+        quiet: bool,
     },
 }
 
@@ -767,13 +773,16 @@ fn main() -> ExitCode {
             run,
             out,
             mode,
+            quiet,
         } => {
             let options = dfsim::plot::ComparisonOptions { mode, size: None };
             dfsim::plot::plot_run(&dir, run, &out, &options)
                 .map(|written| {
                     let names: Vec<String> =
                         written.iter().map(|p| p.display().to_string()).collect();
-                    eprintln!("dfsim: wrote {}", names.join(", "));
+                    if !quiet {
+                        eprintln!("dfsim: wrote {}", names.join(", "));
+                    }
                     ExitCode::SUCCESS
                 })
                 .map_err(Into::into)
@@ -783,6 +792,7 @@ fn main() -> ExitCode {
             out,
             heat,
             metric,
+            quiet,
         } => {
             let options = dfsim::plot::ReportOptions {
                 heat_x: heat[0].clone(),
@@ -792,7 +802,9 @@ fn main() -> ExitCode {
             };
             dfsim::plot::write_report(&dir, out.as_deref(), &options)
                 .map(|path| {
-                    eprintln!("dfsim: report in {}", path.display());
+                    if !quiet {
+                        eprintln!("dfsim: report in {}", path.display());
+                    }
                     ExitCode::SUCCESS
                 })
                 .map_err(Into::into)

@@ -234,6 +234,30 @@ fn cli_plot_and_report_write_their_files() {
             .unwrap()
             .contains("axis_controller_gain_scale")
     );
+    // --quiet: the files are written, and nothing but errors is printed.
+    let quiet_html = dir.path().join("q.html");
+    Command::cargo_bin("dfsim")
+        .unwrap()
+        .arg("report")
+        .arg(dataset())
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&quiet_html)
+        .assert()
+        .success()
+        .stderr("");
+    assert!(quiet_html.exists());
+    let quiet_svg = dir.path().join("q.svg");
+    Command::cargo_bin("dfsim")
+        .unwrap()
+        .arg("plot")
+        .arg(dataset())
+        .args(["--run", "0", "--quiet", "--out"])
+        .arg(&quiet_svg)
+        .assert()
+        .success()
+        .stderr("");
+    assert!(quiet_svg.exists());
     Command::cargo_bin("dfsim")
         .unwrap()
         .arg("plot")
