@@ -160,3 +160,30 @@ if sorted(ids) != list(range(18)):
 sys.exit(0 if ok else 1)
 PY
 say "PASS: 4 Slurm array tasks merged equal the single-process run (metric columns bit-identical, each run_id once)"
+
+# The shipped template's early signal must reach dfsim before the time limit. With a 4-minute
+# limit, B:TERM@120 arrives 60-120 s after the start (Slurm may send it up to 60 s early),
+# long before the limit's own TERM at 240 s; a campaign of 10^6 runs is still going then.
+say "the shipped sbatch template: the early TERM reaches dfsim, which commits and exits"
+mkdir -p "$work/bin"
+ln -s "$bin" "$work/bin/dfsim"
+{ cat "$repo/campaigns/smoke.toml"
+  printf '\n[montecarlo]\nsamples = 55556\n[montecarlo.param."disturbance.force_x_n"]\n'
+  printf 'dist = "uniform"\nlow = 0.9e-4\nhigh = 1.1e-4\n'; } >"$work/long.toml"
+set +e
+PATH="$work/bin:$PATH" sbatch --wait --export=ALL --array=0 --time=4 --cpus-per-task=1 \
+    --output="$work/signal-%a.log" "$repo/examples/slurm/campaign-array.sbatch" \
+    "$work/long.toml" "$work/signal"
+set -e
+cat "$work/signal-0.log"
+grep -q "interrupted, finished runs committed" "$work/signal-0.log" \
+    || { say "dfsim was not interrupted by the template's early TERM"; exit 1; }
+secs=$(sed -n 's/^dfsim: [0-9]* runs in \([0-9.]*\) s.*/\1/p' "$work/signal-0.log")
+python3 -c "import sys; s = float(sys.argv[1]); sys.exit(0 if s < 200 else 1)" "$secs" \
+    || { say "dfsim stopped after $secs s: that is the time limit's TERM, not the template's"; exit 1; }
+set +e
+"$bin" status "$work/signal"
+code=$?
+set -e
+[[ $code -eq 1 ]] || { say "status of the interrupted folder exited $code, expected 1 (runs missing)"; exit 1; }
+say "PASS: the template's B:TERM@120 stopped dfsim after $secs s with its finished runs committed"

@@ -3,6 +3,11 @@
 # --shard-count equal to spec.completions. Every pod runs with --resume, so a pod that is
 # retried (backoffLimitPerIndex) runs only the runs its shard is still missing.
 #
+# The image is built from the repository's Dockerfile and pushed where the cluster pulls
+# from; the campaign files reach the pods as a ConfigMap (one key per file):
+#
+#   docker build -t registry.example.org/dfsim:0.1.0 . && docker push registry.example.org/dfsim:0.1.0
+#   kubectl create configmap dfsim-campaigns --from-file=campaigns/paper.toml
 #   kubectl apply -f examples/k8s/campaign-indexed-job.yaml
 #   kubectl wait --for=condition=complete job/dfsim-paper --timeout=12h
 # Then run `dfsim status /results/paper` and `dfsim merge /results/paper` in a pod with
@@ -22,7 +27,7 @@ spec:
       terminationGracePeriodSeconds: 120   # SIGTERM commits the finished runs
       containers:
         - name: dfsim
-          image: registry.example.org/dfsim:0.1.0   # an image with the dfsim binary
+          image: registry.example.org/dfsim:0.1.0   # built from the Dockerfile (ENTRYPOINT dfsim)
           args: ["run", "/campaigns/paper.toml", "--out", "/results/paper",
                  "--shard-count", "8", "--threads", "4", "--resume"]
           resources:

@@ -14,9 +14,12 @@
 #SBATCH --mem=2G
 #SBATCH --time=12:00:00
 #SBATCH --output=dfsim-%A_%a.log
-#SBATCH --signal=TERM@120
+# B: sends the early TERM to the batch shell, which `exec` below makes dfsim itself;
+# without B: Slurm signals only job steps (srun), and this script starts none.
+#SBATCH --signal=B:TERM@120
 set -euo pipefail
 campaign=${1:?usage: sbatch --array=0-N campaign-array.sbatch CAMPAIGN OUT}
 out=${2:?usage: sbatch --array=0-N campaign-array.sbatch CAMPAIGN OUT}
-# SIGTERM (from --signal or the time limit) commits the finished runs; exit 130.
+# SIGTERM (from --signal, about 120 s before the time limit) commits the finished runs
+# and exits 130; resubmit with RESUME=--resume to finish.
 exec dfsim run "$campaign" --out "$out" ${RESUME:-}

@@ -5,25 +5,9 @@
 //! classname="dfsim.compare.columns" name=COLUMN>` with a `<failure message=... type=...>`
 //! whose text lists the worst offenders of that column; ignored columns are `<skipped/>`.
 
-use std::fmt::Write;
+use quick_junit::{NonSuccessKind, Report, TestCase, TestCaseStatus, TestSuite};
 
 use super::compare::{ColumnOutcome, Comparison, Offender};
-
-fn esc(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for ch in s.chars() {
-        match ch {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            '\'' => o.push_str("&apos;"),
-            c if (c as u32) < 0x20 && !matches!(c, '\n' | '\t' | '\r') => {}
-            c => o.push(c),
-        }
-    }
-    o
-}
 
 fn offender_line(f: &Offender) -> String {
     format!(
@@ -137,49 +121,35 @@ fn column_case(c: &Comparison, k: &ColumnOutcome, top: usize) -> Case {
     }
 }
 
-/// The XML document of `cases`.
+/// The XML document of `cases`, serialised by `quick-junit` (which escapes text and
+/// attributes and drops the control characters XML 1.0 cannot hold).
 fn xml(cases: &[Case], suite: &str) -> String {
-    let failures = cases.iter().filter(|c| c.failure.is_some()).count();
-    let skipped = cases.iter().filter(|c| c.skipped.is_some()).count();
-    let mut o = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-    let _ = writeln!(
-        o,
-        "<testsuites name=\"dfsim compare\" tests=\"{}\" failures=\"{failures}\" errors=\"0\" skipped=\"{skipped}\">",
-        cases.len()
-    );
-    let _ = writeln!(
-        o,
-        "  <testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\" errors=\"0\" skipped=\"{skipped}\">",
-        esc(suite),
-        cases.len()
-    );
-    for case in cases {
-        let open = format!(
-            "    <testcase classname=\"{}\" name=\"{}\"",
-            case.class,
-            esc(&case.name)
-        );
-        match (&case.failure, &case.skipped) {
+    let mut ts = TestSuite::new(suite);
+    ts.add_test_cases(cases.iter().map(|case| {
+        let status = match (&case.failure, &case.skipped) {
             (Some((kind, msg, body)), _) => {
-                let _ = writeln!(
-                    o,
-                    "{open}>\n      <failure type=\"{kind}\" message=\"{}\">{}</failure>\n    </testcase>",
-                    esc(msg),
-                    esc(body)
-                );
+                let mut st = TestCaseStatus::non_success(NonSuccessKind::Failure);
+                st.set_type(*kind).set_message(msg.as_str());
+                if !body.is_empty() {
+                    st.set_description(body.as_str());
+                }
+                st
             }
             (None, Some(why)) => {
-                let _ = writeln!(
-                    o,
-                    "{open}>\n      <skipped message=\"{}\"/>\n    </testcase>",
-                    esc(why)
-                );
+                let mut st = TestCaseStatus::skipped();
+                st.set_message(why.as_str());
+                st
             }
-            (None, None) => {
-                let _ = writeln!(o, "{open}/>");
-            }
-        }
-    }
-    o.push_str("  </testsuite>\n</testsuites>\n");
-    o
+            (None, None) => TestCaseStatus::success(),
+        };
+        let mut tc = TestCase::new(case.name.as_str(), status);
+        tc.set_classname(case.class);
+        tc
+    }));
+    let mut report = Report::new("dfsim compare");
+    report.add_test_suite(ts);
+    // Serialising owned strings into a `Vec` cannot fail: the error type covers I/O only.
+    report
+        .to_string()
+        .expect("JUnit XML of in-memory strings serialises")
 }
