@@ -183,13 +183,44 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Compute chosen runs of DIR again, from DIR's own record (its campaign copy, --set
+    /// options and seed), into a new folder: their metrics rows equal DIR's (wall time
+    /// aside), and with --trajectories `dfsim plot OUT --run ID` draws them.
+    Rerun(RerunArgs),
+}
+
+/// Arguments of `dfsim rerun`.
+#[derive(clap::Args)]
+#[command(group = clap::ArgGroup::new("which").required(true).args(["runs", "worst"]))]
+struct RerunArgs {
+    /// The folder a `run` wrote; it is read, never changed.
+    dir: PathBuf,
+    /// The run_ids to compute again, separated by commas: `--runs 3,17,42`.
+    #[arg(long, value_name = "ID,ID,...")]
+    runs: Option<String>,
+    /// The K ok runs with the largest METRIC (ties by the smaller run_id): `--worst nrmse_x:5`.
+    #[arg(long, value_name = "METRIC:K")]
+    worst: Option<String>,
+    /// Also write the runs' trajectories (for `dfsim plot`).
+    #[arg(long)]
+    trajectories: bool,
+    /// The new folder (run again with the same arguments to finish an interrupted rerun).
+    #[arg(long)]
+    out: PathBuf,
+    /// Worker threads (default: all cores; the data do not depend on it).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar and no log lines.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 /// Arguments of `dfsim run`.
 #[derive(clap::Args)]
 struct RunArgs {
-    /// The campaign file (TOML).
-    campaign: PathBuf,
+    /// The campaign file (TOML). With --resume or --retry-failed it may be left out: the
+    /// folder's own copy (DIR/campaign.toml) and its recorded --set options are run.
+    campaign: Option<PathBuf>,
     /// Output folder: DIR/metrics/part-{shard:05}-{seq:05}.parquet, DIR/trajectories/...,
     /// DIR/manifest.json.
     #[arg(long)]
@@ -251,11 +282,44 @@ const EXIT_INTERRUPTED: u8 = 130;
 
 /// A campaign file with `--set` overrides applied.
 fn load_with(path: &Path, set: &[(String, String)]) -> Result<Campaign> {
+    build(&read_source(path, set)?)
+}
+
+/// A campaign file's text with the overrides to apply over it.
+fn read_source(path: &Path, set: &[(String, String)]) -> Result<resume::RecordedCampaign> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read campaign file {}", path.display()))?;
     let file = path.display().to_string();
-    let text = dfsim::config::utf8(&bytes, &file)?;
-    Ok(Campaign::from_toml_with_overrides(text, &file, set)?)
+    let text = dfsim::config::utf8(&bytes, &file)?.to_string();
+    Ok(resume::RecordedCampaign {
+        text,
+        file,
+        overrides: set.to_vec(),
+        sweeps: Vec::new(),
+        from_copy: false,
+    })
+}
+
+/// The campaign a results folder records, with a note when the folder predates its copy.
+fn folder_source(dir: &Path, quiet: bool) -> Result<(resume::Manifest, resume::RecordedCampaign)> {
+    let (manifest, source) = resume::recorded_campaign(dir)?;
+    if !quiet && !source.from_copy {
+        eprintln!(
+            "dfsim: note: {} predates its campaign copy; using {}, as its manifest names it",
+            dir.display(),
+            source.file
+        );
+    }
+    Ok((manifest, source))
+}
+
+/// The campaign of `source`, overrides applied.
+fn build(source: &resume::RecordedCampaign) -> Result<Campaign> {
+    Ok(Campaign::from_toml_with_overrides(
+        &source.text,
+        &source.file,
+        &source.overrides,
+    )?)
 }
 
 /// An error that means the input or the environment is unusable (exit status 2).
@@ -270,7 +334,19 @@ fn env(k: &str) -> Option<String> {
 /// `dfsim run`: warn about a distorted model, prepare the shard under the folder's resume
 /// policy, run it with a progress bar, report.
 fn run(args: &RunArgs) -> Result<ExitCode> {
-    let campaign = load_with(&args.campaign, &args.set)?;
+    let source = match (&args.campaign, args.resume || args.retry_failed) {
+        (Some(path), _) => read_source(path, &args.set)?,
+        (None, true) if !args.set.is_empty() => anyhow::bail!(
+            "--set needs the campaign file: without one, {} is resumed as it was started",
+            args.out.display()
+        ),
+        (None, true) => folder_source(&args.out, args.quiet)?.1,
+        (None, false) => anyhow::bail!(
+            "give the campaign file to run, or pass --resume to continue {} from its own record",
+            args.out.display()
+        ),
+    };
+    let campaign = build(&source)?;
     let audit = dfsim::audit::audit(&campaign);
     if !args.quiet && !audit.is_consistent() {
         eprintln!(
@@ -278,7 +354,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             audit.to_text()
         );
     }
-    let (request, source) = run_request(args)?;
+    let (request, source) = run_request(args, source)?;
     let job = Job::prepare(campaign, &request)?;
     if !args.quiet {
         for o in &job.orphans {
@@ -291,13 +367,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             eprintln!("dfsim: {n} failed runs to run again");
         }
     }
-    // A second Ctrl-C exits at once; what is committed stays committed.
-    ctrlc::set_handler(|| {
-        if CANCEL.swap(true, Ordering::SeqCst) {
-            std::process::exit(i32::from(EXIT_INTERRUPTED));
-        }
-    })
-    .context("cannot install the Ctrl-C handler")?;
+    install_cancel()?;
     let (name, total) = (job.campaign().name.clone(), job.campaign().len());
     let of = match job.sampled() {
         Some(n) => format!("{n} sampled runs (a sample of the campaign's {total})"),
@@ -315,17 +385,36 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
     if !args.quiet {
         report_run(&outcome, &request, t0.elapsed().as_secs_f64(), interrupted);
     }
-    Ok(if interrupted {
+    Ok(run_exit(&outcome, interrupted))
+}
+
+/// Ctrl-C and SIGTERM set [`CANCEL`]; a second one exits at once, and what is committed
+/// stays committed.
+fn install_cancel() -> Result<()> {
+    ctrlc::set_handler(|| {
+        if CANCEL.swap(true, Ordering::SeqCst) {
+            std::process::exit(i32::from(EXIT_INTERRUPTED));
+        }
+    })
+    .context("cannot install the Ctrl-C handler")
+}
+
+/// 130 when interrupted, 1 when runs failed or are missing, else 0.
+fn run_exit(outcome: &dfsim::engine::Outcome, interrupted: bool) -> ExitCode {
+    if interrupted {
         ExitCode::from(EXIT_INTERRUPTED)
     } else if outcome.failed > 0 || outcome.missing > 0 {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
-    })
+    }
 }
 
-/// The engine's request for `args`, and where the shard came from.
-fn run_request(args: &RunArgs) -> Result<(RunRequest, ShardSource)> {
+/// The engine's request for `args` and the campaign `source`, and where the shard came from.
+fn run_request(
+    args: &RunArgs,
+    campaign: resume::RecordedCampaign,
+) -> Result<(RunRequest, ShardSource)> {
     let (shard, source) = Shard::detect(args.shard.as_deref(), args.shard_count, &env)?;
     let time_limit = args
         .run_time_limit
@@ -349,8 +438,11 @@ fn run_request(args: &RunArgs) -> Result<(RunRequest, ShardSource)> {
     };
     let request = RunRequest {
         out: args.out.clone(),
-        campaign_file: args.campaign.display().to_string(),
-        overrides: args.set.clone(),
+        campaign_file: campaign.file,
+        campaign_text: campaign.text,
+        overrides: campaign.overrides,
+        sweeps: campaign.sweeps,
+        run_ids: None,
         shard,
         trajectories: args.trajectories,
         force: args.force,
@@ -584,8 +676,11 @@ fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
     if !m.overrides.is_empty() {
         println!("written with {}", m.override_args());
     }
-    // After `run --sample`, the folder is judged against the sample's runs only.
-    let chosen = m.sample.as_ref().map(resume::SampleRecord::ids);
+    // After `run --sample` or a `rerun`, the folder is judged against its chosen runs only.
+    let chosen = m.chosen_ids();
+    if let Some(ids) = &m.run_ids {
+        println!("rerun of {} runs; the others are not counted", ids.len());
+    }
     if let Some(s) = &m.sample {
         println!(
             "sample: {} runs (run --sample {}); the others are not counted",
@@ -602,9 +697,10 @@ fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
         println!("shard {s}: done {done}, failed {failed}, missing {missing}");
         (d, f, x) = (d + done, f + failed, x + missing);
     }
-    let of = match &m.sample {
-        Some(s) => format!(" of {} sampled runs", s.runs),
-        None => String::new(),
+    let of = match (&m.run_ids, &m.sample) {
+        (Some(ids), _) => format!(" of {} chosen runs", ids.len()),
+        (None, Some(s)) => format!(" of {} sampled runs", s.runs),
+        (None, None) => String::new(),
     };
     println!("total: done {d}, failed {f}, missing {x}{of}");
     let per: Vec<String> = scan
@@ -622,12 +718,11 @@ fn merge(dir: &Path, out: Option<&Path>) -> Result<ExitCode> {
     let out = out.map_or_else(|| dir.join("merged"), Path::to_path_buf);
     let summary = dfsim::merge::merge(dir, &out)?;
     let missing = match resume::read_manifest(dir)? {
-        // After `run --sample`, only the sample's runs are expected.
-        Some(m) if m.sample.is_some() => {
+        // After `run --sample` or a `rerun`, only the chosen runs are expected.
+        Some(m) if m.chosen_ids().is_some() => {
             let scan = resume::scan(dir, m.runs_total)?;
-            let ids = m.sample.as_ref().map(resume::SampleRecord::ids);
             let whole = Shard::new(0, 1).expect("0 < 1");
-            let (_, _, missing) = scan.counts_among(whole, &ids.unwrap_or_default());
+            let (_, _, missing) = scan.counts_among(whole, &m.chosen_ids().unwrap_or_default());
             missing
         }
         Some(m) => m.runs_total.saturating_sub(summary.metrics_rows),
@@ -809,6 +904,7 @@ fn main() -> ExitCode {
                 })
                 .map_err(Into::into)
         }
+        Command::Rerun(args) => rerun(&args),
     };
     match result {
         Ok(code) => code,
@@ -817,6 +913,67 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// `dfsim rerun`: the chosen runs of DIR from DIR's own record, into a new folder.
+fn rerun(args: &RerunArgs) -> Result<ExitCode> {
+    use dfsim::engine::rerun::{self, Selection};
+    let selection = match (&args.runs, &args.worst) {
+        (Some(list), _) => Selection::runs(list)?,
+        (None, Some(worst)) => Selection::worst(worst)?,
+        (None, None) => anyhow::bail!("give --runs ID,ID,... or --worst METRIC:K"),
+    };
+    let same = |a: &Path, b: &Path| {
+        a.canonicalize()
+            .ok()
+            .is_some_and(|a| b.canonicalize().ok() == Some(a))
+    };
+    if same(&args.dir, &args.out) {
+        anyhow::bail!(
+            "--out must be a new folder, not {} itself",
+            args.dir.display()
+        );
+    }
+    let (manifest, source) = folder_source(&args.dir, args.quiet)?;
+    let campaign = build(&source)?;
+    let ids = rerun::choose(&args.dir, &selection, campaign.len())?;
+    let request = RunRequest {
+        out: args.out.clone(),
+        campaign_file: manifest.campaign_file,
+        campaign_text: source.text,
+        overrides: source.overrides,
+        sweeps: source.sweeps,
+        run_ids: Some(ids.clone()),
+        shard: Shard::new(0, 1).expect("0 < 1"),
+        trajectories: args.trajectories,
+        force: false,
+        resume: Resume::Missing,
+        sample: None,
+        parts: PartPolicy::default(),
+        fail_fast: false,
+        time_limit: None,
+        threads: args.threads.unwrap_or(0),
+    };
+    let job = Job::prepare(campaign, &request)?;
+    install_cancel()?;
+    let from = args.dir.display().to_string();
+    let outcome = with_progress(job, args.quiet, |todo, threads| {
+        format!(
+            "dfsim: rerun of {} runs of {from}: {todo} to do, on {threads} threads",
+            ids.len()
+        )
+    })?;
+    let interrupted = CANCEL.load(Ordering::SeqCst);
+    if !args.quiet {
+        eprintln!(
+            "dfsim: run_ids {ids:?} of {from}: {} done, {} failed, {} missing; results in {}",
+            outcome.done,
+            outcome.failed,
+            outcome.missing,
+            args.out.join("metrics").display()
+        );
+    }
+    Ok(run_exit(&outcome, interrupted))
 }
 
 /// `e` and its causes, joined by ": ", each cause once: the library's messages already

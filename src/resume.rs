@@ -67,6 +67,46 @@ pub struct Manifest {
     /// `status` counts only the sampled runs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sample: Option<SampleRecord>,
+    /// The `--sweep` axes of the first writer, `PATH=SPEC` in the order given; part of the
+    /// campaign hash like [`Manifest::overrides`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sweeps: Vec<String>,
+    /// The copy of the campaign text kept in the folder ([`CAMPAIGN_COPY`]), absent in
+    /// folders written before dfsim kept one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub campaign_text: Option<CampaignText>,
+    /// The run_ids a `rerun` asked for, ascending; absent for a whole campaign or a sample.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_ids: Option<Vec<u64>>,
+}
+
+/// File name of the campaign text a folder keeps, beside the manifest.
+pub const CAMPAIGN_COPY: &str = "campaign.toml";
+
+/// Where the folder's copy of the campaign text is, and its SHA-256: with the manifest's
+/// overrides and sweeps it is the whole definition of the runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CampaignText {
+    /// Path relative to the folder: [`CAMPAIGN_COPY`].
+    pub path: String,
+    /// SHA-256 of the file's bytes, hex.
+    pub sha256: String,
+}
+
+/// A campaign as a folder records it: the text and what was applied over it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedCampaign {
+    /// The campaign text.
+    pub text: String,
+    /// Where the text came from, for error messages.
+    pub file: String,
+    /// The `--set` overrides, in order.
+    pub overrides: Vec<(String, String)>,
+    /// The `--sweep` axes, in order.
+    pub sweeps: Vec<(String, String)>,
+    /// False when the folder predates its campaign copy and the text was read from the
+    /// campaign file the manifest names, which may have been edited since.
+    pub from_copy: bool,
 }
 
 /// A `run --sample`, by definition rather than as a list of ids: the size asked for, the
@@ -98,14 +138,21 @@ pub const MAX_RUNS_TOTAL: u64 = 1 << 48;
 pub const MAX_SAMPLE_RUNS: u64 = 1 << 22;
 
 impl Manifest {
-    /// The overrides as command-line arguments: `--set A=1 --set B=2`.
+    /// The overrides and sweeps as command-line arguments: `--set A=1 --sweep B=1,2`.
     pub fn override_args(&self) -> String {
-        let set: Vec<String> = self
-            .overrides
-            .iter()
-            .map(|o| format!("--set {o}"))
-            .collect();
-        set.join(" ")
+        let set = self.overrides.iter().map(|o| format!("--set {o}"));
+        let sweep = self.sweeps.iter().map(|o| format!("--sweep {o}"));
+        set.chain(sweep).collect::<Vec<_>>().join(" ")
+    }
+
+    /// The run_ids the folder aims at, ascending: a rerun's list, a sample's ids, or
+    /// `None` for every run of the campaign.
+    pub fn chosen_ids(&self) -> Option<Vec<u64>> {
+        match (&self.run_ids, &self.sample) {
+            (Some(ids), _) => Some(ids.clone()),
+            (None, Some(s)) => Some(s.ids()),
+            (None, None) => None,
+        }
     }
 }
 
@@ -170,6 +217,42 @@ pub enum ResumeError {
         found_overrides: String,
         /// Hash of the campaign being run.
         expected: String,
+    },
+    /// The folder's campaign copy differs from the text being run.
+    #[error(
+        "{path} holds another campaign text than this run's; it was edited by hand: restore \
+         it, or start over with --force"
+    )]
+    CopyDiffers {
+        /// The copy.
+        path: PathBuf,
+    },
+    /// The folder's campaign copy no longer has the hash its manifest records.
+    #[error(
+        "{path} has SHA-256 {found}, but the manifest records {expected}; it was edited or \
+         damaged: restore it, or pass the campaign file and its --set options again"
+    )]
+    CopyDamaged {
+        /// The copy.
+        path: PathBuf,
+        /// Hash in the manifest.
+        expected: String,
+        /// Hash of the file.
+        found: String,
+    },
+    /// The folder has no manifest, so nothing says which campaign made it.
+    #[error("{} has no {MANIFEST}: it is not a folder `dfsim run` wrote", dir.display())]
+    NoManifest {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// A recorded override or sweep is not `PATH=VALUE`.
+    #[error("{path} records '{entry}', which is not PATH=VALUE; restore the manifest")]
+    BadEntry {
+        /// The manifest.
+        path: PathBuf,
+        /// The entry.
+        entry: String,
     },
     /// A run_id appears in more than one row.
     #[error(
@@ -243,6 +326,7 @@ fn check_counts(m: &Manifest, path: &Path) -> Result<(), ResumeError> {
             ));
         }
         // The rule must cover exactly the campaign's runs, or its ids would fall outside.
+        // (A rerun's explicit list is checked below.)
         let covered = s.rule.covered_runs().unwrap_or(u64::MAX);
         if covered != m.runs_total || covered == 0 {
             return Err(implausible(
@@ -252,28 +336,114 @@ fn check_counts(m: &Manifest, path: &Path) -> Result<(), ResumeError> {
             ));
         }
     }
+    if let Some(ids) = &m.run_ids {
+        let cap = MAX_SAMPLE_RUNS.min(m.runs_total);
+        if ids.len() as u64 > cap {
+            return Err(implausible("chosen runs", ids.len() as u64, cap));
+        }
+        let ascending = ids.windows(2).all(|w| w[0] < w[1]);
+        if let Some(&bad) = ids.iter().find(|&&id| id >= m.runs_total)
+            && ascending
+        {
+            return Err(implausible("as a chosen run_id", bad, m.runs_total));
+        }
+        if !ascending {
+            return Err(implausible("chosen runs out of order", ids.len() as u64, 0));
+        }
+    }
     Ok(())
 }
 
-/// Writes `DIR/manifest.json` atomically (staged under `DIR/.staging` under a name no
-/// other process shares, then renamed), so concurrent shards and crashes never leave half
+/// Writes `DIR/manifest.json` atomically, so concurrent shards and crashes never leave half
 /// a manifest.
 pub fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<(), ResumeError> {
-    use std::io::Write;
-    let staging = dir.join(".staging");
-    std::fs::create_dir_all(&staging).map_err(io("create", &staging))?;
-    let mut staged = crate::output::stage_file(&staging, "manifest-", ".json")
-        .map_err(io("create a staged manifest in", &staging))?;
     let text = serde_json::to_string_pretty(manifest).expect("a manifest serialises") + "\n";
+    write_atomic(dir, MANIFEST, text.as_bytes())
+}
+
+/// Writes `DIR/name` atomically: staged in `DIR` itself under a hidden name no other
+/// process shares, then renamed, so no staging folder is left behind.
+fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), ResumeError> {
+    use std::io::Write;
+    let mut staged = crate::output::stage_file(dir, &format!(".{name}-"), ".tmp")
+        .map_err(io("create a staged file in", dir))?;
     let at = staged.path().to_path_buf();
-    staged
-        .write_all(text.as_bytes())
-        .map_err(io("write", &at))?;
-    let path = dir.join(MANIFEST);
+    staged.write_all(bytes).map_err(io("write", &at))?;
+    let path = dir.join(name);
     staged
         .persist(&path)
         .map(drop)
         .map_err(|e| io("rename into place", &path)(e.error))
+}
+
+/// SHA-256 of `bytes`, hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Keeps `text` as the folder's campaign copy ([`CAMPAIGN_COPY`]), written once and
+/// never rewritten differently: a copy that exists must hold the same text.
+pub fn keep_campaign_copy(dir: &Path, text: &str) -> Result<CampaignText, ResumeError> {
+    let path = dir.join(CAMPAIGN_COPY);
+    match std::fs::read(&path) {
+        Ok(found) if found == text.as_bytes() => {}
+        Ok(_) => return Err(ResumeError::CopyDiffers { path }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            write_atomic(dir, CAMPAIGN_COPY, text.as_bytes())?;
+        }
+        Err(e) => return Err(io("read", &path)(e)),
+    }
+    Ok(CampaignText {
+        path: CAMPAIGN_COPY.to_string(),
+        sha256: sha256_hex(text.as_bytes()),
+    })
+}
+
+/// The campaign a folder records: its copy of the text (checked against the manifest's
+/// hash) with the manifest's overrides and sweeps; for a folder older than its copy, the
+/// campaign file the manifest names ([`RecordedCampaign::from_copy`] is then false).
+pub fn recorded_campaign(dir: &Path) -> Result<(Manifest, RecordedCampaign), ResumeError> {
+    let m = read_manifest(dir)?.ok_or_else(|| ResumeError::NoManifest {
+        dir: dir.to_path_buf(),
+    })?;
+    let (path, from_copy) = match &m.campaign_text {
+        Some(c) => (dir.join(&c.path), true),
+        None => (PathBuf::from(&m.campaign_file), false),
+    };
+    let text = std::fs::read_to_string(&path).map_err(io("read", &path))?;
+    if let Some(c) = &m.campaign_text {
+        let found = sha256_hex(text.as_bytes());
+        if found != c.sha256 {
+            return Err(ResumeError::CopyDamaged {
+                path,
+                expected: c.sha256.clone(),
+                found,
+            });
+        }
+    }
+    let manifest_path = dir.join(MANIFEST);
+    let split = |list: &[String]| -> Result<Vec<(String, String)>, ResumeError> {
+        list.iter()
+            .map(|e| {
+                crate::campaign::parse_override(e).map_err(|_| ResumeError::BadEntry {
+                    path: manifest_path.clone(),
+                    entry: e.clone(),
+                })
+            })
+            .collect()
+    };
+    let record = RecordedCampaign {
+        text,
+        file: path.display().to_string(),
+        overrides: split(&m.overrides)?,
+        sweeps: split(&m.sweeps)?,
+        from_copy,
+    };
+    Ok((m, record))
 }
 
 /// Checks that `dir` holds nothing, or results of the campaign with hash `hash`.
@@ -319,11 +489,12 @@ pub fn check_campaign(dir: &Path, hash: &str) -> Result<Option<Manifest>, Resume
 }
 
 /// Deletes what a previous campaign left in the locked folder: the datasets, the staging
-/// folder and the manifest. Other files (a report, a merged copy, the lock files) are left
-/// alone. This is `--force`; the exclusive lock means no writer is running there.
+/// folder, the default merged copy and report, the campaign copy and the manifest. Other
+/// files (the lock files, anything the user put there) are left alone. This is `--force`;
+/// the exclusive lock means no writer is running there.
 pub fn clear(lock: &FolderLock) -> Result<(), ResumeError> {
     let dir = lock.dir();
-    for sub in ["metrics", "trajectories", ".staging"] {
+    for sub in ["metrics", "trajectories", ".staging", "merged"] {
         let p = dir.join(sub);
         match std::fs::remove_dir_all(&p) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
@@ -332,12 +503,25 @@ pub fn clear(lock: &FolderLock) -> Result<(), ResumeError> {
             _ => {}
         }
     }
-    match std::fs::remove_file(dir.join(MANIFEST)) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            Err(io("remove", &dir.join(MANIFEST))(e))
+    for name in ["report.html", CAMPAIGN_COPY, MANIFEST] {
+        let p = dir.join(name);
+        match std::fs::remove_file(&p) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io("remove", &p)(e)),
+            _ => {}
         }
-        _ => Ok(()),
     }
+    Ok(())
+}
+
+/// Removes `DIR/.staging` and its per-dataset folders when they are empty. Call it only
+/// under the exclusive [`FolderLock`]: a writer of another shard may be creating a part
+/// there otherwise. A folder that is not empty is left as it is.
+pub fn remove_empty_staging(lock: &FolderLock) {
+    let staging = lock.dir().join(".staging");
+    for sub in ["metrics", "trajectories"] {
+        let _ = std::fs::remove_dir(staging.join(sub));
+    }
+    let _ = std::fs::remove_dir(&staging);
 }
 
 /// State of one run_id in the metrics dataset.

@@ -10,6 +10,7 @@
 
 pub mod batch;
 pub mod golden;
+pub mod rerun;
 pub mod run;
 pub mod setup;
 

@@ -11,7 +11,7 @@ use super::{EngineError, pool, provenance};
 use crate::campaign::Campaign;
 use crate::campaign::sample::{SampleRule, SampleSize};
 use crate::dataset::{ParquetSink, PartPolicy, metrics_layout, trajectories_layout};
-use crate::lock::{ShardLock, WriterLock};
+use crate::lock::{FolderLock, ShardLock, WriterLock};
 use crate::resume::{self, Manifest, ResumeError, RunState, SampleRecord, Scan};
 use crate::scenario::Recording;
 use crate::shard::Shard;
@@ -37,8 +37,14 @@ pub struct RunRequest {
     pub out: PathBuf,
     /// The campaign file as given, for the manifest.
     pub campaign_file: String,
+    /// The campaign text (before overrides), kept in the folder as its campaign copy.
+    pub campaign_text: String,
     /// The `--set` overrides as given, for the manifest.
     pub overrides: Vec<(String, String)>,
+    /// The `--sweep` axes as given, for the manifest.
+    pub sweeps: Vec<(String, String)>,
+    /// Run only these run_ids (ascending, each < the campaign's runs): a `rerun`.
+    pub run_ids: Option<Vec<u64>>,
     /// The shard to run.
     pub shard: Shard,
     /// Write trajectories even when the campaign does not ask for them.
@@ -130,7 +136,10 @@ impl Job {
             runs: s.count(n),
             rule: SampleRule::of(&campaign),
         });
-        let chosen = record.as_ref().map(SampleRecord::ids);
+        let chosen = request
+            .run_ids
+            .clone()
+            .or_else(|| record.as_ref().map(SampleRecord::ids));
         let retried = match request.resume {
             // Only the sample's failed runs are dropped and run again; the others keep
             // their rows.
@@ -157,15 +166,21 @@ impl Job {
         };
         drop(scan);
         let started_at = utc_now();
+        // The hash matched, so the text is this folder's: an older folder gets its copy now.
+        let copy = Some(resume::keep_campaign_copy(out, &request.campaign_text)?);
         match manifest {
             None => {
                 let mut first = first_manifest(&campaign, request, trajectories, &started_at);
-                first.sample = record;
+                (first.sample, first.campaign_text) = (record, copy);
                 resume::write_manifest(out, &first)?;
             }
-            // The folder now aims at this run's sample, or at the whole campaign.
-            Some(mut m) if m.sample != record => {
-                m.sample = record;
+            // The folder now aims at this run's sample (or list), or at the whole campaign.
+            Some(mut m)
+                if m.sample != record
+                    || m.run_ids != request.run_ids
+                    || m.campaign_text != copy =>
+            {
+                (m.sample, m.run_ids, m.campaign_text) = (record, request.run_ids.clone(), copy);
                 resume::write_manifest(out, &m)?;
             }
             Some(_) => {}
@@ -252,10 +267,16 @@ impl Job {
         manifest.per_status = after.per_status.clone();
         resume::write_manifest(out, &manifest)?;
         let (done, failed, missing) = shard_counts(&after, self.shard, self.chosen.as_deref());
+        let sampled = self.chosen.is_some();
+        // Without other writers, nothing can be creating a part in `.staging` any more.
+        drop(self._lock);
+        if let Ok(folder) = FolderLock::try_exclusive(out, "tidy") {
+            resume::remove_empty_staging(&folder);
+        }
         Ok(Outcome {
             summary,
             done,
-            sampled: self.chosen.is_some(),
+            sampled,
             failed,
             missing,
         })
@@ -300,13 +321,17 @@ fn first_manifest(
         trajectories,
         runs: 0,
         per_status: Default::default(),
-        overrides: request
-            .overrides
-            .iter()
-            .map(|(k, v)| format!("{k}={v}"))
-            .collect(),
+        overrides: joined(&request.overrides),
         sample: None,
+        sweeps: joined(&request.sweeps),
+        campaign_text: None,
+        run_ids: request.run_ids.clone(),
     }
+}
+
+/// `PATH=VALUE` entries, as the manifest records them.
+fn joined(pairs: &[(String, String)]) -> Vec<String> {
+    pairs.iter().map(|(k, v)| format!("{k}={v}")).collect()
 }
 
 fn in_sample(chosen: Option<&[u64]>, id: u64) -> bool {
@@ -358,7 +383,10 @@ mod tests {
         RunRequest {
             out: PathBuf::from("out"),
             campaign_file: "smoke.toml".into(),
+            campaign_text: String::new(),
             overrides: vec![("campaign.seed".into(), "7".into())],
+            sweeps: Vec::new(),
+            run_ids: None,
             shard: Shard::new(1, 4).expect("1 < 4"),
             trajectories,
             force: false,

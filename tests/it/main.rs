@@ -16,6 +16,7 @@ mod golden;
 mod noise;
 mod output;
 mod plot;
+mod rerun;
 mod resume;
 mod schemas;
 mod shard;
