@@ -44,6 +44,9 @@ enum Command {
         /// Report per shard of this count (default: the count in DIR/manifest.json).
         #[arg(long)]
         shards: Option<u32>,
+        /// text, or json: one object (schemas/status.schema.json) on stdout.
+        #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+        format: String,
     },
     /// Merge DIR's parts into one part per dataset, rows sorted by run_id.
     Merge {
@@ -64,6 +67,9 @@ enum Command {
         /// Output folder: DIR/metrics/part-00000.parquet and DIR/golden.json.
         #[arg(long)]
         out: PathBuf,
+        /// Override a scalar of the file, as for `run` (repeatable; part of the hash).
+        #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
+        set: Vec<(String, String)>,
         /// Worker threads (default: all cores; the data do not depend on it).
         #[arg(long)]
         threads: Option<usize>,
@@ -83,8 +89,8 @@ enum Command {
         /// A TOML file (e.g. the campaign) whose [compare] tolerances come next.
         #[arg(long, value_name = "FILE")]
         tolerances: Option<PathBuf>,
-        /// Report format.
-        #[arg(long, default_value = "text", value_parser = ["text", "junit"])]
+        /// Report format; json: one object (schemas/compare.schema.json).
+        #[arg(long, default_value = "text", value_parser = ["text", "junit", "json"])]
         format: String,
         /// Write the report here instead of stdout (the verdict still goes to stderr).
         #[arg(long)]
@@ -100,8 +106,9 @@ enum Command {
         /// Override a scalar of the file: `--set scaling.lambda_t=0.5` (repeatable).
         #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
         set: Vec<(String, String)>,
-        /// text: a summary; csv: the run table (to --out, or stdout); parquet: the run table as DIR/part-00000.parquet.
-        #[arg(long, default_value = "text", value_parser = ["text", "csv", "parquet"])]
+        /// text: a summary; json: the summary as one object (schemas/plan.schema.json); csv:
+        /// the run table (to --out, or stdout); parquet: the run table as DIR/part-00000.parquet.
+        #[arg(long, default_value = "text", value_parser = ["text", "json", "csv", "parquet"])]
         format: String,
         /// Output file (csv) or dataset folder (parquet).
         #[arg(long)]
@@ -130,7 +137,10 @@ enum Command {
     Audit {
         /// The campaign file (TOML).
         campaign: PathBuf,
-        /// Output format.
+        /// Override a scalar of the file, as for `run` (repeatable).
+        #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
+        set: Vec<(String, String)>,
+        /// text, or json: one object (schemas/audit.schema.json).
         #[arg(long, default_value = "text", value_parser = ["text", "json"])]
         format: String,
     },
@@ -272,6 +282,10 @@ struct RunArgs {
     /// Commit a part at least this often, in seconds.
     #[arg(long, default_value_t = 30.0, value_name = "SECONDS")]
     part_seconds: f64,
+    /// text, or json: the closing summary also as one object (schemas/run.schema.json)
+    /// on stdout.
+    #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+    format: String,
 }
 
 /// Set by Ctrl-C or SIGTERM: the run stops after the current chunk and commits it.
@@ -382,8 +396,13 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         format!("dfsim: campaign '{name}': {todo} of {of} to do{from}, on {threads} threads")
     })?;
     let interrupted = CANCEL.load(Ordering::SeqCst);
+    let secs = t0.elapsed().as_secs_f64();
     if !args.quiet {
-        report_run(&outcome, &request, t0.elapsed().as_secs_f64(), interrupted);
+        report_run(&outcome, &request, secs, interrupted);
+    }
+    if args.format == "json" {
+        let report = dfsim::engine::RunReport::new(&name, &request, &outcome, secs, interrupted);
+        println!("{}", json(&report));
     }
     Ok(run_exit(&outcome, interrupted))
 }
@@ -554,17 +573,16 @@ fn status_counts(summary: &Summary) -> Vec<String> {
 /// Records golden data: the sampled runs' metrics plus `golden.json` beside them.
 fn golden(
     campaign_path: &Path,
+    set: &[(String, String)],
     sample: SampleSize,
     out: &Path,
     threads: Option<usize>,
     quiet: bool,
 ) -> Result<ExitCode> {
-    let file = campaign_path.display().to_string();
-    let bytes = std::fs::read(campaign_path)
-        .with_context(|| format!("cannot read campaign file {file}"))?;
-    let text = dfsim::config::utf8(&bytes, &file)?;
-    let campaign = Campaign::from_toml(text, &file)?;
-    let rules = dfsim::golden::tolerance::rules_from_toml(text, &file)?;
+    let source = read_source(campaign_path, set)?;
+    let campaign = build(&source)?;
+    let file = source.file;
+    let rules = dfsim::golden::tolerance::rules_from_toml(&source.text, &file)?;
     let request = GoldenRequest {
         campaign_file: &file,
         rules: &rules,
@@ -642,6 +660,7 @@ fn compare(
     let c = golden::compare(&g, &gids, &r, &rids, &Tolerances::new(user));
     let report = match format {
         "junit" => golden::junit::render(&c, &format!("dfsim compare {}", golden.display()), top),
+        "json" => json(&c.report(top)) + "\n",
         _ => golden::text::render(&c, top),
     };
     match out {
@@ -657,53 +676,57 @@ fn compare(
     Ok(ExitCode::from(u8::from(!c.passed())))
 }
 
-fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
-    let m = resume::read_manifest(dir)?.with_context(|| {
-        format!(
-            "{} has no {}: it is not a folder `dfsim run` wrote",
-            dir.display(),
-            resume::MANIFEST
-        )
-    })?;
-    let scan = resume::scan(dir, m.runs_total)?;
-    let count = shards.unwrap_or(m.shards).max(1);
+fn status(dir: &Path, shards: Option<u32>, format: &str) -> Result<ExitCode> {
+    let r = resume::status_report(dir, shards)?;
+    let exit = ExitCode::from(u8::from(r.total.failed > 0 || r.total.missing > 0));
+    if format == "json" {
+        println!("{}", json(&r));
+        return Ok(exit);
+    }
     println!(
-        "campaign {} ({} runs, hash {}), {count} shard(s), interleaved",
-        m.campaign,
-        m.runs_total,
-        &m.campaign_hash[..m.campaign_hash.len().min(12)]
+        "campaign {} ({} runs, hash {}), {} shard(s), interleaved",
+        r.campaign,
+        r.runs_total,
+        &r.campaign_hash[..r.campaign_hash.len().min(12)],
+        r.shards.len()
     );
-    if !m.overrides.is_empty() {
-        println!("written with {}", m.override_args());
+    let set = r.overrides.iter().map(|o| format!("--set {o}"));
+    let args: Vec<String> = set
+        .chain(r.sweeps.iter().map(|o| format!("--sweep {o}")))
+        .collect();
+    if !args.is_empty() {
+        println!("written with {}", args.join(" "));
     }
-    // After `run --sample` or a `rerun`, the folder is judged against its chosen runs only.
-    let chosen = m.chosen_ids();
-    if let Some(ids) = &m.run_ids {
-        println!("rerun of {} runs; the others are not counted", ids.len());
-    }
-    if let Some(s) = &m.sample {
+    if r.rerun {
         println!(
-            "sample: {} runs (run --sample {}); the others are not counted",
-            s.runs, s.size
+            "rerun of {} runs; the others are not counted",
+            r.chosen_runs
         );
     }
-    let (mut d, mut f, mut x) = (0, 0, 0);
-    for i in 0..count {
-        let s = Shard::new(i, count).expect("i < count");
-        let (done, failed, missing) = match &chosen {
-            Some(c) => scan.counts_among(s, c),
-            None => scan.counts(s),
-        };
-        println!("shard {s}: done {done}, failed {failed}, missing {missing}");
-        (d, f, x) = (d + done, f + failed, x + missing);
+    if let Some(size) = &r.sample {
+        println!(
+            "sample: {} runs (run --sample {size}); the others are not counted",
+            r.chosen_runs
+        );
     }
-    let of = match (&m.run_ids, &m.sample) {
-        (Some(ids), _) => format!(" of {} chosen runs", ids.len()),
-        (None, Some(s)) => format!(" of {} sampled runs", s.runs),
-        (None, None) => String::new(),
+    for s in &r.shards {
+        let c = s.counts;
+        println!(
+            "shard {}: done {}, failed {}, missing {}",
+            s.shard, c.done, c.failed, c.missing
+        );
+    }
+    let of = match (r.rerun, &r.sample) {
+        (true, _) => format!(" of {} chosen runs", r.chosen_runs),
+        (false, Some(_)) => format!(" of {} sampled runs", r.chosen_runs),
+        (false, None) => String::new(),
     };
-    println!("total: done {d}, failed {f}, missing {x}{of}");
-    let per: Vec<String> = scan
+    let t = r.total;
+    println!(
+        "total: done {}, failed {}, missing {}{of}",
+        t.done, t.failed, t.missing
+    );
+    let per: Vec<String> = r
         .per_status
         .iter()
         .map(|(s, c)| format!("{s} {c}"))
@@ -711,7 +734,12 @@ fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
     if !per.is_empty() {
         println!("per status: {}", per.join(", "));
     }
-    Ok(ExitCode::from(u8::from(f > 0 || x > 0)))
+    Ok(exit)
+}
+
+/// One JSON object, pretty-printed: what `--format json` prints on stdout.
+fn json(value: &impl serde::Serialize) -> String {
+    serde_json::to_string_pretty(value).expect("reports serialise")
 }
 
 fn merge(dir: &Path, out: Option<&Path>) -> Result<ExitCode> {
@@ -780,6 +808,7 @@ fn plan(
                 part.path.display()
             );
         }
+        ("json", _) => println!("{}", json(&plan::report(&c))),
         _ => print!("{}", plan::summary(&c)),
     }
     Ok(ExitCode::SUCCESS)
@@ -792,8 +821,8 @@ fn scaling(lambda: [f64; 4], format: &str) -> Result<ExitCode> {
     Ok(ExitCode::from(u8::from(!table.all_hold())))
 }
 
-fn audit(path: &Path, format: &str) -> Result<ExitCode> {
-    let report = dfsim::audit::audit(&load(path)?);
+fn audit(path: &Path, set: &[(String, String)], format: &str) -> Result<ExitCode> {
+    let report = dfsim::audit::audit(&load_with(path, set)?);
     match format {
         "json" => println!("{}", report.to_json()),
         _ => print!("{}", report.to_text()),
@@ -822,9 +851,10 @@ fn main() -> ExitCode {
             campaign,
             sample,
             out,
+            set,
             threads,
             quiet,
-        } => golden(&campaign, sample, &out, threads, quiet),
+        } => golden(&campaign, &set, sample, &out, threads, quiet),
         Command::Compare {
             results,
             golden,
@@ -842,7 +872,11 @@ fn main() -> ExitCode {
             out.as_deref(),
             top,
         ),
-        Command::Status { dir, shards } => status(&dir, shards),
+        Command::Status {
+            dir,
+            shards,
+            format,
+        } => status(&dir, shards, &format),
         Command::Merge { dir, out } => merge(&dir, out.as_deref()),
         Command::Plan {
             campaign,
@@ -857,7 +891,11 @@ fn main() -> ExitCode {
             lambda_t,
             format,
         } => scaling([lambda_m, lambda_x, lambda_x1, lambda_t], &format),
-        Command::Audit { campaign, format } => audit(&campaign, &format),
+        Command::Audit {
+            campaign,
+            set,
+            format,
+        } => audit(&campaign, &set, &format),
         Command::Design {
             facility,
             campaign,

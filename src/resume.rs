@@ -524,6 +524,101 @@ pub fn remove_empty_staging(lock: &FolderLock) {
     let _ = std::fs::remove_dir(&staging);
 }
 
+/// Done, failed and missing runs of one shard, or of the whole folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, schemars::JsonSchema)]
+pub struct Counts {
+    /// Runs with status ok.
+    pub done: u64,
+    /// Runs with another status.
+    pub failed: u64,
+    /// Runs without a row.
+    pub missing: u64,
+}
+
+/// One shard's counts in a [`StatusReport`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, schemars::JsonSchema)]
+pub struct ShardStatus {
+    /// The shard, `I/N`.
+    pub shard: String,
+    /// Its runs.
+    #[serde(flatten)]
+    pub counts: Counts,
+}
+
+/// Where a results folder stands (`dfsim status`): what `status --format json` prints.
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
+pub struct StatusReport {
+    /// Campaign name.
+    pub campaign: String,
+    /// SHA-256 of the campaign text and its overrides, hex.
+    pub campaign_hash: String,
+    /// Runs in the campaign.
+    pub runs_total: u64,
+    /// The `--set` overrides, `PATH=VALUE`.
+    pub overrides: Vec<String>,
+    /// The `--sweep` axes, `PATH=SPEC`.
+    pub sweeps: Vec<String>,
+    /// The sample size asked for (`6`, `1%`), when the folder aims at a sample.
+    pub sample: Option<String>,
+    /// Runs the folder aims at: a sample's or a rerun's, else every run.
+    pub chosen_runs: u64,
+    /// True when the folder aims at a rerun's run_ids.
+    pub rerun: bool,
+    /// Per shard of the count asked for (default: the first writer's).
+    pub shards: Vec<ShardStatus>,
+    /// Over the shards.
+    pub total: Counts,
+    /// Rows per status string.
+    pub per_status: BTreeMap<String, u64>,
+}
+
+/// The status of the folder `dir`, per shard of `shards` shards (default: the manifest's).
+pub fn status_report(dir: &Path, shards: Option<u32>) -> Result<StatusReport, ResumeError> {
+    let m = read_manifest(dir)?.ok_or_else(|| ResumeError::NoManifest {
+        dir: dir.to_path_buf(),
+    })?;
+    let scan = scan(dir, m.runs_total)?;
+    let count = shards.unwrap_or(m.shards).max(1);
+    let chosen = m.chosen_ids();
+    let mut total = Counts {
+        done: 0,
+        failed: 0,
+        missing: 0,
+    };
+    let mut per_shard = Vec::with_capacity(count as usize);
+    for i in 0..count {
+        let s = Shard::new(i, count).expect("i < count");
+        let (done, failed, missing) = match &chosen {
+            Some(c) => scan.counts_among(s, c),
+            None => scan.counts(s),
+        };
+        total.done += done;
+        total.failed += failed;
+        total.missing += missing;
+        per_shard.push(ShardStatus {
+            shard: s.to_string(),
+            counts: Counts {
+                done,
+                failed,
+                missing,
+            },
+        });
+    }
+    Ok(StatusReport {
+        chosen_runs: chosen.as_ref().map_or(m.runs_total, |c| c.len() as u64),
+        rerun: m.run_ids.is_some(),
+        sample: m.sample.as_ref().map(|s| s.size.clone()),
+        campaign: m.campaign,
+        campaign_hash: m.campaign_hash,
+        runs_total: m.runs_total,
+        overrides: m.overrides,
+        sweeps: m.sweeps,
+        shards: per_shard,
+        total,
+        per_status: scan.per_status,
+    })
+}
+
 /// State of one run_id in the metrics dataset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]

@@ -112,7 +112,7 @@ pub fn pi_max_rel_error(prototype: &Scenario, model: &Scenario, factors: &Factor
 }
 
 /// What a finding is about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum FindingKind {
     /// A model-side value that differs from its scaling law.
@@ -122,7 +122,7 @@ pub enum FindingKind {
 }
 
 /// A probed run, by id and by its axis values.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct RunRef {
     /// The run id, as in the metrics table.
     pub run_id: u64,
@@ -132,7 +132,7 @@ pub struct RunRef {
 }
 
 /// One distortion, merged over the probed runs where it shows.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Finding {
     /// Quantity or factor constraint.
     pub kind: FindingKind,
@@ -160,7 +160,7 @@ pub struct Finding {
 }
 
 /// A probed run whose parameters do not make a scenario (its run would fail too).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct SkippedRun {
     /// The run.
     pub run: RunRef,
@@ -169,7 +169,7 @@ pub struct SkippedRun {
 }
 
 /// The audit of a whole campaign.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct AuditReport {
     /// Campaign name.
     pub campaign: String,

@@ -89,6 +89,79 @@ pub fn write_csv(c: &Campaign, out: &mut dyn Write) -> std::io::Result<()> {
     Ok(())
 }
 
+/// A campaign's plan as `plan --format json` prints it: its size, grids and axes.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct PlanReport {
+    /// Campaign name.
+    pub campaign: String,
+    /// SHA-256 of the campaign text and its overrides, hex.
+    pub campaign_hash: String,
+    /// Runs in the campaign.
+    pub runs: u64,
+    /// Monte Carlo draws per grid point (1 without `[montecarlo]`).
+    pub samples: u64,
+    /// The grids, in file order.
+    pub grids: Vec<PlanGrid>,
+    /// The columns of the run table (`axis_*`), grid axes then drawn parameters.
+    pub axes: Vec<PlanAxis>,
+}
+
+/// One grid of a [`PlanReport`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct PlanGrid {
+    /// `product` or `zip`.
+    pub mode: String,
+    /// Points of the grid.
+    pub points: u64,
+    /// Its run_ids: `first_run .. first_run + points × samples`.
+    pub first_run: u64,
+    /// Its axes' parameter paths, in order.
+    pub axes: Vec<String>,
+}
+
+/// One column of a [`PlanReport`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct PlanAxis {
+    /// The parameter path.
+    pub param: String,
+    /// The metrics column, `axis_*`.
+    pub column: String,
+    /// Values the column takes over the grids; null for a drawn parameter.
+    pub values: Option<u64>,
+    /// True for a Monte Carlo parameter, drawn per run.
+    pub drawn: bool,
+}
+
+/// The plan of `c` as data.
+pub fn report(c: &Campaign) -> PlanReport {
+    PlanReport {
+        campaign: c.name.clone(),
+        campaign_hash: c.source_hash.clone(),
+        runs: c.len(),
+        samples: c.samples(),
+        grids: (c.grids().iter())
+            .map(|g| PlanGrid {
+                mode: match g.mode {
+                    super::GridMode::Product => "product",
+                    super::GridMode::Zip => "zip",
+                }
+                .to_string(),
+                points: g.points,
+                first_run: g.first_run,
+                axes: g.axes.iter().map(|&p| c.axes()[p].param.clone()).collect(),
+            })
+            .collect(),
+        axes: (c.axes().iter())
+            .map(|a| PlanAxis {
+                param: a.param.clone(),
+                column: a.column(),
+                values: (!a.is_drawn()).then(|| a.values.len()),
+                drawn: a.is_drawn(),
+            })
+            .collect(),
+    }
+}
+
 /// A human-readable summary: the run count, each grid and its axes, the draws and the
 /// derived parameters. Long axes show their first and last values only.
 pub fn summary(c: &Campaign) -> String {

@@ -15,7 +15,7 @@ pub mod run;
 pub mod setup;
 
 pub use batch::{BatchOptions, SinkFailed, Summary, run_campaign};
-pub use run::{Job, Outcome, Resume, RunRequest};
+pub use run::{Job, Outcome, Resume, RunReport, RunRequest};
 pub use setup::CampaignSetup;
 
 use crate::campaign::Campaign;

@@ -283,6 +283,64 @@ impl Job {
     }
 }
 
+/// The closing summary of `dfsim run` (and `rerun`): what `--format json` prints.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct RunReport {
+    /// Campaign name.
+    pub campaign: String,
+    /// The results folder.
+    pub out: String,
+    /// The shard run, `I/N`.
+    pub shard: String,
+    /// Runs this invocation computed.
+    pub runs: u64,
+    /// Of those, per status.
+    pub per_status: std::collections::BTreeMap<String, u64>,
+    /// Wall time of the runs, seconds.
+    pub wall_time_s: f64,
+    /// Runs per second of wall time.
+    pub runs_per_s: f64,
+    /// True when Ctrl-C or SIGTERM stopped the run (finished runs are committed).
+    pub interrupted: bool,
+    /// Runs of the shard (of its sample or rerun list, with one) that are ok now.
+    pub done: u64,
+    /// Runs of the shard that failed.
+    pub failed: u64,
+    /// Runs of the shard without a row (`--resume` runs them).
+    pub missing: u64,
+    /// True when the counts are over a sample's or a rerun's runs.
+    pub sampled: bool,
+}
+
+impl RunReport {
+    /// The report of `outcome`, a job of `request` on `campaign` that took `wall_time_s`.
+    pub fn new(
+        campaign: &str,
+        request: &RunRequest,
+        outcome: &Outcome,
+        wall_time_s: f64,
+        interrupted: bool,
+    ) -> Self {
+        let summary = &outcome.summary;
+        Self {
+            campaign: campaign.to_string(),
+            out: request.out.display().to_string(),
+            shard: request.shard.to_string(),
+            runs: summary.runs,
+            per_status: (summary.per_status.iter())
+                .map(|(s, &c)| (s.as_str().to_string(), c))
+                .collect(),
+            wall_time_s,
+            runs_per_s: summary.runs as f64 / wall_time_s.max(1e-9),
+            interrupted,
+            done: outcome.done,
+            failed: outcome.failed,
+            missing: outcome.missing,
+            sampled: outcome.sampled,
+        }
+    }
+}
+
 /// Whether the job writes trajectories: a resume keeps the first writer's choice, so every
 /// run has them or none does.
 fn trajectories(

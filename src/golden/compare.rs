@@ -144,6 +144,137 @@ impl Comparison {
     }
 }
 
+/// A finite number, else `None`: JSON has no NaN or infinity.
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// A [`Comparison`] as `compare --format json` prints it: the verdict, the counts, every
+/// column's outcome and the worst offenders, numbers that are not finite as null.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct ComparisonReport {
+    /// True when the results are within tolerance.
+    pub passed: bool,
+    /// Rows in the golden table.
+    pub golden_runs: usize,
+    /// Golden runs found in the results.
+    pub matched_runs: usize,
+    /// Golden run_ids absent from the results.
+    pub missing_runs: Vec<u64>,
+    /// Result run_ids absent from the golden table.
+    pub extra_runs: Vec<u64>,
+    /// Runs whose status changed.
+    pub status_changes: Vec<StatusChangeReport>,
+    /// One entry per golden column, in golden order.
+    pub columns: Vec<ColumnReport>,
+    /// Result columns the golden table lacks.
+    pub extra_columns: Vec<String>,
+    /// Values out of tolerance in all.
+    pub offenders_total: usize,
+    /// The worst of them (`--top`), worst first.
+    pub offenders: Vec<OffenderReport>,
+}
+
+/// A [`StatusChange`] in a [`ComparisonReport`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct StatusChangeReport {
+    /// The run.
+    pub run_id: u64,
+    /// Its parameters.
+    pub params: String,
+    /// Golden status.
+    pub golden: String,
+    /// New status.
+    pub new: String,
+    /// The new run's message.
+    pub message: Option<String>,
+}
+
+/// A [`ColumnOutcome`] in a [`ComparisonReport`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct ColumnReport {
+    /// The column.
+    pub name: String,
+    /// The rule that applied.
+    pub rule: String,
+    /// Where the rule came from.
+    pub origin: String,
+    /// Values compared.
+    pub compared: usize,
+    /// Values out of tolerance.
+    pub failures: usize,
+    /// Why the column could not be compared.
+    pub problem: Option<String>,
+}
+
+/// An [`Offender`] in a [`ComparisonReport`]; values as text that reads back to the
+/// same bits.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, schemars::JsonSchema)]
+pub struct OffenderReport {
+    /// The run.
+    pub run_id: u64,
+    /// Its parameters.
+    pub params: String,
+    /// The column.
+    pub column: String,
+    /// The golden value.
+    pub golden: String,
+    /// The new value.
+    pub new: String,
+    /// `|new − golden|`, null when not a finite number.
+    pub diff: Option<f64>,
+    /// The allowed difference, null when not finite.
+    pub allowed: Option<f64>,
+    /// `diff / allowed`, null when not finite (an exact rule, a change of kind).
+    pub excess: Option<f64>,
+}
+
+impl Comparison {
+    /// The report with the `top` worst offenders.
+    pub fn report(&self, top: usize) -> ComparisonReport {
+        ComparisonReport {
+            passed: self.passed(),
+            golden_runs: self.golden_runs,
+            matched_runs: self.matched_runs,
+            missing_runs: self.missing_runs.clone(),
+            extra_runs: self.extra_runs.clone(),
+            status_changes: (self.status_changes.iter())
+                .map(|c| StatusChangeReport {
+                    run_id: c.run_id,
+                    params: c.params.clone(),
+                    golden: c.golden.clone(),
+                    new: c.new.clone(),
+                    message: c.message.clone(),
+                })
+                .collect(),
+            columns: (self.columns.iter())
+                .map(|c| ColumnReport {
+                    name: c.name.clone(),
+                    rule: c.rule.clone(),
+                    origin: c.origin.clone(),
+                    compared: c.compared,
+                    failures: c.failures,
+                    problem: c.problem.clone(),
+                })
+                .collect(),
+            extra_columns: self.extra_columns.clone(),
+            offenders_total: self.offenders.len(),
+            offenders: (self.offenders.iter().take(top))
+                .map(|o| OffenderReport {
+                    run_id: o.run_id,
+                    params: o.params.clone(),
+                    column: o.column.clone(),
+                    golden: o.golden.to_string(),
+                    new: o.new.to_string(),
+                    diff: finite(o.diff),
+                    allowed: finite(o.allowed),
+                    excess: finite(o.excess),
+                })
+                .collect(),
+        }
+    }
+}
+
 fn params_of(golden: &MetricsTable, row: usize) -> String {
     golden
         .names

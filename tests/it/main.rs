@@ -13,6 +13,7 @@ mod common;
 mod dimensions;
 mod fuzz;
 mod golden;
+mod json;
 mod noise;
 mod output;
 mod plot;
