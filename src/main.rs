@@ -106,6 +106,11 @@ enum Command {
         /// Override a scalar of the file: `--set scaling.lambda_t=0.5` (repeatable).
         #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
         set: Vec<(String, String)>,
+        /// Add a grid axis, or replace the file's axis over PATH: `--sweep
+        /// scaling.lambda_t=0.1,0.5,1` or `PATH=linspace(a,b,n)` / `logspace(a,b,n)`
+        /// (repeatable; part of the campaign hash, like --set).
+        #[arg(long = "sweep", value_name = "PATH=SPEC", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
+        sweep: Vec<(String, String)>,
         /// text: a summary; json: the summary as one object (schemas/plan.schema.json); csv:
         /// the run table (to --out, or stdout); parquet: the run table as DIR/part-00000.parquet.
         #[arg(long, default_value = "text", value_parser = ["text", "json", "csv", "parquet"])]
@@ -272,6 +277,11 @@ struct RunArgs {
     /// overrides are part of the campaign hash, so resume and shards must repeat them.
     #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
     set: Vec<(String, String)>,
+    /// Add a grid axis, or replace the file's axis over PATH: `--sweep
+    /// scaling.lambda_t=0.1,0.5,1` or `PATH=linspace(a,b,n)` / `logspace(a,b,n)`
+    /// (repeatable; part of the campaign hash, like --set).
+    #[arg(long = "sweep", value_name = "PATH=SPEC", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
+    sweep: Vec<(String, String)>,
     /// Run only a stratified sample: N runs or P% of them (the same run_ids and rows as
     /// in the full campaign); combines with --shard and --resume.
     #[arg(long, value_name = "N|P%")]
@@ -296,11 +306,15 @@ const EXIT_INTERRUPTED: u8 = 130;
 
 /// A campaign file with `--set` overrides applied.
 fn load_with(path: &Path, set: &[(String, String)]) -> Result<Campaign> {
-    build(&read_source(path, set)?)
+    build(&read_source(path, set, &[])?)
 }
 
-/// A campaign file's text with the overrides to apply over it.
-fn read_source(path: &Path, set: &[(String, String)]) -> Result<resume::RecordedCampaign> {
+/// A campaign file's text with the overrides and sweeps to apply over it.
+fn read_source(
+    path: &Path,
+    set: &[(String, String)],
+    sweep: &[(String, String)],
+) -> Result<resume::RecordedCampaign> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read campaign file {}", path.display()))?;
     let file = path.display().to_string();
@@ -309,7 +323,7 @@ fn read_source(path: &Path, set: &[(String, String)]) -> Result<resume::Recorded
         text,
         file,
         overrides: set.to_vec(),
-        sweeps: Vec::new(),
+        sweeps: sweep.to_vec(),
         from_copy: false,
     })
 }
@@ -329,10 +343,11 @@ fn folder_source(dir: &Path, quiet: bool) -> Result<(resume::Manifest, resume::R
 
 /// The campaign of `source`, overrides applied.
 fn build(source: &resume::RecordedCampaign) -> Result<Campaign> {
-    Ok(Campaign::from_toml_with_overrides(
+    Ok(Campaign::from_toml_with_sweeps(
         &source.text,
         &source.file,
         &source.overrides,
+        &source.sweeps,
     )?)
 }
 
@@ -349,9 +364,9 @@ fn env(k: &str) -> Option<String> {
 /// policy, run it with a progress bar, report.
 fn run(args: &RunArgs) -> Result<ExitCode> {
     let source = match (&args.campaign, args.resume || args.retry_failed) {
-        (Some(path), _) => read_source(path, &args.set)?,
-        (None, true) if !args.set.is_empty() => anyhow::bail!(
-            "--set needs the campaign file: without one, {} is resumed as it was started",
+        (Some(path), _) => read_source(path, &args.set, &args.sweep)?,
+        (None, true) if !args.set.is_empty() || !args.sweep.is_empty() => anyhow::bail!(
+            "--set and --sweep need the campaign file: without one, {} is resumed as it was started",
             args.out.display()
         ),
         (None, true) => folder_source(&args.out, args.quiet)?.1,
@@ -579,7 +594,7 @@ fn golden(
     threads: Option<usize>,
     quiet: bool,
 ) -> Result<ExitCode> {
-    let source = read_source(campaign_path, set)?;
+    let source = read_source(campaign_path, set, &[])?;
     let campaign = build(&source)?;
     let file = source.file;
     let rules = dfsim::golden::tolerance::rules_from_toml(&source.text, &file)?;
@@ -774,11 +789,12 @@ fn merge(dir: &Path, out: Option<&Path>) -> Result<ExitCode> {
 fn plan(
     path: &Path,
     set: &[(String, String)],
+    sweep: &[(String, String)],
     format: &str,
     out: Option<&Path>,
 ) -> Result<ExitCode> {
     use dfsim::campaign::plan;
-    let c = load_with(path, set)?;
+    let c = build(&read_source(path, set, sweep)?)?;
     match (format, out) {
         ("csv", None) => {
             let mut w = std::io::BufWriter::new(std::io::stdout().lock());
@@ -881,9 +897,10 @@ fn main() -> ExitCode {
         Command::Plan {
             campaign,
             set,
+            sweep,
             format,
             out,
-        } => plan(&campaign, &set, &format, out.as_deref()),
+        } => plan(&campaign, &set, &sweep, &format, out.as_deref()),
         Command::Scaling {
             lambda_m,
             lambda_x,

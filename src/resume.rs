@@ -453,7 +453,7 @@ pub fn check_campaign(dir: &Path, hash: &str) -> Result<Option<Manifest>, Resume
     if let Some(m) = &manifest
         && m.campaign_hash != hash
     {
-        let found_overrides = if m.overrides.is_empty() {
+        let found_overrides = if m.overrides.is_empty() && m.sweeps.is_empty() {
             String::new()
         } else {
             format!(", written with {}", m.override_args())

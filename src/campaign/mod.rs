@@ -24,6 +24,7 @@ pub mod plan;
 pub mod registry;
 pub mod sample;
 pub mod spec;
+mod sweep;
 
 pub use build::OVERRIDE_EXTRA_PATHS;
 pub use error::ConfigError;
@@ -129,12 +130,16 @@ pub struct Campaign {
 /// Default Welch segment length (control samples).
 pub const DEFAULT_WELCH_SEGMENT: usize = 256;
 
-/// SHA-256 of the campaign text and its overrides, hex: a run set differs with them.
-fn source_hash(text: &str, overrides: &[(String, String)]) -> String {
+/// SHA-256 of the campaign text, its overrides and its sweeps, hex: a run set differs
+/// with them. Without sweeps it is the hash of the text and the overrides alone.
+fn source_hash(text: &str, overrides: &[(String, String)], sweeps: &[(String, String)]) -> String {
     let mut hasher = Sha256::new();
     hasher.update(text.as_bytes());
     for (p, v) in overrides {
         hasher.update(format!("\0--set {p}={v}").as_bytes());
+    }
+    for (p, v) in sweeps {
+        hasher.update(format!("\0--sweep {p}={v}").as_bytes());
     }
     hasher
         .finalize()
@@ -155,6 +160,29 @@ impl Campaign {
     /// Parses and validates a campaign file. `file` is only used in error messages.
     pub fn from_toml(text: &str, file: &str) -> Result<Self, ConfigError> {
         Self::from_toml_with_overrides(text, file, &[])
+    }
+
+    /// Like [`Campaign::from_toml_with_overrides`], with `--sweep path=spec` axes applied to
+    /// the text first (see [`sweep`](self::sweep)); the sweeps are part of
+    /// [`Campaign::source_hash`] too, and errors in the text name `file` and the sweeps.
+    pub fn from_toml_with_sweeps(
+        text: &str,
+        file: &str,
+        overrides: &[(String, String)],
+        sweeps: &[(String, String)],
+    ) -> Result<Self, ConfigError> {
+        if sweeps.is_empty() {
+            return Self::from_toml_with_overrides(text, file, overrides);
+        }
+        let swept = sweep::apply(text, file, sweeps)?;
+        let args: Vec<String> = sweeps
+            .iter()
+            .map(|(p, v)| format!("--sweep {p}={v}"))
+            .collect();
+        let label = format!("{file} with {}", args.join(" "));
+        let mut c = Self::from_toml_with_overrides(&swept, &label, overrides)?;
+        c.source_hash = source_hash(text, overrides, sweeps);
+        Ok(c)
     }
 
     /// Like [`Campaign::from_toml`], with `--set path=value` overrides applied to the
@@ -238,7 +266,7 @@ impl Campaign {
             name: spec.campaign.name.into_inner(),
             description: spec.campaign.description,
             seed: set.seed,
-            source_hash: source_hash(text, overrides),
+            source_hash: source_hash(text, overrides, &[]),
             run_time_limit,
             limits: set.limits,
             recording: output.trajectories.then_some(Recording { every }),

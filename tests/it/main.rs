@@ -22,5 +22,6 @@ mod resume;
 mod schemas;
 mod shard;
 mod sim;
+mod sweep;
 mod testbed;
 mod toolchain;

@@ -102,7 +102,9 @@ fn a_resume_runs_the_folders_own_campaign_copy_after_the_file_is_edited() {
         &[&out],
     );
     assert_eq!(e.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&e.stderr).contains("--set needs the campaign file"));
+    assert!(
+        String::from_utf8_lossy(&e.stderr).contains("--set and --sweep need the campaign file")
+    );
     let e = dfsim(&["run", "--out"], &[&out]);
     assert_eq!(e.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&e.stderr).contains("--resume"));
