@@ -44,6 +44,9 @@ enum Command {
         /// Report per shard of this count (default: the count in DIR/manifest.json).
         #[arg(long)]
         shards: Option<u32>,
+        /// text, or json: one object (schemas/status.schema.json) on stdout.
+        #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+        format: String,
     },
     /// Merge DIR's parts into one part per dataset, rows sorted by run_id.
     Merge {
@@ -64,6 +67,9 @@ enum Command {
         /// Output folder: DIR/metrics/part-00000.parquet and DIR/golden.json.
         #[arg(long)]
         out: PathBuf,
+        /// Override a scalar of the file, as for `run` (repeatable; part of the hash).
+        #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
+        set: Vec<(String, String)>,
         /// Worker threads (default: all cores; the data do not depend on it).
         #[arg(long)]
         threads: Option<usize>,
@@ -83,8 +89,8 @@ enum Command {
         /// A TOML file (e.g. the campaign) whose [compare] tolerances come next.
         #[arg(long, value_name = "FILE")]
         tolerances: Option<PathBuf>,
-        /// Report format.
-        #[arg(long, default_value = "text", value_parser = ["text", "junit"])]
+        /// Report format; json: one object (schemas/compare.schema.json).
+        #[arg(long, default_value = "text", value_parser = ["text", "junit", "json"])]
         format: String,
         /// Write the report here instead of stdout (the verdict still goes to stderr).
         #[arg(long)]
@@ -100,8 +106,14 @@ enum Command {
         /// Override a scalar of the file: `--set scaling.lambda_t=0.5` (repeatable).
         #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
         set: Vec<(String, String)>,
-        /// text: a summary; csv: the run table (to --out, or stdout); parquet: the run table as DIR/part-00000.parquet.
-        #[arg(long, default_value = "text", value_parser = ["text", "csv", "parquet"])]
+        /// Add a grid axis, or replace the file's axis over PATH: `--sweep
+        /// scaling.lambda_t=0.1,0.5,1` or `PATH=linspace(a,b,n)` / `logspace(a,b,n)`
+        /// (repeatable; part of the campaign hash, like --set).
+        #[arg(long = "sweep", value_name = "PATH=SPEC", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
+        sweep: Vec<(String, String)>,
+        /// text: a summary; json: the summary as one object (schemas/plan.schema.json); csv:
+        /// the run table (to --out, or stdout); parquet: the run table as DIR/part-00000.parquet.
+        #[arg(long, default_value = "text", value_parser = ["text", "json", "csv", "parquet"])]
         format: String,
         /// Output file (csv) or dataset folder (parquet).
         #[arg(long)]
@@ -130,7 +142,10 @@ enum Command {
     Audit {
         /// The campaign file (TOML).
         campaign: PathBuf,
-        /// Output format.
+        /// Override a scalar of the file, as for `run` (repeatable).
+        #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
+        set: Vec<(String, String)>,
+        /// text, or json: one object (schemas/audit.schema.json).
         #[arg(long, default_value = "text", value_parser = ["text", "json"])]
         format: String,
     },
@@ -183,13 +198,44 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Compute chosen runs of DIR again, from DIR's own record (its campaign copy, --set
+    /// options and seed), into a new folder: their metrics rows equal DIR's (wall time
+    /// aside), and with --trajectories `dfsim plot OUT --run ID` draws them.
+    Rerun(RerunArgs),
+}
+
+/// Arguments of `dfsim rerun`.
+#[derive(clap::Args)]
+#[command(group = clap::ArgGroup::new("which").required(true).args(["runs", "worst"]))]
+struct RerunArgs {
+    /// The folder a `run` wrote; it is read, never changed.
+    dir: PathBuf,
+    /// The run_ids to compute again, separated by commas: `--runs 3,17,42`.
+    #[arg(long, value_name = "ID,ID,...")]
+    runs: Option<String>,
+    /// The K ok runs with the largest METRIC (ties by the smaller run_id): `--worst nrmse_x:5`.
+    #[arg(long, value_name = "METRIC:K")]
+    worst: Option<String>,
+    /// Also write the runs' trajectories (for `dfsim plot`).
+    #[arg(long)]
+    trajectories: bool,
+    /// The new folder (run again with the same arguments to finish an interrupted rerun).
+    #[arg(long)]
+    out: PathBuf,
+    /// Worker threads (default: all cores; the data do not depend on it).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar and no log lines.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 /// Arguments of `dfsim run`.
 #[derive(clap::Args)]
 struct RunArgs {
-    /// The campaign file (TOML).
-    campaign: PathBuf,
+    /// The campaign file (TOML). With --resume or --retry-failed it may be left out: the
+    /// folder's own copy (DIR/campaign.toml) and its recorded --set options are run.
+    campaign: Option<PathBuf>,
     /// Output folder: DIR/metrics/part-{shard:05}-{seq:05}.parquet, DIR/trajectories/...,
     /// DIR/manifest.json.
     #[arg(long)]
@@ -231,6 +277,11 @@ struct RunArgs {
     /// overrides are part of the campaign hash, so resume and shards must repeat them.
     #[arg(long = "set", value_name = "PATH=VALUE", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
     set: Vec<(String, String)>,
+    /// Add a grid axis, or replace the file's axis over PATH: `--sweep
+    /// scaling.lambda_t=0.1,0.5,1` or `PATH=linspace(a,b,n)` / `logspace(a,b,n)`
+    /// (repeatable; part of the campaign hash, like --set).
+    #[arg(long = "sweep", value_name = "PATH=SPEC", num_args = 1, action = clap::ArgAction::Append, value_parser = dfsim::campaign::parse_override)]
+    sweep: Vec<(String, String)>,
     /// Run only a stratified sample: N runs or P% of them (the same run_ids and rows as
     /// in the full campaign); combines with --shard and --resume.
     #[arg(long, value_name = "N|P%")]
@@ -241,6 +292,10 @@ struct RunArgs {
     /// Commit a part at least this often, in seconds.
     #[arg(long, default_value_t = 30.0, value_name = "SECONDS")]
     part_seconds: f64,
+    /// text, or json: the closing summary also as one object (schemas/run.schema.json)
+    /// on stdout.
+    #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+    format: String,
 }
 
 /// Set by Ctrl-C or SIGTERM: the run stops after the current chunk and commits it.
@@ -251,11 +306,49 @@ const EXIT_INTERRUPTED: u8 = 130;
 
 /// A campaign file with `--set` overrides applied.
 fn load_with(path: &Path, set: &[(String, String)]) -> Result<Campaign> {
+    build(&read_source(path, set, &[])?)
+}
+
+/// A campaign file's text with the overrides and sweeps to apply over it.
+fn read_source(
+    path: &Path,
+    set: &[(String, String)],
+    sweep: &[(String, String)],
+) -> Result<resume::RecordedCampaign> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read campaign file {}", path.display()))?;
     let file = path.display().to_string();
-    let text = dfsim::config::utf8(&bytes, &file)?;
-    Ok(Campaign::from_toml_with_overrides(text, &file, set)?)
+    let text = dfsim::config::utf8(&bytes, &file)?.to_string();
+    Ok(resume::RecordedCampaign {
+        text,
+        file,
+        overrides: set.to_vec(),
+        sweeps: sweep.to_vec(),
+        from_copy: false,
+    })
+}
+
+/// The campaign a results folder records, with a note when the folder predates its copy.
+fn folder_source(dir: &Path, quiet: bool) -> Result<(resume::Manifest, resume::RecordedCampaign)> {
+    let (manifest, source) = resume::recorded_campaign(dir)?;
+    if !quiet && !source.from_copy {
+        eprintln!(
+            "dfsim: note: {} predates its campaign copy; using {}, as its manifest names it",
+            dir.display(),
+            source.file
+        );
+    }
+    Ok((manifest, source))
+}
+
+/// The campaign of `source`, overrides applied.
+fn build(source: &resume::RecordedCampaign) -> Result<Campaign> {
+    Ok(Campaign::from_toml_with_sweeps(
+        &source.text,
+        &source.file,
+        &source.overrides,
+        &source.sweeps,
+    )?)
 }
 
 /// An error that means the input or the environment is unusable (exit status 2).
@@ -270,7 +363,19 @@ fn env(k: &str) -> Option<String> {
 /// `dfsim run`: warn about a distorted model, prepare the shard under the folder's resume
 /// policy, run it with a progress bar, report.
 fn run(args: &RunArgs) -> Result<ExitCode> {
-    let campaign = load_with(&args.campaign, &args.set)?;
+    let source = match (&args.campaign, args.resume || args.retry_failed) {
+        (Some(path), _) => read_source(path, &args.set, &args.sweep)?,
+        (None, true) if !args.set.is_empty() || !args.sweep.is_empty() => anyhow::bail!(
+            "--set and --sweep need the campaign file: without one, {} is resumed as it was started",
+            args.out.display()
+        ),
+        (None, true) => folder_source(&args.out, args.quiet)?.1,
+        (None, false) => anyhow::bail!(
+            "give the campaign file to run, or pass --resume to continue {} from its own record",
+            args.out.display()
+        ),
+    };
+    let campaign = build(&source)?;
     let audit = dfsim::audit::audit(&campaign);
     if !args.quiet && !audit.is_consistent() {
         eprintln!(
@@ -278,7 +383,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             audit.to_text()
         );
     }
-    let (request, source) = run_request(args)?;
+    let (request, source) = run_request(args, source)?;
     let job = Job::prepare(campaign, &request)?;
     if !args.quiet {
         for o in &job.orphans {
@@ -291,13 +396,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             eprintln!("dfsim: {n} failed runs to run again");
         }
     }
-    // A second Ctrl-C exits at once; what is committed stays committed.
-    ctrlc::set_handler(|| {
-        if CANCEL.swap(true, Ordering::SeqCst) {
-            std::process::exit(i32::from(EXIT_INTERRUPTED));
-        }
-    })
-    .context("cannot install the Ctrl-C handler")?;
+    install_cancel()?;
     let (name, total) = (job.campaign().name.clone(), job.campaign().len());
     let of = match job.sampled() {
         Some(n) => format!("{n} sampled runs (a sample of the campaign's {total})"),
@@ -312,20 +411,44 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         format!("dfsim: campaign '{name}': {todo} of {of} to do{from}, on {threads} threads")
     })?;
     let interrupted = CANCEL.load(Ordering::SeqCst);
+    let secs = t0.elapsed().as_secs_f64();
     if !args.quiet {
-        report_run(&outcome, &request, t0.elapsed().as_secs_f64(), interrupted);
+        report_run(&outcome, &request, secs, interrupted);
     }
-    Ok(if interrupted {
+    if args.format == "json" {
+        let report = dfsim::engine::RunReport::new(&name, &request, &outcome, secs, interrupted);
+        println!("{}", json(&report));
+    }
+    Ok(run_exit(&outcome, interrupted))
+}
+
+/// Ctrl-C and SIGTERM set [`CANCEL`]; a second one exits at once, and what is committed
+/// stays committed.
+fn install_cancel() -> Result<()> {
+    ctrlc::set_handler(|| {
+        if CANCEL.swap(true, Ordering::SeqCst) {
+            std::process::exit(i32::from(EXIT_INTERRUPTED));
+        }
+    })
+    .context("cannot install the Ctrl-C handler")
+}
+
+/// 130 when interrupted, 1 when runs failed or are missing, else 0.
+fn run_exit(outcome: &dfsim::engine::Outcome, interrupted: bool) -> ExitCode {
+    if interrupted {
         ExitCode::from(EXIT_INTERRUPTED)
     } else if outcome.failed > 0 || outcome.missing > 0 {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
-    })
+    }
 }
 
-/// The engine's request for `args`, and where the shard came from.
-fn run_request(args: &RunArgs) -> Result<(RunRequest, ShardSource)> {
+/// The engine's request for `args` and the campaign `source`, and where the shard came from.
+fn run_request(
+    args: &RunArgs,
+    campaign: resume::RecordedCampaign,
+) -> Result<(RunRequest, ShardSource)> {
     let (shard, source) = Shard::detect(args.shard.as_deref(), args.shard_count, &env)?;
     let time_limit = args
         .run_time_limit
@@ -349,8 +472,11 @@ fn run_request(args: &RunArgs) -> Result<(RunRequest, ShardSource)> {
     };
     let request = RunRequest {
         out: args.out.clone(),
-        campaign_file: args.campaign.display().to_string(),
-        overrides: args.set.clone(),
+        campaign_file: campaign.file,
+        campaign_text: campaign.text,
+        overrides: campaign.overrides,
+        sweeps: campaign.sweeps,
+        run_ids: None,
         shard,
         trajectories: args.trajectories,
         force: args.force,
@@ -462,17 +588,16 @@ fn status_counts(summary: &Summary) -> Vec<String> {
 /// Records golden data: the sampled runs' metrics plus `golden.json` beside them.
 fn golden(
     campaign_path: &Path,
+    set: &[(String, String)],
     sample: SampleSize,
     out: &Path,
     threads: Option<usize>,
     quiet: bool,
 ) -> Result<ExitCode> {
-    let file = campaign_path.display().to_string();
-    let bytes = std::fs::read(campaign_path)
-        .with_context(|| format!("cannot read campaign file {file}"))?;
-    let text = dfsim::config::utf8(&bytes, &file)?;
-    let campaign = Campaign::from_toml(text, &file)?;
-    let rules = dfsim::golden::tolerance::rules_from_toml(text, &file)?;
+    let source = read_source(campaign_path, set, &[])?;
+    let campaign = build(&source)?;
+    let file = source.file;
+    let rules = dfsim::golden::tolerance::rules_from_toml(&source.text, &file)?;
     let request = GoldenRequest {
         campaign_file: &file,
         rules: &rules,
@@ -550,6 +675,7 @@ fn compare(
     let c = golden::compare(&g, &gids, &r, &rids, &Tolerances::new(user));
     let report = match format {
         "junit" => golden::junit::render(&c, &format!("dfsim compare {}", golden.display()), top),
+        "json" => json(&c.report(top)) + "\n",
         _ => golden::text::render(&c, top),
     };
     match out {
@@ -565,49 +691,57 @@ fn compare(
     Ok(ExitCode::from(u8::from(!c.passed())))
 }
 
-fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
-    let m = resume::read_manifest(dir)?.with_context(|| {
-        format!(
-            "{} has no {}: it is not a folder `dfsim run` wrote",
-            dir.display(),
-            resume::MANIFEST
-        )
-    })?;
-    let scan = resume::scan(dir, m.runs_total)?;
-    let count = shards.unwrap_or(m.shards).max(1);
-    println!(
-        "campaign {} ({} runs, hash {}), {count} shard(s), interleaved",
-        m.campaign,
-        m.runs_total,
-        &m.campaign_hash[..m.campaign_hash.len().min(12)]
-    );
-    if !m.overrides.is_empty() {
-        println!("written with {}", m.override_args());
+fn status(dir: &Path, shards: Option<u32>, format: &str) -> Result<ExitCode> {
+    let r = resume::status_report(dir, shards)?;
+    let exit = ExitCode::from(u8::from(r.total.failed > 0 || r.total.missing > 0));
+    if format == "json" {
+        println!("{}", json(&r));
+        return Ok(exit);
     }
-    // After `run --sample`, the folder is judged against the sample's runs only.
-    let chosen = m.sample.as_ref().map(resume::SampleRecord::ids);
-    if let Some(s) = &m.sample {
+    println!(
+        "campaign {} ({} runs, hash {}), {} shard(s), interleaved",
+        r.campaign,
+        r.runs_total,
+        &r.campaign_hash[..r.campaign_hash.len().min(12)],
+        r.shards.len()
+    );
+    let set = r.overrides.iter().map(|o| format!("--set {o}"));
+    let args: Vec<String> = set
+        .chain(r.sweeps.iter().map(|o| format!("--sweep {o}")))
+        .collect();
+    if !args.is_empty() {
+        println!("written with {}", args.join(" "));
+    }
+    if r.rerun {
         println!(
-            "sample: {} runs (run --sample {}); the others are not counted",
-            s.runs, s.size
+            "rerun of {} runs; the others are not counted",
+            r.chosen_runs
         );
     }
-    let (mut d, mut f, mut x) = (0, 0, 0);
-    for i in 0..count {
-        let s = Shard::new(i, count).expect("i < count");
-        let (done, failed, missing) = match &chosen {
-            Some(c) => scan.counts_among(s, c),
-            None => scan.counts(s),
-        };
-        println!("shard {s}: done {done}, failed {failed}, missing {missing}");
-        (d, f, x) = (d + done, f + failed, x + missing);
+    if let Some(size) = &r.sample {
+        println!(
+            "sample: {} runs (run --sample {size}); the others are not counted",
+            r.chosen_runs
+        );
     }
-    let of = match &m.sample {
-        Some(s) => format!(" of {} sampled runs", s.runs),
-        None => String::new(),
+    for s in &r.shards {
+        let c = s.counts;
+        println!(
+            "shard {}: done {}, failed {}, missing {}",
+            s.shard, c.done, c.failed, c.missing
+        );
+    }
+    let of = match (r.rerun, &r.sample) {
+        (true, _) => format!(" of {} chosen runs", r.chosen_runs),
+        (false, Some(_)) => format!(" of {} sampled runs", r.chosen_runs),
+        (false, None) => String::new(),
     };
-    println!("total: done {d}, failed {f}, missing {x}{of}");
-    let per: Vec<String> = scan
+    let t = r.total;
+    println!(
+        "total: done {}, failed {}, missing {}{of}",
+        t.done, t.failed, t.missing
+    );
+    let per: Vec<String> = r
         .per_status
         .iter()
         .map(|(s, c)| format!("{s} {c}"))
@@ -615,19 +749,23 @@ fn status(dir: &Path, shards: Option<u32>) -> Result<ExitCode> {
     if !per.is_empty() {
         println!("per status: {}", per.join(", "));
     }
-    Ok(ExitCode::from(u8::from(f > 0 || x > 0)))
+    Ok(exit)
+}
+
+/// One JSON object, pretty-printed: what `--format json` prints on stdout.
+fn json(value: &impl serde::Serialize) -> String {
+    serde_json::to_string_pretty(value).expect("reports serialise")
 }
 
 fn merge(dir: &Path, out: Option<&Path>) -> Result<ExitCode> {
     let out = out.map_or_else(|| dir.join("merged"), Path::to_path_buf);
     let summary = dfsim::merge::merge(dir, &out)?;
     let missing = match resume::read_manifest(dir)? {
-        // After `run --sample`, only the sample's runs are expected.
-        Some(m) if m.sample.is_some() => {
+        // After `run --sample` or a `rerun`, only the chosen runs are expected.
+        Some(m) if m.chosen_ids().is_some() => {
             let scan = resume::scan(dir, m.runs_total)?;
-            let ids = m.sample.as_ref().map(resume::SampleRecord::ids);
             let whole = Shard::new(0, 1).expect("0 < 1");
-            let (_, _, missing) = scan.counts_among(whole, &ids.unwrap_or_default());
+            let (_, _, missing) = scan.counts_among(whole, &m.chosen_ids().unwrap_or_default());
             missing
         }
         Some(m) => m.runs_total.saturating_sub(summary.metrics_rows),
@@ -651,11 +789,12 @@ fn merge(dir: &Path, out: Option<&Path>) -> Result<ExitCode> {
 fn plan(
     path: &Path,
     set: &[(String, String)],
+    sweep: &[(String, String)],
     format: &str,
     out: Option<&Path>,
 ) -> Result<ExitCode> {
     use dfsim::campaign::plan;
-    let c = load_with(path, set)?;
+    let c = build(&read_source(path, set, sweep)?)?;
     match (format, out) {
         ("csv", None) => {
             let mut w = std::io::BufWriter::new(std::io::stdout().lock());
@@ -685,6 +824,7 @@ fn plan(
                 part.path.display()
             );
         }
+        ("json", _) => println!("{}", json(&plan::report(&c))),
         _ => print!("{}", plan::summary(&c)),
     }
     Ok(ExitCode::SUCCESS)
@@ -697,8 +837,8 @@ fn scaling(lambda: [f64; 4], format: &str) -> Result<ExitCode> {
     Ok(ExitCode::from(u8::from(!table.all_hold())))
 }
 
-fn audit(path: &Path, format: &str) -> Result<ExitCode> {
-    let report = dfsim::audit::audit(&load(path)?);
+fn audit(path: &Path, set: &[(String, String)], format: &str) -> Result<ExitCode> {
+    let report = dfsim::audit::audit(&load_with(path, set)?);
     match format {
         "json" => println!("{}", report.to_json()),
         _ => print!("{}", report.to_text()),
@@ -727,9 +867,10 @@ fn main() -> ExitCode {
             campaign,
             sample,
             out,
+            set,
             threads,
             quiet,
-        } => golden(&campaign, sample, &out, threads, quiet),
+        } => golden(&campaign, &set, sample, &out, threads, quiet),
         Command::Compare {
             results,
             golden,
@@ -747,14 +888,19 @@ fn main() -> ExitCode {
             out.as_deref(),
             top,
         ),
-        Command::Status { dir, shards } => status(&dir, shards),
+        Command::Status {
+            dir,
+            shards,
+            format,
+        } => status(&dir, shards, &format),
         Command::Merge { dir, out } => merge(&dir, out.as_deref()),
         Command::Plan {
             campaign,
             set,
+            sweep,
             format,
             out,
-        } => plan(&campaign, &set, &format, out.as_deref()),
+        } => plan(&campaign, &set, &sweep, &format, out.as_deref()),
         Command::Scaling {
             lambda_m,
             lambda_x,
@@ -762,7 +908,11 @@ fn main() -> ExitCode {
             lambda_t,
             format,
         } => scaling([lambda_m, lambda_x, lambda_x1, lambda_t], &format),
-        Command::Audit { campaign, format } => audit(&campaign, &format),
+        Command::Audit {
+            campaign,
+            set,
+            format,
+        } => audit(&campaign, &set, &format),
         Command::Design {
             facility,
             campaign,
@@ -809,6 +959,7 @@ fn main() -> ExitCode {
                 })
                 .map_err(Into::into)
         }
+        Command::Rerun(args) => rerun(&args),
     };
     match result {
         Ok(code) => code,
@@ -817,6 +968,67 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// `dfsim rerun`: the chosen runs of DIR from DIR's own record, into a new folder.
+fn rerun(args: &RerunArgs) -> Result<ExitCode> {
+    use dfsim::engine::rerun::{self, Selection};
+    let selection = match (&args.runs, &args.worst) {
+        (Some(list), _) => Selection::runs(list)?,
+        (None, Some(worst)) => Selection::worst(worst)?,
+        (None, None) => anyhow::bail!("give --runs ID,ID,... or --worst METRIC:K"),
+    };
+    let same = |a: &Path, b: &Path| {
+        a.canonicalize()
+            .ok()
+            .is_some_and(|a| b.canonicalize().ok() == Some(a))
+    };
+    if same(&args.dir, &args.out) {
+        anyhow::bail!(
+            "--out must be a new folder, not {} itself",
+            args.dir.display()
+        );
+    }
+    let (manifest, source) = folder_source(&args.dir, args.quiet)?;
+    let campaign = build(&source)?;
+    let ids = rerun::choose(&args.dir, &selection, campaign.len())?;
+    let request = RunRequest {
+        out: args.out.clone(),
+        campaign_file: manifest.campaign_file,
+        campaign_text: source.text,
+        overrides: source.overrides,
+        sweeps: source.sweeps,
+        run_ids: Some(ids.clone()),
+        shard: Shard::new(0, 1).expect("0 < 1"),
+        trajectories: args.trajectories,
+        force: false,
+        resume: Resume::Missing,
+        sample: None,
+        parts: PartPolicy::default(),
+        fail_fast: false,
+        time_limit: None,
+        threads: args.threads.unwrap_or(0),
+    };
+    let job = Job::prepare(campaign, &request)?;
+    install_cancel()?;
+    let from = args.dir.display().to_string();
+    let outcome = with_progress(job, args.quiet, |todo, threads| {
+        format!(
+            "dfsim: rerun of {} runs of {from}: {todo} to do, on {threads} threads",
+            ids.len()
+        )
+    })?;
+    let interrupted = CANCEL.load(Ordering::SeqCst);
+    if !args.quiet {
+        eprintln!(
+            "dfsim: run_ids {ids:?} of {from}: {} done, {} failed, {} missing; results in {}",
+            outcome.done,
+            outcome.failed,
+            outcome.missing,
+            args.out.join("metrics").display()
+        );
+    }
+    Ok(run_exit(&outcome, interrupted))
 }
 
 /// `e` and its causes, joined by ": ", each cause once: the library's messages already
