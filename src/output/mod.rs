@@ -36,7 +36,8 @@ pub use part::{
     part_file_name_seq, staged_prefix, staging_dir,
 };
 pub use read::{
-    PartContents, PartFile, check_file_against_layout, list_parts, open_reader, parse_part_name,
-    read_part, read_run_status, read_u64_column,
+    PartContents, PartFile, check_file_against_layout, is_foreign, list_parts, normalize_array,
+    normalize_batch, normalize_schema, normalized_type, open_reader, parse_part_name, read_part,
+    read_run_status, read_u64_column, strings,
 };
 pub use table::{Column, MetricsTable};

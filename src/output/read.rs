@@ -4,14 +4,22 @@
 //! Every part is opened through one function, which verifies the checksum dfsim writes in
 //! the footer ([`DATA_CRC32_KEY`]) before anything is decoded, so `status`, `--resume`,
 //! `merge` and `compare` all refuse a corrupt part by name ([`OutputError::Corrupt`]).
+//!
+//! Files that pandas, pyarrow, Polars or DuckDB rewrote are read too: their strings
+//! (large, view or dictionary-encoded with any index type) are cast to the types dfsim
+//! writes by [`normalize_batch`], and every codec those tools write (snappy, gzip, lz4,
+//! zstd) is compiled in. Such a file is *foreign* (see [`is_foreign`]): dfsim's footer
+//! checksum, if a tool copied it over, describes the original's bytes, so it is not
+//! checked; the Parquet structure, the codecs' own framing and any page checksums the
+//! writer emitted still are.
 
 use std::collections::HashMap;
 use std::fs::{self, File};
 use std::io::{self, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
-use arrow_array::{Array, UInt64Array};
-use arrow_schema::DataType;
+use arrow_array::{Array, ArrayRef, RecordBatch, UInt64Array};
+use arrow_schema::{ArrowError, DataType, Field, Schema};
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::metadata::ParquetMetaData;
@@ -93,9 +101,82 @@ pub fn open_reader(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>,
     Ok(builder)
 }
 
+/// The `created_by` prefix of every file parquet-rs writes, and so of every dfsim part.
+const DFSIM_WRITER: &str = "parquet-rs version ";
+
+/// Whether a part was written by another program than dfsim (pyarrow, Polars, DuckDB):
+/// its footer names another writer. A file dfsim wrote always names parquet-rs, and so
+/// its checksum keys, when present, are its own.
+pub fn is_foreign(meta: &ParquetMetaData) -> bool {
+    !(meta.file_metadata().created_by()).is_some_and(|w| w.starts_with(DFSIM_WRITER))
+}
+
+/// The type dfsim's readers see for a column stored as `found`: strings of any layout
+/// (`LargeUtf8`, `Utf8View`, a dictionary with any index and either string type) become
+/// the `Utf8` and `Dictionary(Int32, Utf8)` dfsim writes; other types stay as they are.
+pub fn normalized_type(found: &DataType) -> DataType {
+    let is_text =
+        |t: &DataType| matches!(t, DataType::Utf8 | DataType::LargeUtf8 | DataType::Utf8View);
+    match found {
+        DataType::LargeUtf8 | DataType::Utf8View => DataType::Utf8,
+        DataType::Dictionary(_, v) if is_text(v) => {
+            DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8))
+        }
+        other => other.clone(),
+    }
+}
+
+/// One column cast to its [`normalized_type`]; a column of that type already is returned
+/// as it is, without a copy.
+pub fn normalize_array(array: &ArrayRef) -> Result<ArrayRef, ArrowError> {
+    let to = normalized_type(array.data_type());
+    if *array.data_type() == to {
+        return Ok(array.clone());
+    }
+    arrow_cast::cast(array, &to)
+}
+
+/// A schema with every field's type replaced by its [`normalized_type`].
+pub fn normalize_schema(schema: &Schema) -> Schema {
+    let fields: Vec<Field> = (schema.fields().iter())
+        .map(|f| {
+            f.as_ref()
+                .clone()
+                .with_data_type(normalized_type(f.data_type()))
+        })
+        .collect();
+    Schema::new_with_metadata(fields, schema.metadata().clone())
+}
+
+/// A batch with every column cast to its [`normalized_type`], so that every reader
+/// downstream sees the types dfsim writes, whichever tool wrote the file.
+pub fn normalize_batch(batch: &RecordBatch) -> Result<RecordBatch, ArrowError> {
+    if batch
+        .schema()
+        .fields()
+        .iter()
+        .all(|f| normalized_type(f.data_type()) == *f.data_type())
+    {
+        return Ok(batch.clone());
+    }
+    let columns = batch
+        .columns()
+        .iter()
+        .map(normalize_array)
+        .collect::<Result<Vec<_>, _>>()?;
+    RecordBatch::try_new(
+        std::sync::Arc::new(normalize_schema(&batch.schema())),
+        columns,
+    )
+}
+
 /// Recomputes the CRC32 of the bytes [`DATA_CRC32_KEY`] covers and compares it with the
-/// footer's. A file without the key (another tool, an older dfsim) passes unchecked.
+/// footer's. A file without the key (an older dfsim) and a [foreign](is_foreign) file
+/// pass unchecked: another tool that copied the key over rewrote the bytes it covers.
 fn verify_checksum(path: &Path, file: File, meta: &ParquetMetaData) -> Result<(), OutputError> {
+    if is_foreign(meta) {
+        return Ok(());
+    }
     let kv = meta.file_metadata().key_value_metadata();
     let get = |key: &str| {
         kv.and_then(|kv| kv.iter().find(|e| e.key == key))
@@ -321,14 +402,15 @@ pub fn check_file_against_layout(path: &Path, layout: &TableLayout) -> Result<()
 pub type PartContents = (Vec<arrow_array::RecordBatch>, Vec<(String, String)>);
 
 /// Every record batch of one part file, with all columns, and its footer key-value
-/// metadata (without the checksum, which belongs to this file's bytes); merge and retry
-/// use it to rewrite parts.
+/// metadata (without the checksum, which belongs to this file's bytes), with strings
+/// normalised ([`normalize_batch`]); merge and retry use it to rewrite parts.
 pub fn read_part(path: &Path) -> Result<PartContents, OutputError> {
     let builder = open_reader(path)?;
     let kv = footer_key_values(builder.metadata());
     let reader = builder.build().map_err(|e| OutputError::parquet(path, e))?;
     let mut batches = Vec::new();
     for batch in reader {
+        let batch = batch.and_then(|b| normalize_batch(&b));
         batches.push(batch.map_err(|e| OutputError::parquet(path, e.into()))?);
     }
     Ok((batches, kv))
@@ -372,27 +454,90 @@ pub fn read_run_status(path: &Path) -> Result<Vec<(u64, String)>, OutputError> {
             .and_then(|a| a.as_any().downcast_ref::<UInt64Array>())
             .ok_or_else(|| bad("run_id"))?;
         let status = status.ok_or_else(|| bad("status"))?;
-        let text: Vec<String> = if let Some(d) = status
-            .as_any()
-            .downcast_ref::<arrow_array::DictionaryArray<arrow_array::types::Int32Type>>()
-        {
-            let values = d
-                .values()
-                .as_any()
-                .downcast_ref::<arrow_array::StringArray>()
-                .ok_or_else(|| bad("status"))?;
-            d.keys()
-                .iter()
-                .map(|k| k.map_or_else(String::new, |k| values.value(k as usize).to_string()))
-                .collect()
-        } else if let Some(s) = status.as_any().downcast_ref::<arrow_array::StringArray>() {
-            s.iter()
-                .map(|v| v.unwrap_or_default().to_string())
-                .collect()
-        } else {
-            return Err(bad("status"));
-        };
+        let status = normalize_array(status).map_err(|_| bad("status"))?;
+        let text = strings(&status).ok_or_else(|| bad("status"))?;
+        let text = text.into_iter().map(Option::unwrap_or_default);
         out.extend(ids.values().iter().copied().zip(text));
     }
     Ok(out)
+}
+
+/// The strings of a column of any string type (normalised first); nulls are `None`.
+/// `None` for a column of another type.
+pub fn strings(array: &ArrayRef) -> Option<Vec<Option<String>>> {
+    let array = normalize_array(array).ok()?;
+    let text = |s: Option<&str>| s.map(str::to_string);
+    if let Some(s) = array.as_any().downcast_ref::<arrow_array::StringArray>() {
+        return Some(s.iter().map(text).collect());
+    }
+    let d = array
+        .as_any()
+        .downcast_ref::<arrow_array::DictionaryArray<arrow_array::types::Int32Type>>()?;
+    let words = d
+        .values()
+        .as_any()
+        .downcast_ref::<arrow_array::StringArray>()?;
+    Some(
+        (0..d.len())
+            .map(|i| (!d.is_null(i)).then(|| words.value(d.keys().value(i) as usize).to_string()))
+            .collect(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use arrow_array::types::{Int8Type, UInt32Type};
+    use arrow_array::{DictionaryArray, LargeStringArray, StringArray};
+
+    use super::*;
+
+    fn dict_utf8() -> DataType {
+        DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8))
+    }
+
+    /// What Polars and pandas write for dfsim's string columns reads as dfsim's own types,
+    /// with the same words in the same rows and nulls kept.
+    #[test]
+    fn foreign_strings_become_dfsims_types() {
+        let words = [Some("ok"), None, Some("diverged"), Some("ok")];
+        let large: ArrayRef = Arc::new(LargeStringArray::from(words.to_vec()));
+        let int8: ArrayRef = Arc::new(words.into_iter().collect::<DictionaryArray<Int8Type>>());
+        let u32_large: ArrayRef = Arc::new(DictionaryArray::<UInt32Type>::new(
+            arrow_array::UInt32Array::from(vec![Some(1), None, Some(0), Some(1)]),
+            Arc::new(LargeStringArray::from(vec!["diverged", "ok"])),
+        ));
+        let schema = Schema::new(vec![
+            Field::new("message", DataType::LargeUtf8, true),
+            Field::new("status", int8.data_type().clone(), true),
+            Field::new("campaign", u32_large.data_type().clone(), true),
+            Field::new("run_id", DataType::UInt64, false),
+        ]);
+        let ids: ArrayRef = Arc::new(UInt64Array::from(vec![0, 1, 2, 3]));
+        let batch = RecordBatch::try_new(
+            Arc::new(schema),
+            vec![large.clone(), int8.clone(), u32_large.clone(), ids.clone()],
+        )
+        .unwrap();
+        let out = normalize_batch(&batch).unwrap();
+        let types: Vec<DataType> = (out.schema().fields().iter())
+            .map(|f| f.data_type().clone())
+            .collect();
+        assert_eq!(
+            types,
+            [DataType::Utf8, dict_utf8(), dict_utf8(), DataType::UInt64]
+        );
+        let expected: Vec<Option<String>> = words.iter().map(|w| w.map(str::to_string)).collect();
+        for column in [&large, &int8, &u32_large] {
+            assert_eq!(strings(column).unwrap(), expected, "{}", column.data_type());
+        }
+        assert!(
+            Arc::ptr_eq(out.column(3), &ids),
+            "a UInt64 column is not copied"
+        );
+        assert!(strings(&ids).is_none(), "numbers are not strings");
+        let plain: ArrayRef = Arc::new(StringArray::from(words.to_vec()));
+        assert!(Arc::ptr_eq(&normalize_array(&plain).unwrap(), &plain));
+    }
 }

@@ -17,7 +17,7 @@ use super::batch::Cell;
 use super::error::OutputError;
 use super::layout::{ColumnKind, ColumnSpec, TableLayout};
 use super::part::{PartOptions, PartSummary, PartWriter};
-use super::read::{footer_key_values, list_parts, open_reader};
+use super::read::{footer_key_values, list_parts, normalize_batch, normalized_type, open_reader};
 
 /// One column's values, one `Option` per row (`None` is a null).
 #[derive(Debug, Clone, PartialEq)]
@@ -38,8 +38,10 @@ pub enum Column {
 }
 
 impl Column {
-    fn empty(kind: &DataType) -> Option<Self> {
-        Some(match kind {
+    /// An empty column for a file column stored as `found`, after
+    /// [`normalized_type`](super::read::normalized_type).
+    fn empty(found: &DataType) -> Option<Self> {
+        Some(match normalized_type(found) {
             DataType::UInt64 => Column::U64(Vec::new()),
             DataType::Float64 => Column::F64(Vec::new()),
             DataType::Boolean => Column::Bool(Vec::new()),
@@ -47,7 +49,7 @@ impl Column {
                 values: Vec::new(),
                 dict: false,
             },
-            DataType::Dictionary(k, v) if **k == DataType::Int32 && **v == DataType::Utf8 => {
+            DataType::Dictionary(k, v) if *k == DataType::Int32 && *v == DataType::Utf8 => {
                 Column::Str {
                     values: Vec::new(),
                     dict: true,
@@ -209,6 +211,7 @@ impl MetricsTable {
             };
             let reader = builder.build().map_err(|e| OutputError::parquet(path, e))?;
             for batch in reader {
+                let batch = batch.and_then(|b| normalize_batch(&b));
                 let batch = batch.map_err(|e| OutputError::parquet(path, e.into()))?;
                 for (c, array) in t.columns.iter_mut().zip(batch.columns()) {
                     c.append(array);
