@@ -9,10 +9,11 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use super::bins::{CellAxis, cdf_points};
 use super::data::{MetricsExt, MetricsTable};
 use super::error::PlotError;
 use super::register_font;
-use super::units::compact;
+use super::units::significant;
 
 /// How runs that share a heat-map cell (differing on other axes) are combined.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -34,7 +35,9 @@ impl Aggregate {
     }
 }
 
-/// A metric aggregated over the distinct values of two columns.
+/// A metric aggregated over the cells of two columns: their distinct values or words, or
+/// bins of their range when they hold more than [`HEAT_CELLS_MAX`](super::bins::HEAT_CELLS_MAX)
+/// distinct values, so the map's size does not grow with the runs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeatMap {
     /// The column along the horizontal axis.
@@ -45,25 +48,20 @@ pub struct HeatMap {
     pub metric: String,
     /// How a cell combines its runs.
     pub aggregate: Aggregate,
-    /// Distinct values of `x`, ascending.
-    pub xs: Vec<f64>,
-    /// Distinct values of `y`, ascending.
-    pub ys: Vec<f64>,
-    /// Cell values, row-major (`cells[iy * xs.len() + ix]`); `None` where no ok run fell.
+    /// The cells along `x`.
+    pub x_axis: CellAxis,
+    /// The cells along `y`.
+    pub y_axis: CellAxis,
+    /// Cell values, row-major (`cells[iy * x_axis.len() + ix]`); `None` where no ok run
+    /// fell.
     pub cells: Vec<Option<f64>>,
     /// Number of ok runs per cell.
     pub counts: Vec<usize>,
 }
 
-fn distinct(values: &[f64]) -> Vec<f64> {
-    let mut v: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
-    v.sort_by(f64::total_cmp);
-    v.dedup();
-    v
-}
-
 impl HeatMap {
-    /// Aggregates `metric` over the distinct values of columns `x` and `y` of `table`.
+    /// Aggregates `metric` over the cells of columns `x` and `y` of `table` (numeric or
+    /// word columns).
     pub fn compute(
         table: &MetricsTable,
         x: &str,
@@ -71,11 +69,10 @@ impl HeatMap {
         metric: &str,
         aggregate: Aggregate,
     ) -> Result<Self, PlotError> {
-        let xv = table.numeric(x)?;
-        let yv = table.numeric(y)?;
+        let (x_axis, x_cell) = CellAxis::of(table, x)?;
+        let (y_axis, y_cell) = CellAxis::of(table, y)?;
         let mv = table.numeric(metric)?;
-        let (xs, ys) = (distinct(&xv), distinct(&yv));
-        let n = xs.len() * ys.len();
+        let n = x_axis.len() * y_axis.len();
         let mut sum = vec![0.0; n];
         let mut max = vec![f64::NEG_INFINITY; n];
         let mut counts = vec![0usize; n];
@@ -83,13 +80,10 @@ impl HeatMap {
             if !table.is_ok(row) || !mv[row].is_finite() {
                 continue;
             }
-            let (Ok(ix), Ok(iy)) = (
-                xs.binary_search_by(|v| v.total_cmp(&xv[row])),
-                ys.binary_search_by(|v| v.total_cmp(&yv[row])),
-            ) else {
+            let (Some(ix), Some(iy)) = (x_cell[row], y_cell[row]) else {
                 continue;
             };
-            let k = iy * xs.len() + ix;
+            let k = iy * x_axis.len() + ix;
             sum[k] += mv[row];
             max[k] = max[k].max(mv[row]);
             counts[k] += 1;
@@ -107,8 +101,8 @@ impl HeatMap {
             y: y.to_string(),
             metric: metric.to_string(),
             aggregate,
-            xs,
-            ys,
+            x_axis,
+            y_axis,
             cells,
             counts,
         })
@@ -116,9 +110,13 @@ impl HeatMap {
 
     /// The cell at column `ix`, row `iy`.
     pub fn get(&self, ix: usize, iy: usize) -> Option<f64> {
-        self.cells[iy * self.xs.len() + ix]
+        self.cells[iy * self.x_axis.len() + ix]
     }
 }
+
+/// Relative width below which a colour scale's values count as equal: they get one
+/// colour, and the bar one tick, rather than a spread stretched over round-off.
+const EQUAL_REL: f64 = 1e-9;
 
 /// A colour scale over [lo, hi], logarithmic when the values span more than two decades.
 #[derive(Debug, Clone, Copy)]
@@ -126,6 +124,10 @@ struct Scale {
     lo: f64,
     hi: f64,
     log: bool,
+    /// All values equal (to [`EQUAL_REL`]): every one maps to the middle colour.
+    equal: bool,
+    /// Significant digits that tell ticks about a fifth of the range apart.
+    digits: usize,
 }
 
 impl Scale {
@@ -135,30 +137,43 @@ impl Scale {
             lo = lo.min(v);
             hi = hi.max(v);
         }
+        let linear = |lo, hi, equal, digits| Scale {
+            lo,
+            hi,
+            log: false,
+            equal,
+            digits,
+        };
         if lo > hi {
+            return linear(0.0, 1.0, false, 3);
+        }
+        let magnitude = lo.abs().max(hi.abs());
+        if hi - lo <= EQUAL_REL * magnitude {
+            return linear(lo, lo + magnitude.max(1e-300), true, 3);
+        }
+        if lo > 0.0 && hi / lo > 100.0 {
             return Scale {
-                lo: 0.0,
-                hi: 1.0,
-                log: false,
+                log: true,
+                ..linear(lo.log10(), hi.log10(), false, 3)
             };
         }
-        let log = lo > 0.0 && hi / lo > 100.0;
-        let (lo, hi) = if log {
-            (lo.log10(), hi.log10())
-        } else {
-            (lo, hi)
-        };
-        let hi = if hi > lo {
-            hi
-        } else {
-            lo + lo.abs().max(1e-300)
-        };
-        Scale { lo, hi, log }
+        // Ticks ≈ (hi − lo)/5 apart need the digits from the magnitude down to the step.
+        let step = (hi - lo) / 5.0;
+        let digits = (magnitude.log10().floor() - step.log10().floor() + 1.0).clamp(3.0, 17.0);
+        linear(lo, hi, false, digits as usize)
     }
 
     fn fraction(&self, v: f64) -> f64 {
+        if self.equal {
+            return 0.5;
+        }
         let v = if self.log { v.log10() } else { v };
         ((v - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0)
+    }
+
+    /// A value (a cell's, a tick's) with the digits this scale needs.
+    fn text(&self, v: f64) -> String {
+        significant(v, self.digits)
     }
 
     fn label(&self, axis_value: f64) -> String {
@@ -168,7 +183,7 @@ impl Scale {
         } else {
             axis_value
         };
-        compact(if self.log {
+        self.text(if self.log {
             10f64.powf(axis_value)
         } else {
             axis_value
@@ -220,7 +235,11 @@ pub fn heat_map_svg(map: &HeatMap, size: (u32, u32)) -> Result<String, PlotError
         let (w, _) = root.dim_in_pixel();
         let (main, bar) = root.split_horizontally(w.saturating_sub(150));
         let scale = Scale::over(map.cells.iter().flatten().copied());
-        let (nx, ny) = (map.xs.len() as u32, map.ys.len() as u32);
+        let (nx, ny) = (map.x_axis.len() as u32, map.y_axis.len() as u32);
+        let (x_desc, y_desc) = (
+            format!("{}{}", map.x, map.x_axis.note()),
+            format!("{}{}", map.y, map.y_axis.note()),
+        );
         let caption = format!(
             "{} ({} over the other axes, ok runs)",
             map.metric,
@@ -239,8 +258,8 @@ pub fn heat_map_svg(map: &HeatMap, size: (u32, u32)) -> Result<String, PlotError
             .disable_mesh()
             .x_labels(0)
             .y_labels(0)
-            .x_desc(map.x.as_str())
-            .y_desc(map.y.as_str())
+            .x_desc(x_desc)
+            .y_desc(y_desc)
             .axis_desc_style(("sans-serif", 16))
             .draw()
             .map_err(PlotError::draw)?;
@@ -249,27 +268,19 @@ pub fn heat_map_svg(map: &HeatMap, size: (u32, u32)) -> Result<String, PlotError
                 .pos(Pos::new(h, v))
                 .color(&BLACK)
         };
-        for (ix, v) in map.xs.iter().enumerate() {
+        for (ix, v) in map.x_axis.labels().iter().enumerate() {
             let (px, py) = chart.backend_coord(&(ix as f64 + 0.5, 0.0));
-            main.draw_text(
-                &compact(*v),
-                &tick_style(HPos::Center, VPos::Top),
-                (px, py + 8),
-            )
-            .map_err(PlotError::draw)?;
+            main.draw_text(v, &tick_style(HPos::Center, VPos::Top), (px, py + 8))
+                .map_err(PlotError::draw)?;
         }
-        for (iy, v) in map.ys.iter().enumerate() {
+        for (iy, v) in map.y_axis.labels().iter().enumerate() {
             let (px, py) = chart.backend_coord(&(0.0, iy as f64 + 0.5));
-            main.draw_text(
-                &compact(*v),
-                &tick_style(HPos::Right, VPos::Center),
-                (px - 8, py),
-            )
-            .map_err(PlotError::draw)?;
+            main.draw_text(v, &tick_style(HPos::Right, VPos::Center), (px - 8, py))
+                .map_err(PlotError::draw)?;
         }
         let show_values = map.cells.len() <= 150;
-        for iy in 0..map.ys.len() {
-            for ix in 0..map.xs.len() {
+        for iy in 0..map.y_axis.len() {
+            for ix in 0..map.x_axis.len() {
                 let cell = map.get(ix, iy);
                 let fill = match cell {
                     Some(v) => viridis(scale.fraction(v)),
@@ -283,7 +294,7 @@ pub fn heat_map_svg(map: &HeatMap, size: (u32, u32)) -> Result<String, PlotError
                     )))
                     .map_err(PlotError::draw)?;
                 if show_values {
-                    let text = cell.map_or("no ok run".to_string(), compact);
+                    let text = cell.map_or("no ok run".to_string(), |v| scale.text(v));
                     let light = cell.is_some_and(|v| scale.fraction(v) < 0.6);
                     let style = TextStyle::from(("sans-serif", 14).into_font())
                         .pos(Pos::new(HPos::Center, VPos::Center))
@@ -319,17 +330,33 @@ fn colour_bar<DB: DrawingBackend>(
         .configure_mesh()
         .disable_mesh()
         .disable_x_axis()
-        .y_labels(6)
+        .y_labels(if scale.equal { 0 } else { 6 })
         .y_label_formatter(&fy)
-        .y_desc(if scale.log {
-            "log scale"
-        } else {
-            "linear scale"
+        .y_desc(match (scale.equal, scale.log) {
+            (true, _) => "every cell equal",
+            (_, true) => "log scale",
+            _ => "linear scale",
         })
         .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 14))
         .draw()
         .map_err(PlotError::draw)?;
+    if scale.equal {
+        // One colour and one tick: the value every cell holds.
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(0.0, scale.lo), (1.0, scale.hi)],
+                viridis(0.5).filled(),
+            )))
+            .map_err(PlotError::draw)?;
+        let (px, py) = chart.backend_coord(&(0.0, (scale.lo + scale.hi) / 2.0));
+        let style = TextStyle::from(("sans-serif", 13).into_font())
+            .pos(Pos::new(HPos::Right, VPos::Center))
+            .color(&BLACK);
+        area.draw_text(&scale.text(scale.lo), &style, (px - 6, py))
+            .map_err(PlotError::draw)?;
+        return Ok(());
+    }
     let steps = 100;
     let h = (scale.hi - scale.lo) / steps as f64;
     chart
@@ -355,7 +382,8 @@ const LINE_COLOURS: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
 ];
 
-/// The empirical CDFs of `metrics` over the ok runs, one line each, as an SVG document.
+/// The empirical CDFs of `metrics` over the ok runs, one line each, as an SVG document;
+/// each line has at most [`CDF_POINTS`](super::bins::CDF_POINTS) points ([`cdf_points`]).
 ///
 /// The horizontal axis is logarithmic when every plotted value is positive and they span
 /// more than two decades (similarity errors range from 1e-16 to 1), linear otherwise.
@@ -408,17 +436,7 @@ pub fn cdf_svg(
             .map_err(PlotError::draw)?;
         for (k, (name, v)) in lines.iter().enumerate() {
             let colour = LINE_COLOURS[k % LINE_COLOURS.len()];
-            let n = v.len().max(1) as f64;
-            // A staircase: the fraction jumps by 1/n at each sorted value.
-            let mut pts = vec![(lo - pad, 0.0)];
-            for (i, &x) in v.iter().enumerate() {
-                let x = map(x);
-                pts.push((x, i as f64 / n));
-                pts.push((x, (i + 1) as f64 / n));
-            }
-            if !v.is_empty() {
-                pts.push((hi + pad, 1.0));
-            }
+            let pts = cdf_points(v, map, lo - pad, hi + pad);
             chart
                 .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
                 .map_err(PlotError::draw)?
@@ -450,6 +468,29 @@ mod tests {
         assert!(!Scale::over([1.0, 50.0].into_iter()).log);
         let s = Scale::over([2.0, 2.0].into_iter());
         assert!(s.hi > s.lo);
+    }
+
+    /// The case: two cells of 0.00217 that differ in their last bits.
+    #[test]
+    fn equal_cells_get_one_colour_and_close_ones_distinct_ticks() {
+        let (a, b) = (0.00217, 0.00217 * (1.0 + 4.0 * f64::EPSILON));
+        let s = Scale::over([a, b].into_iter());
+        assert!(s.equal);
+        assert_eq!(s.fraction(a), s.fraction(b));
+        assert_eq!(s.text(a), "0.00217");
+        // 0.00217 … 0.00218 in five steps of 2e-6: four digits tell them apart.
+        let s = Scale::over([0.00217, 0.00218].into_iter());
+        assert!(!s.equal && s.digits == 4, "{s:?}");
+        let ticks: Vec<String> = (0..=5)
+            .map(|k| s.label(0.00217 + f64::from(k) * 2e-6))
+            .collect();
+        assert_eq!(
+            ticks,
+            [
+                "0.002170", "0.002172", "0.002174", "0.002176", "0.002178", "0.002180"
+            ]
+        );
+        assert_eq!((s.fraction(0.00217), s.fraction(0.00218)), (0.0, 1.0));
     }
 
     #[test]

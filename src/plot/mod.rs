@@ -15,6 +15,7 @@
 //! Adding a figure kind means one [`FigureKind`] variant (with its file name in
 //! [`FigureKind::path`]), one arm in [`figure_kinds`] and one file.
 
+pub mod bins;
 pub mod campaign;
 pub mod comparison;
 pub mod data;

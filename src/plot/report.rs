@@ -1,6 +1,10 @@
 //! One self-contained HTML file that summarizes a campaign: the campaign and its status
 //! counts, the best and worst runs, a heat map of a metric over two columns, and the CDFs
-//! of the similarity metrics.
+//! of the similarity metrics, in the order of [`SECTIONS`].
+//!
+//! The report's size is bounded whatever the number of runs (about 0.3 MB for 10⁵ or 10⁶):
+//! dispersed parameters are summarised, and figures are drawn from binned data
+//! ([`super::bins`]).
 //!
 //! The figures are inline SVG, so the file needs no network, no script and no side file:
 //! it can be mailed, attached to a CI run or opened years later. Text in the figures uses
@@ -9,10 +13,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use super::bins::{LISTED_VALUES_MAX, QUANTILES, Summary};
 use super::campaign::{Aggregate, HeatMap, cdf_svg, heat_map_svg};
 use super::data::{MetricsExt, MetricsTable, read_metrics};
 use super::error::PlotError;
-use super::units::compact;
+use super::units::significant;
 use crate::metrics::Channel;
 
 /// What the report shows.
@@ -86,7 +91,33 @@ const STYLE: &str = "body{font-family:sans-serif;margin:2em auto;max-width:1200p
 h1{font-size:1.6em}h2{font-size:1.25em;margin-top:2em;border-bottom:1px solid #ccc}\
 table{border-collapse:collapse;margin:.5em 0}th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right}\
 th{background:#f3f3f3}td.l,th.l{text-align:left}.fig svg{max-width:100%;height:auto}\
-.note{color:#666;font-size:.9em}.wide{overflow-x:auto}.wide table{font-size:.85em}";
+.note{color:#666;font-size:.9em}.wide{overflow-x:auto}.wide table{font-size:.85em}\
+.hist{display:inline-flex;align-items:flex-end;height:24px;gap:1px;vertical-align:middle;margin-left:.5em}\
+.hist i{display:block;width:5px;background:#3b518b}";
+
+/// What every section of the report reads.
+#[derive(Debug, Clone, Copy)]
+pub struct ReportContext<'a> {
+    /// The metrics, one row per run.
+    pub table: &'a MetricsTable,
+    /// The campaign's `manifest.json`, when any.
+    pub manifest: Option<&'a serde_json::Value>,
+    /// What the report shows.
+    pub options: &'a ReportOptions,
+}
+
+/// Writes one section, its `<h2 id=…>` heading included, into the document.
+pub type SectionFn = fn(&ReportContext<'_>, &mut String) -> Result<(), PlotError>;
+
+/// The report's sections in page order: a new section is one function and one line here.
+/// Each writes a bounded amount of HTML, whatever the number of runs.
+pub const SECTIONS: &[(&str, SectionFn)] = &[
+    ("campaign", section_campaign),
+    ("status", section_status),
+    ("ranking", section_ranking),
+    ("heatmap", section_heat_map),
+    ("distributions", section_distributions),
+];
 
 /// The report as an HTML document; `manifest` is the campaign's `manifest.json`, when any.
 pub fn render(
@@ -111,19 +142,33 @@ pub fn render(
          <h1>Campaign <em>{c}</em></h1>\n",
         c = escape(&campaign)
     );
-    section_campaign(&mut h, table, manifest);
-    section_status(&mut h, table);
-    section_ranking(&mut h, table, options)?;
+    let context = ReportContext {
+        table,
+        manifest,
+        options,
+    };
+    for (_, section) in SECTIONS {
+        section(&context, &mut h)?;
+    }
+    let _ = writeln!(
+        h,
+        "<p class=\"note\">Written by dfsim {} from the metrics dataset.</p>\n</body>\n</html>",
+        escape(env!("CARGO_PKG_VERSION"))
+    );
+    Ok(h)
+}
 
+fn section_heat_map(c: &ReportContext<'_>, h: &mut String) -> Result<(), PlotError> {
+    let options = c.options;
     h.push_str("<h2 id=\"heatmap\">Heat map</h2>\n");
     let map = HeatMap::compute(
-        table,
+        c.table,
         &options.heat_x,
         &options.heat_y,
         &options.metric,
         options.aggregate,
     )?;
-    let (nx, ny) = (map.xs.len() as u32, map.ys.len() as u32);
+    let (nx, ny) = (map.x_axis.len() as u32, map.y_axis.len() as u32);
     let size = (
         (300 + 110 * nx).clamp(820, 1150),
         (220 + 70 * ny).clamp(480, 900),
@@ -136,13 +181,16 @@ pub fn render(
         escape(&options.heat_y)
     );
     let _ = writeln!(h, "<div class=\"fig\">{}</div>", heat_map_svg(&map, size)?);
+    Ok(())
+}
 
+fn section_distributions(c: &ReportContext<'_>, h: &mut String) -> Result<(), PlotError> {
     h.push_str("<h2 id=\"distributions\">Distributions over the runs</h2>\n");
     for column in crate::dataset::metrics::distributions() {
         let metrics: Vec<String> = Channel::ALL
             .iter()
-            .map(|&c| column.name_for(c))
-            .filter(|m| table.column(m).is_some())
+            .map(|&ch| column.name_for(ch))
+            .filter(|m| c.table.column(m).is_some())
             .collect();
         if metrics.is_empty() {
             continue;
@@ -152,25 +200,80 @@ pub fn render(
         let _ = writeln!(
             h,
             "<div class=\"fig\">{}</div>",
-            cdf_svg(table, &metrics, &title, (1100, 480))?
+            cdf_svg(c.table, &metrics, &title, (1100, 480))?
         );
     }
-    let _ = writeln!(
-        h,
-        "<p class=\"note\">Written by dfsim {} from the metrics dataset.</p>\n</body>\n</html>",
-        escape(env!("CARGO_PKG_VERSION"))
-    );
-    Ok(h)
+    Ok(())
 }
 
-fn section_campaign(h: &mut String, table: &MetricsTable, manifest: Option<&serde_json::Value>) {
+/// One axis of the campaign table: its values when few, its words with their counts, or
+/// a summary (range, quantiles, histogram) of a dispersed parameter.
+fn axis_cell(table: &MetricsTable, axis: &str) -> String {
+    if let Some(words) = table.text(axis) {
+        let mut counts: Vec<(&str, usize)> = Vec::new();
+        for w in words.iter().flatten() {
+            match counts.iter_mut().find(|(k, _)| *k == w.as_str()) {
+                Some((_, n)) => *n += 1,
+                None => counts.push((w.as_str(), 1)),
+            }
+        }
+        counts.sort();
+        let list: Vec<String> = (counts.iter())
+            .map(|(w, n)| format!("{} ({n} runs)", escape(w)))
+            .collect();
+        return format!("{} words: {}", counts.len(), list.join(", "));
+    }
+    let values = table.numeric(axis).unwrap_or_default();
+    let Some(s) = Summary::of(&values) else {
+        return "no finite value".into();
+    };
+    if s.distinct <= LISTED_VALUES_MAX {
+        let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        let list: Vec<String> = v.iter().map(|&x| significant(x, 6)).collect();
+        return format!("{} values: {}", v.len(), list.join(", "));
+    }
+    let quantiles: Vec<String> = (QUANTILES.iter().zip(s.quantiles))
+        .map(|(p, q)| format!("q{:02} {}", (p * 100.0).round(), significant(q, 4)))
+        .collect();
+    format!(
+        "{} distinct values in [{}, {}]; {} {}",
+        s.distinct,
+        significant(s.min, 4),
+        significant(s.max, 4),
+        quantiles.join(", "),
+        histogram_html(&s.histogram)
+    )
+}
+
+/// A histogram as a row of CSS bars (no figure: the page's `<svg>` count stays that of
+/// its plots), the tallest 24 px high.
+fn histogram_html(counts: &[usize]) -> String {
+    let top = counts.iter().copied().max().unwrap_or(0).max(1);
+    let bars: String = (counts.iter())
+        .map(|&n| {
+            format!(
+                "<i style=\"height:{}px\" title=\"{n}\"></i>",
+                1 + 23 * n / top
+            )
+        })
+        .collect();
+    format!(
+        "<span class=\"hist\" title=\"histogram, {} equal bars\">{bars}</span>",
+        counts.len()
+    )
+}
+
+fn section_campaign(c: &ReportContext<'_>, h: &mut String) -> Result<(), PlotError> {
+    let table = c.table;
     h.push_str("<h2 id=\"campaign\">Campaign</h2>\n<table>\n");
     let mut row = |k: &str, v: &str| {
         let _ = writeln!(
             h,
             "<tr><th class=\"l\">{}</th><td class=\"l\">{}</td></tr>",
             escape(k),
-            escape(v)
+            v
         );
     };
     row("runs", &table.rows().to_string());
@@ -180,24 +283,22 @@ fn section_campaign(h: &mut String, table: &MetricsTable, manifest: Option<&serd
         .iter()
         .filter(|(k, _)| !k.starts_with("ARROW:"))
     {
-        row(k, v);
+        row(k, &escape(v));
     }
-    if let Some(m) = manifest
+    if let Some(m) = c.manifest
         && let Some(f) = m.get("campaign_file").and_then(|v| v.as_str())
     {
-        row("campaign_file", f);
+        row("campaign_file", &escape(f));
     }
     for axis in table.axis_columns() {
-        let mut v = table.numeric(&axis).unwrap_or_default();
-        v.sort_by(f64::total_cmp);
-        v.dedup();
-        let list: Vec<String> = v.iter().map(|x| x.to_string()).collect();
-        row(&axis, &format!("{} values: {}", v.len(), list.join(", ")));
+        row(&axis, &axis_cell(table, &axis));
     }
     h.push_str("</table>\n");
+    Ok(())
 }
 
-fn section_status(h: &mut String, table: &MetricsTable) {
+fn section_status(c: &ReportContext<'_>, h: &mut String) -> Result<(), PlotError> {
+    let table = c.table;
     h.push_str("<h2 id=\"status\">Runs per status</h2>\n<table>\n<tr><th class=\"l\">status</th><th>runs</th></tr>\n");
     let mut counts: Vec<(String, usize)> = Vec::new();
     for s in table.text("status").unwrap_or(&[]) {
@@ -216,13 +317,21 @@ fn section_status(h: &mut String, table: &MetricsTable) {
         );
     }
     h.push_str("</table>\n");
+    Ok(())
 }
 
-fn section_ranking(
-    h: &mut String,
-    table: &MetricsTable,
-    options: &ReportOptions,
-) -> Result<(), PlotError> {
+/// A table cell of column `name` at `row`: the word of a word column, the value with
+/// six significant digits for an axis, three for a metric.
+fn cell_text(table: &MetricsTable, name: &str, row: usize) -> String {
+    if let Some(words) = table.text(name) {
+        return words[row].clone().unwrap_or_default();
+    }
+    let digits = if name.starts_with("axis_") { 6 } else { 3 };
+    significant(table.value(name, row), digits)
+}
+
+fn section_ranking(c: &ReportContext<'_>, h: &mut String) -> Result<(), PlotError> {
+    let (table, options) = (c.table, c.options);
     let metric = table.numeric(&options.metric)?;
     let ids = table.run_ids();
     let axes = table.axis_columns();
@@ -253,13 +362,7 @@ fn section_ranking(
             h.push_str("<tr>");
             let _ = write!(h, "<td>{}</td>", ids[r]);
             for c in cols.iter().skip(1) {
-                let v = table.value(c, r);
-                let s = if c.starts_with("axis_") {
-                    v.to_string()
-                } else {
-                    compact(v)
-                };
-                let _ = write!(h, "<td>{}</td>", escape(&s));
+                let _ = write!(h, "<td>{}</td>", escape(&cell_text(table, c, r)));
             }
             h.push_str("</tr>\n");
         }

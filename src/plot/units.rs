@@ -79,18 +79,36 @@ pub(crate) fn tick(v: f64, decimals: usize) -> String {
 /// A compact number for tables and cell labels: 3 significant digits, scientific outside
 /// [1e-3, 1e4).
 pub(crate) fn compact(v: f64) -> String {
+    significant(v, 3)
+}
+
+/// `v` as written when that is short (`0.1`, `1e-5`, `-3.25`), else with `digits`
+/// significant digits: a title or a label never shows 17 digits of a computed value.
+pub(crate) fn short(v: f64, digits: usize) -> String {
+    let s = v.to_string();
+    if s.len() <= 7 {
+        s
+    } else {
+        significant(v, digits)
+    }
+}
+
+/// `v` with `digits` significant digits (1 to 17), fixed in [1e-3, 1e4) and scientific
+/// outside; NaN prints as a dash.
+pub(crate) fn significant(v: f64, digits: usize) -> String {
     if v.is_nan() {
         return "–".into();
     }
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
     }
+    let digits = digits.clamp(1, 17);
     let a = v.abs();
     if (1e-3..1e4).contains(&a) {
-        let d = (2 - a.log10().floor() as i32).max(0) as usize;
+        let d = (digits as i32 - 1 - a.log10().floor() as i32).max(0) as usize;
         format!("{v:.d$}")
     } else {
-        format!("{v:.2e}")
+        format!("{v:.*e}", digits - 1)
     }
 }
 
@@ -116,5 +134,10 @@ mod tests {
         assert_eq!(tick(1.25, 1), "1.2");
         assert_eq!(compact(0.012345), "0.0123");
         assert_eq!(compact(1.5e-7), "1.50e-7");
+        assert_eq!(significant(0.0021700004, 8), "0.0021700004");
+        assert_eq!(significant(123456.0, 2), "1.2e5");
+        assert_eq!(significant(-2.7, 1), "-3");
+        assert_eq!(short(0.2, 4), "0.2");
+        assert_eq!(short(0.31622776601683794, 4), "0.3162");
     }
 }

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Open a campaign's HTML report in headless Chromium, take a screenshot and check that
-# the page parsed, made no console error or network request, and is not blank.
+# the page parsed, made no console error or network request, and is not blank; and that
+# the file stays within the size bound (2 MB; REPORT_MAX_BYTES overrides) and shows no
+# NaN and no word axis as "0 values".
 #
 #   tests/browser/report_screenshot.sh DIR [SCREENSHOT.png]
 #
@@ -14,6 +16,16 @@ shot=${2:-$dir/report-screenshot.png}
 report=$dir/report.html
 if [[ ! -f $report ]]; then
   "${DFSIM:-dfsim}" report "$dir"
+fi
+bytes=$(stat -c %s "$report")
+max_bytes=${REPORT_MAX_BYTES:-2000000}
+if (( bytes > max_bytes )); then
+  echo "report_screenshot: $report is $bytes bytes, above the bound of $max_bytes" >&2
+  exit 1
+fi
+if grep -n -o -E '.{0,60}(NaN|: 0 values).{0,20}' "$report" >&2; then
+  echo "report_screenshot: the report shows a NaN or an axis without values (above)" >&2
+  exit 1
 fi
 browser=$(command -v chromium || command -v chromium-browser || true)
 [[ -n $browser ]] || { echo "report_screenshot: chromium not found (apt-get install chromium)" >&2; exit 2; }
@@ -81,4 +93,4 @@ share = ink / (w * h)
 print(f"report_screenshot: {w}x{h}, {share:.1%} of the pixels inked")
 sys.exit(0 if share > 0.02 else "report_screenshot: the screenshot is blank")
 PY
-echo "report_screenshot: ok ($shot)"
+echo "report_screenshot: ok ($shot, report $bytes bytes)"

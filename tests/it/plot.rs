@@ -445,3 +445,116 @@ fn a_run_without_noise_gets_no_asd_figure_and_asking_for_one_is_an_error() {
     assert!(e.to_string().contains("[noise]"), "{e}");
     assert!(!dir.path().join("asd.png").exists());
 }
+
+/// A Monte Carlo campaign of `runs` rows held in memory: a word axis, a grid axis and a
+/// dispersed parameter with a value per run; nrmse_x = run_id / runs (so known quantiles).
+fn monte_carlo_table(runs: usize) -> plot::MetricsTable {
+    use dfsim::output::Column;
+    let n = runs as f64;
+    let f = |g: &dyn Fn(usize) -> f64| Column::F64((0..runs).map(|i| Some(g(i))).collect());
+    let words = |g: &dyn Fn(usize) -> &'static str, dict| Column::Str {
+        values: (0..runs).map(|i| Some(g(i).to_string())).collect(),
+        dict,
+    };
+    let columns = vec![
+        ("run_id", Column::U64((0..runs as u64).map(Some).collect())),
+        ("campaign", words(&|_| "mc", true)),
+        ("status", words(&|_| "ok", true)),
+        ("lambda_t", f(&|i| if i % 2 == 0 { 0.1 } else { 1.0 })),
+        ("lambda_m", f(&|_| 0.2)),
+        (
+            "axis_scaling_lambda_t",
+            f(&|i| if i % 2 == 0 { 0.1 } else { 1.0 }),
+        ),
+        (
+            "axis_noise_pairing",
+            words(
+                &|i| {
+                    if i % 4 < 2 {
+                        "homologous"
+                    } else {
+                        "independent"
+                    }
+                },
+                true,
+            ),
+        ),
+        (
+            "axis_testbed_damping_n_s_per_m",
+            f(&|i| (i as f64 + 0.5) / n),
+        ),
+        ("nrmse_x", f(&|i| i as f64 / n)),
+        ("nrmse_y", f(&|i| 1e-15 * (1.0 + i as f64))),
+        ("max_err_x", f(&|_| 0.00217)),
+    ];
+    plot::MetricsTable {
+        names: columns.iter().map(|(n, _)| n.to_string()).collect(),
+        nullable: vec![false; columns.len()],
+        columns: columns.into_iter().map(|(_, c)| c).collect(),
+        key_value: vec![("campaign_name".into(), "mc".into())],
+    }
+}
+
+/// The bound: at most 2 MB for 10⁵ runs, whatever the campaign; the report of
+/// 10⁵ runs is no bigger than that of 10³ but for the counts it prints.
+#[test]
+fn report_of_many_runs_is_bounded_and_summarises_dispersed_parameters() {
+    let options = ReportOptions {
+        heat_x: "axis_noise_pairing".into(),
+        heat_y: "axis_testbed_damping_n_s_per_m".into(),
+        ..ReportOptions::default()
+    };
+    let small = plot::report::render(&monte_carlo_table(1_000), None, &options).unwrap();
+    let html = plot::report::render(&monte_carlo_table(100_000), None, &options).unwrap();
+    assert!(html.len() < 2_000_000, "{} bytes", html.len());
+    assert!(
+        html.len() < small.len() + 20_000,
+        "{} bytes for 10⁵ runs, {} for 10³",
+        html.len(),
+        small.len()
+    );
+    // The dispersed parameter: its count, range and median, never its values.
+    assert!(
+        html.contains("100000 distinct values in [5.000e-6, 1.0000]; q05 0.05000"),
+        "no summary of the dispersed parameter"
+    );
+    assert!(html.contains("q50 0.5000"));
+    assert!(html.contains("class=\"hist\""));
+    // The word axis: its words and their runs, not "0 values"; words in the tables.
+    assert!(html.contains("2 words: homologous (50000 runs), independent (50000 runs)"));
+    assert!(!html.contains("0 values"));
+    assert!(!html.contains("NaN"));
+    assert!(html.contains("<td>independent</td>"));
+    // The heat map over the words and 16 bins of the dispersed parameter.
+    assert!(
+        html.contains("(16 bins of 0.0625)"),
+        "no binned heat-map axis"
+    );
+    // max_err_x is 0.00217 in every run: one value, not a spread of identical ticks.
+    assert_eq!(html.matches("<svg").count(), 3);
+}
+
+#[test]
+fn equal_cells_share_one_colour_and_one_tick() {
+    let mut table = monte_carlo_table(400);
+    let at = table.position("nrmse_x").unwrap();
+    table.columns[at] = dfsim::output::Column::F64(vec![Some(0.00217); 400]);
+    let map = plot::campaign::HeatMap::compute(
+        &table,
+        "axis_noise_pairing",
+        "lambda_t",
+        "nrmse_x",
+        plot::campaign::Aggregate::Max,
+    )
+    .unwrap();
+    assert_eq!(map.cells, vec![Some(0.00217); 4]);
+    let svg = plot::campaign::heat_map_svg(&map, (900, 500)).unwrap();
+    assert!(svg.contains("every cell equal"));
+    // The value is printed once per cell and once on the colour bar.
+    assert_eq!(svg.matches(">0.00217<").count(), 5, "{svg}");
+    // One viridis colour, its middle (33, 144, 141), for the four cells and the bar; the
+    // extremes (68, 1, 84) and (253, 231, 37) nowhere.
+    let svg = svg.to_ascii_uppercase();
+    assert!(svg.contains("#21908D"));
+    assert!(!svg.contains("#440154") && !svg.contains("#FDE725"));
+}
