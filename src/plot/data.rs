@@ -8,15 +8,15 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use arrow_array::cast::AsArray;
-use arrow_array::types::Int32Type;
 use arrow_array::{Array, ArrayRef, BooleanArray, RecordBatch};
 use arrow_schema::DataType;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ArrowPredicateFn, ParquetRecordBatchReaderBuilder, RowFilter};
 
 use super::error::PlotError;
+use super::units::short;
 pub use crate::output::{Column, MetricsTable};
-use crate::output::{OutputError, list_parts};
+use crate::output::{OutputError, list_parts, strings};
 
 /// The five plotted quantities, in panel order: (column, label, SI unit).
 pub const QUANTITIES: [(&str, &str, &str); 5] = [
@@ -107,27 +107,6 @@ fn f64s(batch: &RecordBatch, name: &str) -> Result<Vec<f64>, PlotError> {
     Ok((0..a.len())
         .map(|i| if a.is_null(i) { f64::NAN } else { a.value(i) })
         .collect())
-}
-
-/// The strings of a Utf8 or dictionary-encoded Utf8 column; nulls are `None`.
-fn strings(array: &ArrayRef) -> Option<Vec<Option<String>>> {
-    let get = |i: usize| -> Option<String> {
-        if array.is_null(i) {
-            return None;
-        }
-        if let Some(s) = array.as_string_opt::<i32>() {
-            return Some(s.value(i).to_string());
-        }
-        let d = array.as_dictionary_opt::<Int32Type>()?;
-        let values = d.values().as_string_opt::<i32>()?;
-        Some(values.value(d.keys().value(i) as usize).to_string())
-    };
-    match array.data_type() {
-        DataType::Utf8 => {}
-        DataType::Dictionary(k, v) if **k == DataType::Int32 && **v == DataType::Utf8 => {}
-        _ => return None,
-    }
-    Some((0..array.len()).map(get).collect())
 }
 
 /// Reads both sides of run `run_id` from the trajectories dataset folder `dataset`
@@ -276,13 +255,28 @@ impl MetricsExt for MetricsTable {
                 .axis_columns()
                 .into_iter()
                 .map(|c| {
-                    let v = self.value(&c, row);
-                    (c, v)
+                    let text = self.text(&c).map_or_else(
+                        || short(self.value(&c, row), 4),
+                        |w| w[row].clone().unwrap_or_default(),
+                    );
+                    let dispersed = is_dispersed(self, &c);
+                    (c, text, dispersed)
                 })
                 .collect(),
             noise: run_noise(self, row),
         })
     }
+}
+
+/// Whether column `name` is a dispersed (Monte Carlo) parameter rather than a grid axis:
+/// more than a few runs, and most runs with a value of their own.
+fn is_dispersed(table: &MetricsTable, name: &str) -> bool {
+    let Some(mut v) = table.f64s(name) else {
+        return false;
+    };
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    table.rows() > super::bins::LISTED_VALUES_MAX && 2 * v.len() > table.rows()
 }
 
 /// The noise columns of row `row`; `None` when the campaign declares no noise (no
@@ -340,39 +334,102 @@ pub struct RunInfo {
     pub lambda_x: f64,
     /// Test-mass length scale factor λ_x1.
     pub lambda_x1: f64,
-    /// The `axis_*` columns and their values for this run.
-    pub axes: Vec<(String, f64)>,
+    /// The `axis_*` columns, their values for this run as a title shows them (four
+    /// significant digits, or the word), and whether each is a dispersed parameter.
+    pub axes: Vec<(String, String, bool)>,
     /// The noise seed, pairing and band ASD ratios; `None` when the campaign declares no
     /// `[noise]`.
     pub noise: Option<RunNoise>,
 }
 
+/// Dispersed parameters a title lists by value; with more, it gives their count.
+const TITLE_DISPERSED_MAX: usize = 2;
+
 impl RunInfo {
-    /// The run's parameters, for a figure's title, e.g.
-    /// `paper, run 1: λ_t = 0.1, λ_M = 0.2, λ_x = 0.25, λ_x1 = 0.25`; a noise run ends
-    /// with its pairing and seed, `…, noise homologous, seed 3`.
+    /// The run's parameters, for a figure's title, short enough for one line, e.g.
+    /// `paper, run 1: λ_t = 0.1, λ_M = 0.2, λ_x = 0.25, λ_x1 = 0.25`; values have four
+    /// significant digits, a noise run ends with its pairing and seed (`…, noise
+    /// homologous, seed 3`), and more than two dispersed (Monte Carlo) parameters are
+    /// counted rather than listed (`…, 4 dispersed parameters`).
     pub fn title(&self) -> String {
+        let g = |v: f64| short(v, 4);
         let mut s = format!(
             "{}, run {}: λ_t = {}, λ_M = {}, λ_x = {}, λ_x1 = {}",
-            self.campaign, self.run_id, self.lambda_t, self.lambda_m, self.lambda_x, self.lambda_x1
+            self.campaign,
+            self.run_id,
+            g(self.lambda_t),
+            g(self.lambda_m),
+            g(self.lambda_x),
+            g(self.lambda_x1)
         );
-        for (name, v) in &self.axes {
-            let stem = name.strip_prefix("axis_").unwrap_or(name);
-            // The λ's are shown above and the noise below; a NaN is a word axis, whose
-            // value this struct does not carry.
+        let shown = |name: &String| {
+            let stem = name.strip_prefix("axis_").unwrap_or(name).to_string();
+            // The λ's are shown above and the noise below.
             let skip = stem.starts_with("scaling_lambda")
-                || (self.noise.is_some() && stem.starts_with("noise_"))
-                || v.is_nan();
-            if !skip {
-                s.push_str(&format!(", {stem} = {v}"));
+                || (self.noise.is_some() && stem.starts_with("noise_"));
+            (!skip).then_some(stem)
+        };
+        let dispersed: Vec<_> = (self.axes.iter()).filter(|(_, _, d)| *d).collect();
+        for (name, text, _) in self.axes.iter().filter(|(_, _, d)| !*d) {
+            if let Some(stem) = shown(name) {
+                s.push_str(&format!(", {stem} = {text}"));
             }
         }
         if let Some(n) = &self.noise {
             s.push_str(&format!(", noise {}, seed {}", n.pairing, n.seed));
         }
+        if dispersed.len() > TITLE_DISPERSED_MAX {
+            s.push_str(&format!(", {} dispersed parameters", dispersed.len()));
+        } else {
+            for (name, text, _) in dispersed {
+                if let Some(stem) = shown(name) {
+                    s.push_str(&format!(", {stem} = {text}"));
+                }
+            }
+        }
         if self.status != "ok" {
             s.push_str(&format!(" [{}]", self.status));
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn info(axes: &[(&str, &str, bool)]) -> RunInfo {
+        RunInfo {
+            run_id: 7,
+            campaign: "overnight".into(),
+            status: "ok".into(),
+            lambda_t: 0.31622776601683794,
+            lambda_m: 0.2,
+            lambda_x: 0.25,
+            lambda_x1: 0.25,
+            axes: (axes.iter())
+                .map(|&(n, v, d)| (n.to_string(), v.to_string(), d))
+                .collect(),
+            noise: None,
+        }
+    }
+
+    #[test]
+    fn a_monte_carlo_title_counts_its_dispersed_parameters() {
+        let t = info(&[
+            ("axis_scaling_lambda_t", "0.3162", false),
+            ("axis_controller_gain_scale", "0.8", false),
+            ("axis_testbed_damping_n_s_per_m", "0.001234", true),
+            ("axis_testbed_pendulum_mass_kg", "0.5012", true),
+            ("axis_testbed_stiffness_error_ppm", "-3.1", true),
+        ])
+        .title();
+        assert_eq!(
+            t,
+            "overnight, run 7: λ_t = 0.3162, λ_M = 0.2, λ_x = 0.25, λ_x1 = 0.25, \
+             controller_gain_scale = 0.8, 3 dispersed parameters"
+        );
+        let t = info(&[("axis_testbed_damping_n_s_per_m", "0.001234", true)]).title();
+        assert!(t.ends_with(", testbed_damping_n_s_per_m = 0.001234"), "{t}");
     }
 }

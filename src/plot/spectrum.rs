@@ -187,21 +187,17 @@ pub fn to_svg(spectra: &RunSpectra, info: &RunInfo) -> Result<String, PlotError>
     Ok(svg)
 }
 
-/// A log-axis tick label: decades as decimals from 0.001 to 1000 and as powers of ten
-/// beyond; other values (light ticks) in three significant digits.
+/// A log-axis tick label in one style on both axes: a power of ten at every decade
+/// (`10⁻³`, `10⁰`, `10²`), nothing between decades.
 fn log_tick(v: f64) -> String {
     if !(v.is_finite() && v > 0.0) {
         return String::new();
     }
     let e = v.log10().round();
     if (v.log10() - e).abs() > 1e-9 {
-        return compact(v);
+        return String::new();
     }
     let e = e as i32;
-    if (-3..=3).contains(&e) {
-        let decimals = (-e).max(0) as usize;
-        return format!("{:.decimals$}", 10f64.powi(e));
-    }
     const SUP: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
     let mut s = String::from("10");
     if e < 0 {
@@ -435,13 +431,13 @@ mod tests {
     }
 
     #[test]
-    fn log_ticks_read_as_decimals_near_one_and_powers_beyond() {
-        assert_eq!(log_tick(1.0), "1");
-        assert_eq!(log_tick(0.01), "0.01");
-        assert_eq!(log_tick(1_000.000_000_1), "1000");
+    fn log_ticks_are_powers_of_ten_at_decades_only() {
+        assert_eq!(log_tick(1.0), "10⁰");
+        assert_eq!(log_tick(0.01), "10⁻²");
+        assert_eq!(log_tick(1_000.000_000_1), "10³");
         assert_eq!(log_tick(1e-5), "10⁻⁵");
         assert_eq!(log_tick(1e12), "10¹²");
-        assert_eq!(log_tick(2.0), "2.00");
+        assert_eq!(log_tick(2.0), "");
         assert_eq!(log_tick(0.0), "");
     }
 
