@@ -9,7 +9,7 @@
 use std::path::Path;
 
 use arrow_array::cast::AsArray;
-use arrow_array::types::{Float64Type, Int32Type, UInt64Type};
+use arrow_array::types::{Float64Type, UInt64Type};
 use arrow_array::{Array, ArrayRef};
 use arrow_schema::DataType;
 
@@ -127,18 +127,21 @@ impl Column {
                 let a = array.as_boolean();
                 v.extend((0..n).map(|i| valid(i).then(|| a.value(i))));
             }
-            Column::Str { values, dict } => {
-                if *dict {
-                    let d = array.as_dictionary::<Int32Type>();
-                    let words = d.values().as_string::<i32>();
-                    values.extend((0..n).map(|i| {
-                        valid(i).then(|| words.value(d.keys().value(i) as usize).to_string())
-                    }));
-                } else {
-                    let a = array.as_string::<i32>();
-                    values.extend((0..n).map(|i| valid(i).then(|| a.value(i).to_string())));
-                }
+            Column::Str { values, .. } => {
+                // A part another tool rewrote may store the words plainly where dfsim's
+                // first part used a dictionary, or the other way round.
+                let words = super::read::strings(array).expect("a string column");
+                values.extend(words);
             }
+        }
+    }
+
+    /// Whether a part's column of this kind can be appended: the same kind, strings of
+    /// either layout counting as one.
+    fn accepts(&self, other: &Column) -> bool {
+        match (self, other) {
+            (Column::Str { .. }, Column::Str { .. }) => true,
+            _ => self.kind() == other.kind(),
         }
     }
 }
@@ -179,8 +182,7 @@ impl MetricsTable {
                         && schema.fields().iter().zip(&t.columns).zip(&t.names).all(
                             |((f, c), n)| {
                                 f.name() == n
-                                    && Column::empty(f.data_type())
-                                        .is_some_and(|e| e.kind() == c.kind())
+                                    && Column::empty(f.data_type()).is_some_and(|e| c.accepts(&e))
                             },
                         );
                     if !same {
