@@ -9,7 +9,7 @@
 use std::path::Path;
 
 use arrow_array::cast::AsArray;
-use arrow_array::types::{Float64Type, Int32Type, UInt64Type};
+use arrow_array::types::{Float64Type, UInt64Type};
 use arrow_array::{Array, ArrayRef};
 use arrow_schema::DataType;
 
@@ -17,7 +17,7 @@ use super::batch::Cell;
 use super::error::OutputError;
 use super::layout::{ColumnKind, ColumnSpec, TableLayout};
 use super::part::{PartOptions, PartSummary, PartWriter};
-use super::read::{footer_key_values, list_parts, open_reader};
+use super::read::{footer_key_values, list_parts, normalize_batch, normalized_type, open_reader};
 
 /// One column's values, one `Option` per row (`None` is a null).
 #[derive(Debug, Clone, PartialEq)]
@@ -38,8 +38,10 @@ pub enum Column {
 }
 
 impl Column {
-    fn empty(kind: &DataType) -> Option<Self> {
-        Some(match kind {
+    /// An empty column for a file column stored as `found`, after
+    /// [`normalized_type`](super::read::normalized_type).
+    fn empty(found: &DataType) -> Option<Self> {
+        Some(match normalized_type(found) {
             DataType::UInt64 => Column::U64(Vec::new()),
             DataType::Float64 => Column::F64(Vec::new()),
             DataType::Boolean => Column::Bool(Vec::new()),
@@ -47,7 +49,7 @@ impl Column {
                 values: Vec::new(),
                 dict: false,
             },
-            DataType::Dictionary(k, v) if **k == DataType::Int32 && **v == DataType::Utf8 => {
+            DataType::Dictionary(k, v) if *k == DataType::Int32 && *v == DataType::Utf8 => {
                 Column::Str {
                     values: Vec::new(),
                     dict: true,
@@ -125,18 +127,21 @@ impl Column {
                 let a = array.as_boolean();
                 v.extend((0..n).map(|i| valid(i).then(|| a.value(i))));
             }
-            Column::Str { values, dict } => {
-                if *dict {
-                    let d = array.as_dictionary::<Int32Type>();
-                    let words = d.values().as_string::<i32>();
-                    values.extend((0..n).map(|i| {
-                        valid(i).then(|| words.value(d.keys().value(i) as usize).to_string())
-                    }));
-                } else {
-                    let a = array.as_string::<i32>();
-                    values.extend((0..n).map(|i| valid(i).then(|| a.value(i).to_string())));
-                }
+            Column::Str { values, .. } => {
+                // A part another tool rewrote may store the words plainly where dfsim's
+                // first part used a dictionary, or the other way round.
+                let words = super::read::strings(array).expect("a string column");
+                values.extend(words);
             }
+        }
+    }
+
+    /// Whether a part's column of this kind can be appended: the same kind, strings of
+    /// either layout counting as one.
+    fn accepts(&self, other: &Column) -> bool {
+        match (self, other) {
+            (Column::Str { .. }, Column::Str { .. }) => true,
+            _ => self.kind() == other.kind(),
         }
     }
 }
@@ -177,8 +182,7 @@ impl MetricsTable {
                         && schema.fields().iter().zip(&t.columns).zip(&t.names).all(
                             |((f, c), n)| {
                                 f.name() == n
-                                    && Column::empty(f.data_type())
-                                        .is_some_and(|e| e.kind() == c.kind())
+                                    && Column::empty(f.data_type()).is_some_and(|e| c.accepts(&e))
                             },
                         );
                     if !same {
@@ -209,6 +213,7 @@ impl MetricsTable {
             };
             let reader = builder.build().map_err(|e| OutputError::parquet(path, e))?;
             for batch in reader {
+                let batch = batch.and_then(|b| normalize_batch(&b));
                 let batch = batch.map_err(|e| OutputError::parquet(path, e.into()))?;
                 for (c, array) in t.columns.iter_mut().zip(batch.columns()) {
                     c.append(array);
