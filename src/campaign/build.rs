@@ -6,6 +6,7 @@
 //! the order in which errors are reported.
 
 use super::error::{ConfigError, Locator};
+use super::montecarlo::{SOBOL_MAX_PARAMS, SOBOL_MAX_SAMPLES, Sequence};
 use super::registry::{self, Kind};
 use super::spec::{self, CampaignSpec, SideSpec};
 use super::{
@@ -644,11 +645,55 @@ pub(super) fn montecarlo(
             dist,
         });
     }
+    let sequence = montecarlo_sequence(m, samples, params.len(), loc)?;
     Ok(MonteCarlo {
         samples,
-        latin_hypercube: m.latin_hypercube,
+        sequence,
         params,
     })
+}
+
+/// `sequence`, or `lhs` for `latin_hypercube = true`, checked against the design's limits.
+fn montecarlo_sequence(
+    m: &spec::MonteCarloSpec,
+    samples: u64,
+    params: usize,
+    loc: &Locator<'_>,
+) -> Result<Sequence, ConfigError> {
+    let at = m.sequence.as_ref().map(|s| s.span());
+    let sequence = match (&m.sequence, m.latin_hypercube) {
+        (None, true) => Sequence::Lhs,
+        (None, false) => Sequence::Random,
+        (Some(s), true) if *s.get_ref() != Sequence::Lhs => {
+            return Err(loc.error(
+                at,
+                "latin_hypercube = true asks for sequence = \"lhs\"; \
+                 remove latin_hypercube or one of the two",
+            ));
+        }
+        (Some(s), _) => *s.get_ref(),
+    };
+    if sequence == Sequence::Sobol {
+        if samples > SOBOL_MAX_SAMPLES {
+            return Err(loc.error(
+                span(&m.samples),
+                format!(
+                    "sequence = \"sobol\" takes at most {SOBOL_MAX_SAMPLES} samples, got \
+                     {samples}; lower samples or use sequence = \"halton\""
+                ),
+            ));
+        }
+        if params > SOBOL_MAX_PARAMS {
+            return Err(loc.error(
+                at,
+                format!(
+                    "sequence = \"sobol\" takes at most {SOBOL_MAX_PARAMS} parameters, got \
+                     {params}; use sequence = \"halton\""
+                ),
+            ));
+        }
+    }
+    Ok(sequence)
 }
 
 /// The grids as declared: top-level `[[axis]]` is one implicit product grid; `[[grid]]`

@@ -4,14 +4,28 @@
 //! portable RNG (ChaCha8, keyed by the seed and the parameter, stream = run id), so a
 //! run's values never depend on threads, shards or the order runs are asked for.
 //!
-//! With `latin_hypercube = true` the `samples` draws of one grid point are stratified:
-//! sample `s` of parameter `k` falls in stratum `π_k(s)` of `samples` equal-probability
-//! strata, where `π_k` is a permutation derived from (campaign seed, k) and computed in
-//! O(1) per run (a keyed Feistel network with cycle walking), and the position inside
-//! the stratum comes from the run's own stream. Nothing is tabulated, so expansion stays
-//! lazy. The same `π_k` serves every grid point: sample `s` sits in the same strata at
-//! every point, which makes comparisons across grid points less noisy.
+//! `sequence` says how the `samples` draws of one grid point fill the parameter space.
+//! Every design but `random` gives sample `s` of parameter `k` a point `u ∈ (0, 1)` and
+//! draws the parameter's `u`-quantile; each is computed in O(1) per run from (campaign
+//! seed, sample index, k) and the run's stream alone, so nothing is tabulated and
+//! expansion stays lazy. The same design serves every grid point: sample `s` sits at the
+//! same place at every point, which makes comparisons across grid points less noisy.
+//! - `random`: independent draws (the default).
+//! - `lhs` (or `latin_hypercube = true`): sample `s` falls in stratum `π_k(s)` of
+//!   `samples` equal-probability strata, `π_k` a permutation derived from (seed, k) (a
+//!   keyed Feistel network with cycle walking), and the position inside the stratum comes
+//!   from the run's own stream.
+//! - `sobol`: Owen-scrambled Sobol' points (Burley 2020, Joe–Kuo direction numbers, the
+//!   `sobol_burley` crate), dimension `k`, scrambling seed from the campaign seed. The
+//!   crate gives 23 bits; the rest of the 53 come from the run's stream, uniform inside the
+//!   point's 2⁻²³ cell, which keeps every stratification the sequence has (it is at most
+//!   2¹⁶ points) and acts as a deeper random scramble.
+//! - `halton`: the radical inverse of `s` in the `k`-th prime base with an independent
+//!   random permutation of the digits at every digit position (random digit scrambling,
+//!   Matoušek 1998, as in Owen's 2017 randomised Halton), each permutation keyed by
+//!   (seed, k, position), carried to the digit whose weight is below 2⁻⁵³.
 
+use crate::noise::generator::splitmix64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::Distribution as _;
@@ -184,6 +198,27 @@ impl Distribution {
     }
 }
 
+/// How the samples of one grid point are placed (`[montecarlo] sequence`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sequence {
+    /// Independent draws.
+    #[default]
+    Random,
+    /// Latin hypercube: each parameter stratified over the samples.
+    Lhs,
+    /// Owen-scrambled Sobol' points (at most 2¹⁶ samples, 256 parameters).
+    Sobol,
+    /// Digit-scrambled Halton points.
+    Halton,
+}
+
+/// The most samples per grid point a Sobol' design takes (`sobol_burley`'s limit).
+pub const SOBOL_MAX_SAMPLES: u64 = 1 << 16;
+
+/// The most parameters a Sobol' design takes (its direction numbers' dimensions).
+pub const SOBOL_MAX_PARAMS: usize = sobol_burley::NUM_DIMENSIONS as usize;
+
 /// One dispersed parameter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dispersion {
@@ -198,8 +233,8 @@ pub struct Dispersion {
 pub struct MonteCarlo {
     /// Draws per grid point (the innermost dimension of every grid).
     pub samples: u64,
-    /// Stratify each parameter over the samples of a grid point.
-    pub latin_hypercube: bool,
+    /// How the samples of a grid point are placed.
+    pub sequence: Sequence,
     /// The dispersed parameters, in path order.
     pub params: Vec<Dispersion>,
 }
@@ -211,13 +246,16 @@ impl MonteCarlo {
         let mut rng = ChaCha8Rng::seed_from_u64(key);
         rng.set_stream(run_id);
         let dist = &self.params[k].dist;
-        if self.latin_hypercube {
-            let stratum = permute(mix(key, 0x4C48_5300), self.samples, sample);
-            let u = (stratum as f64 + open_unit(&mut rng)) / self.samples as f64;
-            dist.quantile(u.clamp(f64::MIN_POSITIVE, 1.0 - f64::EPSILON / 2.0))
-        } else {
-            dist.sample(&mut rng)
-        }
+        let u = match self.sequence {
+            Sequence::Random => return dist.sample(&mut rng),
+            Sequence::Lhs => {
+                let stratum = permute(mix(key, 0x4C48_5300), self.samples, sample);
+                (stratum as f64 + open_unit(&mut rng)) / self.samples as f64
+            }
+            Sequence::Sobol => sobol_unit(campaign_seed, k, sample, &mut rng),
+            Sequence::Halton => halton_unit(campaign_seed, k, sample),
+        };
+        dist.quantile(u.clamp(f64::MIN_POSITIVE, 1.0 - f64::EPSILON / 2.0))
     }
 }
 
@@ -230,12 +268,41 @@ fn mix(seed: u64, k: u64) -> u64 {
     splitmix64(&mut t)
 }
 
-fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+/// Point `sample` of the Owen-scrambled Sobol' sequence in dimension `k`, refined below
+/// the crate's 2⁻²³ resolution by the run's stream.
+fn sobol_unit(seed: u64, k: usize, sample: u64, rng: &mut ChaCha8Rng) -> f64 {
+    const CELL: f64 = 1.0 / (1u64 << 23) as f64;
+    let scramble = mix(seed, 0x536F_626F_6C00_0000) as u32; // "Sobol"
+    let index = u32::try_from(sample).expect("checked: samples ≤ 2¹⁶");
+    let k = u32::try_from(k).expect("checked: at most 256 parameters");
+    f64::from(sobol_burley::sample(index, k, scramble)) + CELL * open_unit(rng)
+}
+
+/// Point `sample` of the digit-scrambled Halton sequence in dimension `k` (base: the
+/// `k`-th prime), digits `d_j` of `sample` mapped to `Σ_j σ_kj(d_j) b^−(j+1)`.
+fn halton_unit(seed: u64, k: usize, sample: u64) -> f64 {
+    let base = nth_prime(k);
+    // Digits until b^−D < 2⁻⁵³: the ones after cannot change the double.
+    let digits = (53.0 * std::f64::consts::LN_2 / (base as f64).ln()).ceil() as u32;
+    let key = mix(seed, 0x4861_6C74_6F6E_0000 ^ k as u64); // "Halton"
+    let mut n = sample;
+    let mut scrambled = Vec::with_capacity(digits as usize);
+    for j in 0..digits {
+        scrambled.push(permute(mix(key, u64::from(j)), base, n % base));
+        n /= base;
+    }
+    scrambled
+        .iter()
+        .rev()
+        .fold(0.0, |u, &d| (d as f64 + u) / base as f64)
+}
+
+/// The `k`-th prime, `k = 0` → 2 (trial division: `k` is a parameter count).
+fn nth_prime(k: usize) -> u64 {
+    (2u64..)
+        .filter(|&n| (2..).take_while(|d| d * d <= n).all(|d| n % d != 0))
+        .nth(k)
+        .expect("there are infinitely many primes")
 }
 
 /// A uniform draw in the open interval (0, 1): 53 random bits, centred in their cell.
@@ -269,74 +336,18 @@ pub fn permute(key: u64, n: u64, i: u64) -> u64 {
     }
 }
 
-/// Φ(x), the standard normal CDF, through erfc (Numerical Recipes' Chebyshev fit,
-/// fractional error below 1.2e-7: ample for sampling).
+/// Φ(x), the standard normal CDF: `erfc(−x/√2)/2` through libm's erfc (the FreeBSD/musl
+/// one, about 1 ulp). Not statrs's: its erfc truncates Boost's offsets `b` to ten digits,
+/// which costs it about 5·10⁻¹¹ relative error for `x/√2` above ½.
 pub fn norm_cdf(x: f64) -> f64 {
-    0.5 * erfc(-x / std::f64::consts::SQRT_2)
+    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
 }
 
-fn erfc(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let poly = -z * z - 1.265_512_23
-        + t * (1.000_023_68
-            + t * (0.374_091_96
-                + t * (0.096_784_18
-                    + t * (-0.186_288_06
-                        + t * (0.278_868_07
-                            + t * (-1.135_203_98
-                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
-    let r = t * poly.exp();
-    if x >= 0.0 { r } else { 2.0 - r }
-}
-
-/// Φ⁻¹(p), `0 < p < 1` (P. J. Acklam's rational approximation, relative error below
-/// 1.2e-9).
+/// Φ⁻¹(p), `0 < p < 1`: `−√2·erfc⁻¹(2p)` through statrs, the formula of its
+/// `Normal::inverse_cdf`. The lower tail keeps full relative precision down to the
+/// smallest normal `p`, since `2p` is exact.
 pub fn norm_inv(p: f64) -> f64 {
-    const A: [f64; 6] = [
-        -3.969_683_028_665_376e1,
-        2.209_460_984_245_205e2,
-        -2.759_285_104_469_687e2,
-        1.383_577_518_672_69e2,
-        -3.066_479_806_614_716e1,
-        2.506_628_277_459_239,
-    ];
-    const B: [f64; 5] = [
-        -5.447_609_879_822_406e1,
-        1.615_858_368_580_409e2,
-        -1.556_989_798_598_866e2,
-        6.680_131_188_771_972e1,
-        -1.328_068_155_288_572e1,
-    ];
-    const C: [f64; 6] = [
-        -7.784_894_002_430_293e-3,
-        -3.223_964_580_411_365e-1,
-        -2.400_758_277_161_838,
-        -2.549_732_539_343_734,
-        4.374_664_141_464_968,
-        2.938_163_982_698_783,
-    ];
-    const D: [f64; 4] = [
-        7.784_695_709_041_462e-3,
-        3.224_671_290_700_398e-1,
-        2.445_134_137_142_996,
-        3.754_408_661_907_416,
-    ];
-    const LOW: f64 = 0.024_25;
-    let tail = |q: f64| {
-        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
-            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
-    };
-    if p < LOW {
-        tail((-2.0 * p.ln()).sqrt())
-    } else if p > 1.0 - LOW {
-        -tail((-2.0 * (1.0 - p).ln()).sqrt())
-    } else {
-        let q = p - 0.5;
-        let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
-            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
-    }
+    -std::f64::consts::SQRT_2 * statrs::function::erf::erfc_inv(2.0 * p)
 }
 
 fn truncated_quantile(mean: f64, std: f64, low: f64, high: f64, u: f64) -> f64 {
@@ -372,6 +383,126 @@ mod tests {
                 (norm_cdf(norm_inv(p)) - p).abs() < 2e-7 * p.max(1e-2),
                 "p = {p}"
             );
+        }
+    }
+
+    /// |got − want| in units of the spacing of doubles at `want`.
+    fn ulps(got: f64, want: f64) -> f64 {
+        (got - want).abs() / (want.abs() * f64::EPSILON).max(f64::MIN_POSITIVE)
+    }
+
+    /// References from mpmath 1.3.0 at 50 digits (`erfc(-x/sqrt(2))/2`, and the root of
+    /// `log Φ(x) = log p` for the inverse, the upper tail by symmetry with `1 − p` exact),
+    /// rounded to the nearest double; the arguments are the doubles nearest the decimals.
+    #[test]
+    fn normal_cdf_and_inverse_match_references_to_a_few_ulp() {
+        let inverse = [
+            (0.975, 1.959_963_984_540_053_8),
+            (0.025, -1.959_963_984_540_054_3),
+            (0.3, -0.524_400_512_708_040_8),
+            (0.7, 0.524_400_512_708_040_7),
+            (0.999_999, 4.753_424_308_817_087),
+            (1e-10, -6.361_340_902_404_057),
+            (1e-100, -21.273_453_560_965_326),
+            (1e-300, -37.047_096_299_361_2),
+            (f64::MIN_POSITIVE, -37.519_379_347_144_5),
+        ];
+        for (p, want) in inverse {
+            let got = norm_inv(p);
+            assert!(
+                ulps(got, want) <= 4.0,
+                "Φ⁻¹({p:e}) = {got:e}, want {want:e}"
+            );
+        }
+        let cdf = [
+            (-1.959_963_984_540_054, 0.025_000_000_000_000_012),
+            (1.0, 0.841_344_746_068_542_9),
+            (3.0, 0.998_650_101_968_369_9),
+            (8.0, 0.999_999_999_999_999_3),
+            (-5.0, 2.866_515_718_791_939e-7),
+            (-10.0, 7.619_853_024_160_525e-24),
+            (-20.0, 2.753_624_118_606_233_7e-89),
+            (-37.5, 4.605_353_009_581_955e-308),
+        ];
+        for (x, want) in cdf {
+            let got = norm_cdf(x);
+            assert!(ulps(got, want) <= 4.0, "Φ({x}) = {got:e}, want {want:e}");
+        }
+    }
+
+    fn uniform_design(sequence: Sequence, samples: u64, params: usize) -> MonteCarlo {
+        let dist = Distribution::Uniform {
+            low: 0.0,
+            high: 1.0,
+        };
+        MonteCarlo {
+            samples,
+            sequence,
+            params: (0..params)
+                .map(|k| Dispersion {
+                    param: format!("p{k}"),
+                    dist,
+                })
+                .collect(),
+        }
+    }
+
+    /// The stratum of `n` equal strata each sample of parameter `k` falls in, sorted.
+    fn strata(m: &MonteCarlo, seed: u64, first_run: u64, k: usize, n: f64) -> Vec<u64> {
+        let mut s: Vec<u64> = (0..m.samples)
+            .map(|i| (m.draw(seed, first_run + i, i, k) * n) as u64)
+            .collect();
+        s.sort_unstable();
+        s
+    }
+
+    /// A 2^m-point Sobol' block is a (0, m, 1)-net in every dimension, and in the first two
+    /// dimensions a (0, m, 2)-net: each of 4 × 4 boxes holds exactly one of 16 points.
+    #[test]
+    fn sobol_points_are_nets() {
+        let m = uniform_design(Sequence::Sobol, 16, 5);
+        for seed in [0, 7, 20261201] {
+            for k in 0..5 {
+                assert_eq!(strata(&m, seed, 0, k, 16.0), (0..16).collect::<Vec<_>>());
+            }
+            let mut boxes: Vec<u64> = (0..16)
+                .map(|i| {
+                    let (x, y) = (m.draw(seed, i, i, 0), m.draw(seed, i, i, 1));
+                    (x * 4.0) as u64 * 4 + (y * 4.0) as u64
+                })
+                .collect();
+            boxes.sort_unstable();
+            assert_eq!(boxes, (0..16).collect::<Vec<_>>(), "seed {seed}");
+        }
+    }
+
+    /// The first b^m Halton points in base b fill the b^m strata once each, whatever the
+    /// digit permutations: their first m digits take every combination.
+    #[test]
+    fn halton_points_are_stratified_in_their_base() {
+        let m2 = uniform_design(Sequence::Halton, 16, 1);
+        assert_eq!(strata(&m2, 3, 0, 0, 16.0), (0..16).collect::<Vec<_>>());
+        let m3 = uniform_design(Sequence::Halton, 27, 3);
+        assert_eq!(strata(&m3, 3, 0, 1, 27.0), (0..27).collect::<Vec<_>>());
+        let m5 = uniform_design(Sequence::Halton, 25, 3);
+        assert_eq!(strata(&m5, 3, 0, 2, 25.0), (0..25).collect::<Vec<_>>());
+        assert_eq!(
+            (0..6).map(nth_prime).collect::<Vec<_>>(),
+            [2, 3, 5, 7, 11, 13]
+        );
+    }
+
+    /// The quasi-random point depends on the sample index, not on the run id (the same
+    /// point at every grid point), and the seed changes the scramble.
+    #[test]
+    fn quasi_random_points_follow_the_sample_and_the_seed() {
+        for sequence in [Sequence::Sobol, Sequence::Halton] {
+            let m = uniform_design(sequence, 8, 2);
+            let cells = |seed, first| strata(&m, seed, first, 1, 8.0);
+            assert_eq!(cells(5, 0), cells(5, 800));
+            let point = |seed, run| (m.draw(seed, run, 3, 0) * 8.0) as u64;
+            assert_eq!(point(5, 3), point(5, 803));
+            assert!((0..8).any(|i| m.draw(5, i, i, 0) != m.draw(6, i, i, 0)));
         }
     }
 

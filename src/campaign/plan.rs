@@ -5,6 +5,7 @@
 //! joined with the metrics a run later writes.
 
 use super::{Axis, Campaign, Value, Values};
+use super::montecarlo::Sequence;
 use crate::output::{
     Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartSummary, PartWriter, TableLayout,
 };
@@ -141,10 +142,11 @@ pub fn summary(c: &Campaign) -> String {
             s,
             "  montecarlo: {} samples per point{}",
             m.samples,
-            if m.latin_hypercube {
-                ", Latin hypercube"
-            } else {
-                ""
+            match m.sequence {
+                Sequence::Random => "",
+                Sequence::Lhs => ", Latin hypercube",
+                Sequence::Sobol => ", scrambled Sobol'",
+                Sequence::Halton => ", scrambled Halton",
             }
         );
         for d in &m.params {

@@ -18,6 +18,7 @@
 //! instead of a Fisher-Yates table, so no table of 2³² indices is ever built.
 
 use super::Campaign;
+use crate::noise::generator::splitmix64;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashSet;
@@ -251,14 +252,6 @@ pub fn index_of(lengths: &[u64], run_id: u64) -> Vec<u64> {
         rest /= l;
     }
     index
-}
-
-fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// ChaCha8 key of the sampling streams: four SplitMix64 outputs from

@@ -532,9 +532,15 @@ pub struct MonteCarloSpec {
     /// Draws per grid point, ≥ 1.
     #[schemars(with = "u64")]
     pub samples: Spanned<u64>,
-    /// Stratify each parameter's draws over the samples of a grid point (default false).
+    /// Stratify each parameter's draws over the samples of a grid point (default false);
+    /// the same as `sequence = "lhs"`.
     #[serde(default)]
     pub latin_hypercube: bool,
+    /// How the samples of a grid point are placed: `random` (the default), `lhs`,
+    /// `sobol` (Owen-scrambled, at most 65536 samples) or `halton` (digit-scrambled).
+    #[serde(default)]
+    #[schemars(schema_with = "sequence_schema")]
+    pub sequence: Option<Spanned<crate::campaign::montecarlo::Sequence>>,
     /// `[montecarlo.param."PATH"]`: the distribution of each dispersed parameter.
     #[serde(default)]
     #[schemars(with = "BTreeMap<String, DistSpec>")]
@@ -594,6 +600,10 @@ fn word_schema<T: serde::de::DeserializeOwned>() -> schemars::Schema {
         .collect();
     words.push(serde_json::Value::Null);
     schemars::json_schema!({ "type": ["string", "null"], "enum": words })
+}
+
+fn sequence_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+    word_schema::<crate::campaign::montecarlo::Sequence>()
 }
 
 fn integrator_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
