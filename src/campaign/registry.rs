@@ -77,6 +77,10 @@ pub struct ParamDef {
     pub bound: Bound,
     /// Whether the prototype depends on it.
     pub prototype: Prototype,
+    /// True for a quantity of the built testbed that a workshop can tolerance (a mass,
+    /// a length, a stiffness error, a damping, a timing); `dfsim tolerance` solves only
+    /// for these.
+    pub built: bool,
 }
 
 impl ParamDef {
@@ -129,6 +133,11 @@ pub fn find(path: &str) -> Option<&'static ParamDef> {
 /// Every path, in declaration order.
 pub fn paths() -> impl Iterator<Item = &'static str> {
     PARAMS.iter().map(|d| d.path)
+}
+
+/// The paths of the built testbed's quantities ([`ParamDef::built`]), in declaration order.
+pub fn built_paths() -> impl Iterator<Item = &'static str> {
+    PARAMS.iter().filter(|d| d.built).map(|d| d.path)
 }
 
 /// "unknown parameter path 'p' (did you mean 'q'?); expected one of: …", the suggestion
@@ -237,11 +246,21 @@ fn testbed<'p>(p: &'p mut Params, path: &str) -> Result<&'p mut TestbedParams, S
         .ok_or_else(|| format!("{path} needs a [testbed] table in the campaign"))
 }
 
+/// `false`, or the `built:` a declaration gives.
+macro_rules! built {
+    () => {
+        false
+    };
+    ($built:literal) => {
+        $built
+    };
+}
+
 /// A scalar at a place of [`Params`] that is always set.
 macro_rules! scalar {
     ($path:literal, $kind:ident, $unit:literal, $doc:literal, default: $default:expr,
      bound: $bound:ident, prototype: $proto:ident, at: |$p:ident| $place:expr,
-     file: |$s:ident| $spec:expr) => {
+     file: |$s:ident| $spec:expr $(, built: $built:literal)?) => {
         ParamDef {
             path: $path,
             kind: Kind::$kind,
@@ -256,6 +275,7 @@ macro_rules! scalar {
             },
             bound: Bound::$bound,
             prototype: Prototype::$proto,
+            built: built!($($built)?),
         }
     };
 }
@@ -263,7 +283,7 @@ macro_rules! scalar {
 /// A scalar at an `Option` place of [`Params`]: unset until the file or a run sets it.
 macro_rules! optional {
     ($path:literal, $unit:literal, $doc:literal, bound: $bound:ident, prototype: $proto:ident,
-     at: |$p:ident| $place:expr, file: |$s:ident| $spec:expr) => {
+     at: |$p:ident| $place:expr, file: |$s:ident| $spec:expr $(, built: $built:literal)?) => {
         ParamDef {
             path: $path,
             kind: Kind::Scalar,
@@ -278,6 +298,7 @@ macro_rules! optional {
             },
             bound: Bound::$bound,
             prototype: Prototype::$proto,
+            built: built!($($built)?),
         }
     };
 }
@@ -285,10 +306,11 @@ macro_rules! optional {
 /// A field of one test mass (`mass` = 0 or 1).
 macro_rules! test_mass {
     ($path:literal, mass: $i:literal, field: $field:ident, $unit:literal, $doc:literal,
-     bound: $bound:ident) => {
+     bound: $bound:ident $(, built: $built:literal)?) => {
         scalar!($path, Scalar, $unit, $doc, default: None, bound: $bound, prototype: Yes,
             at: |p| p.tm[$i].$field,
-            file: |s| s.prototype.test_mass.get_ref().get($i).map(|t| &t.$field))
+            file: |s| s.prototype.test_mass.get_ref().get($i).map(|t| &t.$field)
+            $(, built: $built)?)
     };
 }
 
@@ -317,7 +339,7 @@ macro_rules! disturbance {
 /// A `[testbed]` scalar: set only when the campaign declares the table.
 macro_rules! testbed {
     ($path:literal, $unit:literal, $doc:literal, default: $default:expr, field: $field:ident,
-     file: |$s:ident| $spec:expr) => {
+     file: |$s:ident| $spec:expr $(, built: $built:literal)?) => {
         ParamDef {
             path: $path,
             kind: Kind::Scalar,
@@ -333,6 +355,7 @@ macro_rules! testbed {
             },
             bound: Bound::Free,
             prototype: Prototype::No,
+            built: built!($($built)?),
         }
     };
 }
@@ -355,6 +378,7 @@ macro_rules! both_masses {
             },
             bound: Bound::Free,
             prototype: Prototype::Yes,
+            built: false,
         }
     };
 }
@@ -382,18 +406,18 @@ pub static PARAMS: &[ParamDef] = &[
         bound: Positive),
     test_mass!("prototype.test_mass.1.stiffness_per_s2", mass: 0, field: stiffness_per_s2, "s⁻²",
         "K'_i, negative for a destabilising stiffness", bound: Finite),
-    test_mass!("prototype.test_mass.1.x_m", mass: 0, field: x_m, "m", "x'_pi", bound: Finite),
-    test_mass!("prototype.test_mass.1.y_m", mass: 0, field: y_m, "m", "y'_pi", bound: Finite),
+    test_mass!("prototype.test_mass.1.x_m", mass: 0, field: x_m, "m", "x'_pi", bound: Finite, built: true),
+    test_mass!("prototype.test_mass.1.y_m", mass: 0, field: y_m, "m", "y'_pi", bound: Finite, built: true),
     test_mass!("prototype.test_mass.1.axis_angle_deg", mass: 0, field: axis_angle_deg, "deg",
-        "φ'_i, sensitive-axis angle from the x axis", bound: Finite),
+        "φ'_i, sensitive-axis angle from the x axis", bound: Finite, built: true),
     test_mass!("prototype.test_mass.2.mass_kg", mass: 1, field: mass_kg, "kg", "m'_i",
         bound: Positive),
     test_mass!("prototype.test_mass.2.stiffness_per_s2", mass: 1, field: stiffness_per_s2, "s⁻²",
         "K'_i, negative for a destabilising stiffness", bound: Finite),
-    test_mass!("prototype.test_mass.2.x_m", mass: 1, field: x_m, "m", "x'_pi", bound: Finite),
-    test_mass!("prototype.test_mass.2.y_m", mass: 1, field: y_m, "m", "y'_pi", bound: Finite),
+    test_mass!("prototype.test_mass.2.x_m", mass: 1, field: x_m, "m", "x'_pi", bound: Finite, built: true),
+    test_mass!("prototype.test_mass.2.y_m", mass: 1, field: y_m, "m", "y'_pi", bound: Finite, built: true),
     test_mass!("prototype.test_mass.2.axis_angle_deg", mass: 1, field: axis_angle_deg, "deg",
-        "φ'_i, sensitive-axis angle from the x axis", bound: Finite),
+        "φ'_i, sensitive-axis angle from the x axis", bound: Finite, built: true),
     scalar!("controller.period_s", Scalar, "s", "Ts', the control period", default: None,
         bound: Free, prototype: Yes, at: |p| p.period_s, file: |s| Some(&s.controller.period_s)),
     gain!(controller "controller.kp_x", 0, 0, "N/m", "K'_px", kp_x),
@@ -439,7 +463,7 @@ pub static PARAMS: &[ParamDef] = &[
         file: |s| s.sim.divergence_bound.as_ref()),
     optional!("model.period_s", "s", "Model control period Ts instead of λ_t·Ts'", bound: Free,
         prototype: No, at: |p| p.model.period_s,
-        file: |s| s.model.as_ref().and_then(|m| m.period_s.as_ref())),
+        file: |s| s.model.as_ref().and_then(|m| m.period_s.as_ref()), built: true),
     gain!(model "model.kp_x", 0, 0, "N/m", "K_px instead of the law's", kp_x),
     gain!(model "model.ki_x", 1, 0, "N/(m·s)", "K_ix instead of the law's", ki_x),
     gain!(model "model.kd_x", 2, 0, "N·s/m", "K_dx instead of the law's", kd_x),
@@ -467,6 +491,7 @@ pub static PARAMS: &[ParamDef] = &[
         },
         bound: Bound::Free,
         prototype: Prototype::No,
+        built: false,
     },
     ParamDef {
         path: "noise.pairing",
@@ -483,6 +508,7 @@ pub static PARAMS: &[ParamDef] = &[
         },
         bound: Bound::Free,
         prototype: Prototype::No,
+        built: false,
     },
     ParamDef {
         path: "testbed.fidelity",
@@ -504,24 +530,25 @@ pub static PARAMS: &[ParamDef] = &[
         },
         bound: Bound::Free,
         prototype: Prototype::No,
+        built: false,
     },
     testbed!("testbed.pendulum_mass_kg", "kg", "m_i, each pendulum's mass", default: None,
-        field: pendulum_mass_kg, file: |s| s.testbed.as_ref().map(|t| &t.pendulum_mass_kg)),
+        field: pendulum_mass_kg, file: |s| s.testbed.as_ref().map(|t| &t.pendulum_mass_kg), built: true),
     testbed!("testbed.com_distance_m", "m", "e_i, shaft to centre of mass", default: None,
-        field: com_distance_m, file: |s| s.testbed.as_ref().map(|t| &t.com_distance_m)),
+        field: com_distance_m, file: |s| s.testbed.as_ref().map(|t| &t.com_distance_m), built: true),
     testbed!("testbed.bar_length_m", "m", "Length of the uniform bar; a bar hinged at its end is 2 e_i long", default: None,
-        field: bar_length_m, file: |s| s.testbed.as_ref().map(|t| &t.bar_length_m)),
+        field: bar_length_m, file: |s| s.testbed.as_ref().map(|t| &t.bar_length_m), built: true),
     testbed!("testbed.gravity_m_per_s2", "m/s²", "g",
         default: Some(crate::plant::STANDARD_GRAVITY_M_PER_S2), field: gravity_m_per_s2,
         file: |s| s.testbed.as_ref().and_then(|t| t.gravity_m_per_s2.as_ref())),
     testbed!("testbed.stiffness_error_ppm", "ppm of m_i g e_i",
         "Offset of each shaft stiffness k_i from its design value", default: Some(0.0),
         field: stiffness_error_ppm,
-        file: |s| s .testbed .as_ref() .and_then(|t| t.stiffness_error_ppm.as_ref())),
+        file: |s| s .testbed .as_ref() .and_then(|t| t.stiffness_error_ppm.as_ref()), built: true),
     testbed!("testbed.damping_n_s_per_m", "N·s/m", "Translational air-bearing damping b_x = b_y",
         default: Some(0.0), field: damping_n_s_per_m,
-        file: |s| s .testbed .as_ref() .and_then(|t| t.damping_n_s_per_m.as_ref())),
+        file: |s| s .testbed .as_ref() .and_then(|t| t.damping_n_s_per_m.as_ref()), built: true),
     testbed!("testbed.damping_rot_n_m_s_per_rad", "N·m·s/rad", "Rotational air-bearing damping b_φ",
         default: Some(0.0), field: damping_rot_n_m_s_per_rad,
-        file: |s| s .testbed .as_ref() .and_then(|t| t.damping_rot_n_m_s_per_rad.as_ref())),
+        file: |s| s .testbed .as_ref() .and_then(|t| t.damping_rot_n_m_s_per_rad.as_ref()), built: true),
 ];

@@ -13,6 +13,7 @@ mod common;
 mod dimensions;
 mod fuzz;
 mod golden;
+mod montecarlo;
 mod noise;
 mod output;
 mod plot;
