@@ -52,6 +52,7 @@ pub mod record;
 pub mod resume;
 pub mod scaling;
 pub mod scenario;
+pub mod sensitivity;
 pub mod shard;
 pub mod sim;
 pub mod testbed;

@@ -19,6 +19,7 @@ mod output;
 mod plot;
 mod resume;
 mod schemas;
+mod sensitivity;
 mod shard;
 mod sim;
 mod testbed;
