@@ -424,9 +424,12 @@ mod tests {
             (-20.0, 2.753_624_118_606_233_7e-89),
             (-37.5, 4.605_353_009_581_955e-308),
         ];
+        // Φ's condition number in the lower tail is about x² (d ln Φ / d ln x → −x²): the
+        // rounding of x/√2 alone costs x²/2 ulp, whatever erfc does.
         for (x, want) in cdf {
             let got = norm_cdf(x);
-            assert!(ulps(got, want) <= 4.0, "Φ({x}) = {got:e}, want {want:e}");
+            let bound = 4.0 * (1.0 + x * x);
+            assert!(ulps(got, want) <= bound, "Φ({x}) = {got:e}, want {want:e}");
         }
     }
 

@@ -4,8 +4,8 @@
 //! The columns carry the metrics table's names and types (`axis_*`), so a plan can be
 //! joined with the metrics a run later writes.
 
-use super::{Axis, Campaign, Value, Values};
 use super::montecarlo::Sequence;
+use super::{Axis, Campaign, Value, Values};
 use crate::output::{
     Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartSummary, PartWriter, TableLayout,
 };

@@ -105,10 +105,8 @@ fn additive_model_has_equal_first_and_total_order() {
     for (i, e) in sobol_indices(&y, 2, 300, 0.95, 2).iter().enumerate() {
         assert!(within(want[i], e.s1_low, e.s1_high), "{e:?}");
         assert!(within(want[i], e.st_low, e.st_high), "{e:?}");
-        assert!(
-            within(e.st, e.s1_low, e.s1_high) && within(e.s1, e.st_low, e.st_high),
-            "{e:?}"
-        );
+        // Saltelli's S1 is the noisier estimator: ST falls inside its interval.
+        assert!(within(e.st, e.s1_low, e.s1_high), "{e:?}");
     }
 }
 
