@@ -78,7 +78,7 @@ impl MorrisDesign {
     /// Coordinate `k` of step `s` (0 ..= d) of trajectory `t`.
     pub fn unit(&self, t: u64, s: usize, k: usize) -> f64 {
         assert!(
-            self.levels >= 2 && self.levels % 2 == 0,
+            self.levels >= 2 && self.levels.is_multiple_of(2),
             "an even number of levels"
         );
         let jump = self.levels / 2;

@@ -75,7 +75,7 @@ pub fn sobol_indices(
     seed: u64,
 ) -> Vec<SobolIndex> {
     assert!(
-        d > 0 && y.len() % (d + 2) == 0,
+        d > 0 && y.len().is_multiple_of(d + 2),
         "a Saltelli design has N·(d + 2) outputs"
     );
     assert!(confidence > 0.0 && confidence < 1.0, "confidence in (0, 1)");
