@@ -4,6 +4,7 @@
 //! The columns carry the metrics table's names and types (`axis_*`), so a plan can be
 //! joined with the metrics a run later writes.
 
+use super::montecarlo::Sequence;
 use super::{Axis, Campaign, Value, Values};
 use crate::output::{
     Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartSummary, PartWriter, TableLayout,
@@ -214,10 +215,11 @@ pub fn summary(c: &Campaign) -> String {
             s,
             "  montecarlo: {} samples per point{}",
             m.samples,
-            if m.latin_hypercube {
-                ", Latin hypercube"
-            } else {
-                ""
+            match m.sequence {
+                Sequence::Random => "",
+                Sequence::Lhs => ", Latin hypercube",
+                Sequence::Sobol => ", scrambled Sobol'",
+                Sequence::Halton => ", scrambled Halton",
             }
         );
         for d in &m.params {
