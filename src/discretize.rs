@@ -417,11 +417,21 @@ impl<T: Real> StepMap<T> {
     #[inline(always)]
     pub fn apply_held(&self, x: &mut [T; NX], gw: &[T; NX]) {
         for b in 0..NQ {
-            let (q, v) = (x[b], x[b + NQ]);
-            let p = &self.phi[b];
-            x[b] = p[0].mul_add(q, p[1].mul_add(v, gw[b]));
-            x[b + NQ] = p[2].mul_add(q, p[3].mul_add(v, gw[b + NQ]));
+            let (mut q, mut v) = (x[b], x[b + NQ]);
+            self.apply_pair_held(b, &mut q, &mut v, [gw[b], gw[b + NQ]]);
+            (x[b], x[b + NQ]) = (q, v);
         }
+    }
+
+    /// [`StepMap::apply_held`] of pair b alone, (q, v) ← Φ_b (q, v) + (gq, gv): the pairs
+    /// are independent, so a run of held steps can advance one pair at a time with its
+    /// state and coefficients in registers, to the same bits.
+    #[inline(always)]
+    pub fn apply_pair_held(&self, b: usize, q: &mut T, v: &mut T, [gq, gv]: [T; 2]) {
+        let p = &self.phi[b];
+        let (q0, v0) = (*q, *v);
+        *q = p[0].mul_add(q0, p[1].mul_add(v0, gq));
+        *v = p[2].mul_add(q0, p[3].mul_add(v0, gv));
     }
 
     /// One held step: per pair b, (q, v) ← Φ_b (q, v) + Γ_b w.

@@ -7,7 +7,7 @@ use super::prep::Prep;
 use super::side::Side;
 use crate::metrics::{ChannelMetrics, SampleView, Sums, noise_metrics};
 use crate::noise::NoiseConfig;
-use crate::plant::NX;
+use crate::plant::{NQ, NX};
 use crate::real::Real;
 use crate::sim::{PairResult, RunStats, Status, Trajectory, Workspace};
 use std::sync::Arc;
@@ -63,8 +63,8 @@ impl<T: Real> Group<T> {
     pub(super) fn new(mut preps: Vec<Prep>, ws: &mut Workspace) -> Self {
         let lanes = T::LANES;
         assert_eq!(preps.len(), lanes, "one run per lane");
-        let sides = [Side::new(&mut preps, 0, ws), Side::new(&mut preps, 1, ws)];
-        let steps = sides[0].timing.steps;
+        // The prototype side's timing, which `Side::new` takes from lane 0.
+        let steps = preps[0].sides[0].timing.steps;
         let traj = preps
             .iter()
             .map(|p| {
@@ -81,7 +81,9 @@ impl<T: Real> Group<T> {
         let mut active = [false; MAX_LANES];
         active[..lanes].fill(true);
         Self {
-            sides,
+            // Built in place (a side is some 7 kB at the AVX2 width), and before `noise` is
+            // taken from `preps`: a side reads whether the run records spectra.
+            sides: [Side::new(&mut preps, 0, ws), Side::new(&mut preps, 1, ws)],
             sums: [Sums::zero(); 6],
             inv_scale: core::array::from_fn(|c| T::from_fn(|l| 1.0 / preps[l].scale[c])),
             n: 0,
@@ -156,14 +158,20 @@ impl<T: Real> Group<T> {
         let mut next_change = 0;
         // Steps left until the next health check (one per prototype control period).
         let mut to_check = spc;
-        for k in 0..steps {
-            let active = self.active;
+        // Runs of held steps go pair by pair (`Group::held_run`) where nothing else
+        // happens in them: not for a physical testbed or a recording.
+        let held_runs = !PHYS && recording.is_none() && !traj_recording;
+        let mut k = 0;
+        while k < steps {
+            // Borrowed, not copied: a copy of the mask was rebuilt in vector registers at
+            // every step although only the control instants' recording reads it.
+            let active = &self.active;
             let [p, m] = &mut self.sides;
             if TRACED {
-                m.step::<PHYS>(k, &active, spectra, None);
+                m.step::<PHYS>(k, active, spectra, None);
             } else {
-                p.step::<false>(k, &active, spectra, None);
-                m.step::<PHYS>(k, &active, spectra, Some(p));
+                p.step::<false>(k, active, spectra, None);
+                m.step::<PHYS>(k, active, spectra, Some(p));
             }
             let [p, m] = &self.sides;
             let cp = match &trace {
@@ -233,12 +241,96 @@ impl<T: Real> Group<T> {
                     break;
                 }
             }
+            k += 1;
+            if held_runs {
+                let quiet = self.quiet_steps::<TRACED>(k, next_change, to_check, steps);
+                self.held_run::<TRACED>(k, quiet, trace.as_deref());
+                to_check -= quiet;
+                k += quiet;
+            }
         }
         for l in 0..T::LANES {
             if self.active[l] {
                 self.end(l, Status::Ok, None, steps);
             }
         }
+    }
+
+    /// How many steps from `k` on do nothing but advance the held maps and add the five
+    /// state channels: no control instant of a stepped side (`next_change` is the next of
+    /// either side), no pulse edge, and neither a health check (`to_check`), the last
+    /// step nor a poll after any of them. Those steps go through the loop's body.
+    #[inline(always)]
+    fn quiet_steps<const TRACED: bool>(
+        &self,
+        k: u64,
+        next_change: u64,
+        to_check: u64,
+        steps: u64,
+    ) -> u64 {
+        if k >= steps {
+            return 0;
+        }
+        // The step whose `done` is a multiple of POLL_STEPS polls.
+        let to_poll = (POLL_STEPS - (k + 1) % POLL_STEPS) % POLL_STEPS;
+        let mut quiet = (next_change.max(k) - k)
+            .min(to_check.saturating_sub(1))
+            .min(steps - 1 - k)
+            .min(to_poll);
+        // A traced prototype is not stepped: its countdown stays put.
+        for side in &self.sides[usize::from(TRACED)..] {
+            let t = &side.timing;
+            quiet = quiet.min(side.to_control);
+            for edge in [t.pulse_start_step, t.pulse_end_step] {
+                if edge >= k {
+                    quiet = quiet.min(edge - k);
+                }
+            }
+        }
+        quiet
+    }
+
+    /// `quiet` held steps from step `k` on ([`Group::quiet_steps`]), pair by pair: a pair
+    /// of each side and its channel's sums stay in registers over the run. The pairs and
+    /// the channels are independent and each sum adds its samples in step order, so the
+    /// bits are those of stepping both sides whole, step by step.
+    #[inline(always)]
+    fn held_run<const TRACED: bool>(&mut self, k: u64, quiet: u64, trace: Option<&PrototypeTrace>) {
+        if quiet == 0 {
+            return;
+        }
+        let [p, m] = &mut self.sides;
+        for b in 0..NQ {
+            let inv_scale = self.inv_scale[b];
+            let mut sums = self.sums[b];
+            let (mut mq, mut mv) = (m.x[b], m.x[b + NQ]);
+            let mg = [m.input_term[b], m.input_term[b + NQ]];
+            match trace {
+                Some(t) if TRACED => {
+                    for j in k..k + quiet {
+                        m.map.apply_pair_held(b, &mut mq, &mut mv, mg);
+                        let cp = T::splat(t.coords(j)[b]);
+                        sums.add::<false, false>(cp, mq, inv_scale, None);
+                    }
+                }
+                _ => {
+                    let (mut pq, mut pv) = (p.x[b], p.x[b + NQ]);
+                    let pg = [p.input_term[b], p.input_term[b + NQ]];
+                    for _ in 0..quiet {
+                        p.map.apply_pair_held(b, &mut pq, &mut pv, pg);
+                        m.map.apply_pair_held(b, &mut mq, &mut mv, mg);
+                        sums.add::<false, true>(pq, mq, inv_scale, None);
+                    }
+                    (p.x[b], p.x[b + NQ]) = (pq, pv);
+                }
+            }
+            (m.x[b], m.x[b + NQ]) = (mq, mv);
+            self.sums[b] = sums;
+        }
+        for side in &mut self.sides[usize::from(TRACED)..] {
+            side.to_control -= quiet;
+        }
+        self.n += quiet;
     }
 
     /// Adds the thrusts set at step `k`, held for `held` steps, to the thrust channel's sums:
@@ -421,10 +513,11 @@ impl<T: Real> Group<T> {
         });
     }
 
-    /// Per-lane results, in lane order.
-    pub(super) fn finish(mut self, ws: &mut Workspace) -> Vec<PairResult> {
+    /// Per-lane results, in lane order. By reference: the group is some 14 kB at the
+    /// AVX2 width, and moving it here was a copy per group.
+    pub(super) fn finish(&mut self, ws: &mut Workspace) -> Vec<PairResult> {
         let spc = self.sides[0].timing.steps_per_control;
-        let [p, m] = self.sides;
+        let [p, m] = &mut self.sides;
         // Each lane's series contiguous, `[side][lane][coordinate][instant]`: the Welch
         // estimates then read slices, and the lane-major recording is read once, in order.
         let transposing = Instant::now();
@@ -439,7 +532,7 @@ impl<T: Real> Group<T> {
         let view = |s: usize, l: usize| {
             let block = 5 * rec;
             let at = (s * T::LANES + l) * block;
-            let len = [&p, &m][s].lane_samples[l];
+            let len = [&*p, &*m][s].lane_samples[l];
             SampleView::columns(&columns[at..at + block], rec, len)
         };
         let results = (0..T::LANES)
@@ -478,8 +571,8 @@ impl<T: Real> Group<T> {
             })
             .collect();
         ws.give_buffer(columns);
-        ws.give_buffer(p.samples);
-        ws.give_buffer(m.samples);
+        ws.give_buffer(std::mem::take(&mut p.samples));
+        ws.give_buffer(std::mem::take(&mut m.samples));
         results
     }
 }

@@ -344,3 +344,91 @@ fn a_prototype_failing_its_last_check_is_not_kept() {
 fn prepare_fresh(setup: &PairSetup, integrator: Integrator) -> Result<Prep, Box<PairResult>> {
     super::prep::prepare(setup, integrator, &mut StepMaps::default())
 }
+
+/// A result without its wall time and trajectory, as text (equal text is equal bits).
+fn metric_bits(r: &PairResult) -> String {
+    let mut r = r.clone();
+    r.stats.wall_time_s = 0.0;
+    r.trajectory = None;
+    format!("{r:?}")
+}
+
+/// Runs of held steps advanced pair by pair (`Group::held_run`) give the bits of the
+/// loop's step-by-step body, which a recorded trajectory forces: at every lane width,
+/// under both integrators, with noise (draws and spectra at the control instants around
+/// the runs) and with a pulse whose edges fall inside control periods.
+#[test]
+fn held_runs_give_the_step_by_step_bits() {
+    let paper = Campaign::from_toml(include_str!("../../../campaigns/paper.toml"), "paper.toml")
+        .expect("the shipped campaign loads");
+    let noise = Campaign::from_toml(include_str!("../../../campaigns/noise.toml"), "noise.toml")
+        .expect("the shipped campaign loads");
+    // Groups of 8 runs sharing their timing: the paper's groups with their gains spread
+    // (every prototype differs), the same with the pulse from 0.25 s to 1.28 s (RK4 steps
+    // 25 and 128, neither a control instant), and noise.toml's first 8 runs.
+    let mut groups: Vec<Vec<PairSetup>> = Vec::new();
+    for (start_s, duration_s) in [(0.0, 10.0), (0.25, 1.03)] {
+        let group = (0..8)
+            .map(|i| {
+                let mut p = paper.base().clone();
+                p.duration_s = 20.0;
+                p.lambda[3] = [1.0, 0.1][i % 2];
+                p.gain_scale = 0.9 + 0.025 * i as f64;
+                (p.disturbance_start_s, p.disturbance_duration_s) = (start_s, duration_s);
+                paper.setup_params(&p).expect("valid parameters")
+            })
+            .collect();
+        groups.push(group);
+    }
+    groups.push(
+        (0..8)
+            .map(|id| {
+                let mut p = noise.params(&noise.run(id));
+                p.duration_s = 30.0;
+                noise.setup_params(&p).expect("valid parameters")
+            })
+            .collect(),
+    );
+    let mut compared = 0;
+    for width in [LaneWidth::Scalar, LaneWidth::Avx2, LaneWidth::Avx512] {
+        if !width.is_available() {
+            continue;
+        }
+        for integrator in [Integrator::Rk4, Integrator::Exact] {
+            for (g, group) in groups.iter().enumerate() {
+                // The exact map needs the pulse edges on the control instants.
+                if g == 1 && matches!(integrator, Integrator::Exact) {
+                    continue;
+                }
+                for chunk in group.chunks_exact(width.lanes()) {
+                    let run = |every: Option<u64>| {
+                        let preps = chunk
+                            .iter()
+                            .map(|s| {
+                                let mut s = s.clone();
+                                s.recording = every.map(|every| crate::sim::Recording { every });
+                                prepare_fresh(&s, integrator).expect("prepares")
+                            })
+                            .collect();
+                        run_at(
+                            width,
+                            preps,
+                            &mut Plan::Step,
+                            &mut Workspace::default(),
+                            &NEVER,
+                        )
+                    };
+                    let (held, stepped) = (run(None), run(Some(1)));
+                    for (l, (h, s)) in held.iter().zip(&stepped).enumerate() {
+                        let what = format!("{} {integrator:?} lane {l}", width.as_str());
+                        assert_eq!(h.status, Status::Ok, "{what}: {:?}", h.message);
+                        assert_eq!(metric_bits(h), metric_bits(s), "{what}");
+                    }
+                    compared += 1;
+                }
+            }
+        }
+    }
+    // The scalar width alone runs 8 chunks of each of 5 (group, integrator) cases.
+    assert!(compared >= 5 * 8, "{compared} groups compared");
+}
