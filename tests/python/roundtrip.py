@@ -31,25 +31,22 @@ import pandas as pd
 import polars as pl
 import pyarrow.parquet as pq
 
-# codec name per writer as the writer spells it -> the Parquet codec the footer must hold
-# (pyarrow, pandas and Polars spell lz4 for LZ4_RAW; DuckDB has both).
+# codec name per writer as the writer spells it -> the codec pyarrow reads in the footer
+# (each writer's lz4 is Parquet's LZ4_RAW, which pyarrow's metadata calls LZ4).
 CODECS: dict[str, list[tuple[str | None, str]]] = {
-    "pyarrow": [(None, "SNAPPY"), ("gzip", "GZIP"), ("lz4", "LZ4_RAW"), ("zstd", "ZSTD")],
-    "pandas": [(None, "SNAPPY"), ("gzip", "GZIP"), ("lz4", "LZ4_RAW"), ("zstd", "ZSTD")],
-    "polars": [(None, "ZSTD"), ("snappy", "SNAPPY"), ("gzip", "GZIP"), ("lz4", "LZ4_RAW")],
-    "duckdb": [
-        (None, "SNAPPY"),
-        ("gzip", "GZIP"),
-        ("lz4", "LZ4_RAW"),
-        ("zstd", "ZSTD"),
-    ],
+    "pyarrow": [(None, "SNAPPY"), ("gzip", "GZIP"), ("lz4", "LZ4"), ("zstd", "ZSTD")],
+    "pandas": [(None, "SNAPPY"), ("gzip", "GZIP"), ("lz4", "LZ4"), ("zstd", "ZSTD")],
+    "polars": [(None, "ZSTD"), ("snappy", "SNAPPY"), ("gzip", "GZIP"), ("lz4", "LZ4")],
+    "duckdb": [(None, "SNAPPY"), ("gzip", "GZIP"), ("lz4", "LZ4"), ("zstd", "ZSTD")],
 }
 
 
 def write_pyarrow(src: Path, dst: Path, codec: str | None) -> None:
-    # The table keeps the file's key-value metadata, dfsim's checksum keys included: a
-    # foreign writer's copy of them must not make the part read as corrupt.
+    # Carry the file's key-value metadata over, dfsim's checksum keys included, as a
+    # user keeping provenance would: a foreign writer's copy of them, which no longer
+    # describes the bytes, must not make the part read as corrupt.
     table = pq.read_table(src)
+    table = table.replace_schema_metadata(pq.read_metadata(src).metadata)
     pq.write_table(table, dst, **({"compression": codec} if codec else {}))
 
 
