@@ -17,7 +17,7 @@ use super::bins::{LISTED_VALUES_MAX, QUANTILES, Summary};
 use super::campaign::{Aggregate, HeatMap, cdf_svg, heat_map_svg};
 use super::data::{MetricsExt, MetricsTable, read_metrics};
 use super::error::PlotError;
-use super::units::significant;
+use super::units::{short, significant};
 use crate::metrics::Channel;
 
 /// What the report shows.
@@ -231,7 +231,7 @@ fn axis_cell(table: &MetricsTable, axis: &str) -> String {
         let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
         v.sort_by(f64::total_cmp);
         v.dedup();
-        let list: Vec<String> = v.iter().map(|&x| significant(x, 6)).collect();
+        let list: Vec<String> = v.iter().map(|&x| short(x, 6)).collect();
         return format!("{} values: {}", v.len(), list.join(", "));
     }
     let quantiles: Vec<String> = (QUANTILES.iter().zip(s.quantiles))
@@ -321,13 +321,17 @@ fn section_status(c: &ReportContext<'_>, h: &mut String) -> Result<(), PlotError
 }
 
 /// A table cell of column `name` at `row`: the word of a word column, the value with
-/// six significant digits for an axis, three for a metric.
+/// as written (or six significant digits) for an axis, three for a metric.
 fn cell_text(table: &MetricsTable, name: &str, row: usize) -> String {
     if let Some(words) = table.text(name) {
         return words[row].clone().unwrap_or_default();
     }
-    let digits = if name.starts_with("axis_") { 6 } else { 3 };
-    significant(table.value(name, row), digits)
+    let v = table.value(name, row);
+    if name.starts_with("axis_") {
+        short(v, 6)
+    } else {
+        significant(v, 3)
+    }
 }
 
 fn section_ranking(c: &ReportContext<'_>, h: &mut String) -> Result<(), PlotError> {
