@@ -100,6 +100,12 @@ pub struct TestbedParams {
     pub gravity_m_per_s2: f64,
     /// k_i offset from the design value, ppm of m_i g e_i.
     pub stiffness_error_ppm: f64,
+    /// Per-pendulum k_i offsets added to `stiffness_error_ppm`, ppm of m_i g e_i.
+    pub stiffness_error_ppm_each: [f64; 2],
+    /// η, delivered over commanded thrust on the model side.
+    pub thrust_efficiency: f64,
+    /// Model sensor delay (s).
+    pub sensor_delay_s: f64,
     /// b_x = b_y (N·s/m).
     pub damping_n_s_per_m: f64,
     /// b_φ (N·m·s/rad).
@@ -397,6 +403,21 @@ impl Params {
             path,
             message: e.to_string(),
         };
+        if !(t.thrust_efficiency.is_finite() && t.thrust_efficiency > 0.0) {
+            return Err(ParamError {
+                path: "testbed.thrust_efficiency",
+                message: format!(
+                    "must be finite and > 0 (1 delivers the commanded thrust), got {}",
+                    t.thrust_efficiency
+                ),
+            });
+        }
+        if !(t.sensor_delay_s.is_finite() && t.sensor_delay_s >= 0.0) {
+            return Err(ParamError {
+                path: "testbed.sensor_delay_s",
+                message: format!("must be finite and >= 0 (s), got {}", t.sensor_delay_s),
+            });
+        }
         let geometry = PendulumGeometry {
             mass_kg: t.pendulum_mass_kg,
             com_distance_m: t.com_distance_m,
@@ -416,8 +437,10 @@ impl Params {
                 .map_err(|e| err("testbed.pendulum_mass_kg", &e))?;
             let mtm = &model.plant.test_masses[i];
             let mut p = design.pendulum(prototype.axis_angle_rad[i], mtm.x_m, mtm.y_m);
-            p.shaft_stiffness_n_m_per_rad +=
-                t.stiffness_error_ppm * 1e-6 * design.gravity_stiffness_n_m_per_rad;
+            p.shaft_stiffness_n_m_per_rad += (t.stiffness_error_ppm
+                + t.stiffness_error_ppm_each[i])
+                * 1e-6
+                * design.gravity_stiffness_n_m_per_rad;
             pendulums.push(p);
             targets.push(target);
         }
@@ -440,6 +463,8 @@ impl Params {
             testbed,
             reports,
             mass_ratio: t.pendulum_mass_kg / platform.mass_kg,
+            thrust_efficiency: t.thrust_efficiency,
+            sensor_delay_s: t.sensor_delay_s,
         }))
     }
 }

@@ -316,8 +316,8 @@ macro_rules! disturbance {
 
 /// A `[testbed]` scalar: set only when the campaign declares the table.
 macro_rules! testbed {
-    ($path:literal, $unit:literal, $doc:literal, default: $default:expr, field: $field:ident,
-     file: |$s:ident| $spec:expr) => {
+    ($path:literal, $unit:literal, $doc:literal, default: $default:expr,
+     field: $field:ident $([$i:literal])?, file: |$s:ident| $spec:expr) => {
         ParamDef {
             path: $path,
             kind: Kind::Scalar,
@@ -325,10 +325,10 @@ macro_rules! testbed {
             doc: $doc,
             default: $default,
             spec: Some(|$s| $spec),
-            get: |p| p.testbed.map(|t| Value::Num(t.$field)),
+            get: |p| p.testbed.map(|t| Value::Num(t.$field $([$i])?)),
             set: |p, v| {
                 let v = num($path, v)?;
-                testbed(p, $path)?.$field = v;
+                testbed(p, $path)?.$field $([$i])? = v;
                 Ok(())
             },
             bound: Bound::Free,
@@ -518,6 +518,22 @@ pub static PARAMS: &[ParamDef] = &[
         "Offset of each shaft stiffness k_i from its design value", default: Some(0.0),
         field: stiffness_error_ppm,
         file: |s| s .testbed .as_ref() .and_then(|t| t.stiffness_error_ppm.as_ref())),
+    testbed!("testbed.stiffness_error_ppm_1", "ppm of m_1 g e_1",
+        "Pendulum 1's own offset of k_1, added to testbed.stiffness_error_ppm", default: Some(0.0),
+        field: stiffness_error_ppm_each[0],
+        file: |s| s.testbed.as_ref().and_then(|t| t.stiffness_error_ppm_1.as_ref())),
+    testbed!("testbed.stiffness_error_ppm_2", "ppm of m_2 g e_2",
+        "Pendulum 2's own offset of k_2, added to testbed.stiffness_error_ppm", default: Some(0.0),
+        field: stiffness_error_ppm_each[1],
+        file: |s| s.testbed.as_ref().and_then(|t| t.stiffness_error_ppm_2.as_ref())),
+    testbed!("testbed.thrust_efficiency", "1",
+        "η, the model's delivered thrust over the commanded, as built", default: Some(1.0),
+        field: thrust_efficiency,
+        file: |s| s.testbed.as_ref().and_then(|t| t.thrust_efficiency.as_ref())),
+    testbed!("testbed.sensor_delay_s", "s",
+        "Delay of the model's x_1, x_2, φ sensors, model time; ≥ 0 and at most the duration",
+        default: Some(0.0), field: sensor_delay_s,
+        file: |s| s.testbed.as_ref().and_then(|t| t.sensor_delay_s.as_ref())),
     testbed!("testbed.damping_n_s_per_m", "N·s/m", "Translational air-bearing damping b_x = b_y",
         default: Some(0.0), field: damping_n_s_per_m,
         file: |s| s .testbed .as_ref() .and_then(|t| t.damping_n_s_per_m.as_ref())),

@@ -423,6 +423,24 @@ pub struct TestbedSpec {
     #[serde(default)]
     #[schemars(with = "Option<f64>")]
     pub stiffness_error_ppm: Option<Spanned<f64>>,
+    /// Pendulum 1's own offset of k_1, added to `stiffness_error_ppm` (ppm of m_1 g e_1),
+    /// default 0.
+    #[serde(default)]
+    #[schemars(with = "Option<f64>")]
+    pub stiffness_error_ppm_1: Option<Spanned<f64>>,
+    /// Pendulum 2's own offset of k_2, added to `stiffness_error_ppm` (ppm of m_2 g e_2),
+    /// default 0.
+    #[serde(default)]
+    #[schemars(with = "Option<f64>")]
+    pub stiffness_error_ppm_2: Option<Spanned<f64>>,
+    /// η, the built thrusters' delivered thrust over the commanded (model side), default 1.
+    #[serde(default)]
+    #[schemars(with = "Option<f64>")]
+    pub thrust_efficiency: Option<Spanned<f64>>,
+    /// Delay of the model's sensors (x_1, x_2, φ) in model seconds, default 0.
+    #[serde(default)]
+    #[schemars(with = "Option<f64>")]
+    pub sensor_delay_s: Option<Spanned<f64>>,
     /// Translational air-bearing damping b_x = b_y (N·s/m), default 0.
     #[serde(default)]
     #[schemars(with = "Option<f64>")]

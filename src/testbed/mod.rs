@@ -318,6 +318,10 @@ pub struct TestbedSetup {
     pub reports: [DesignReport; 2],
     /// m_i / M.
     pub mass_ratio: f64,
+    /// η, the model's delivered thrust over the commanded (1 as designed).
+    pub thrust_efficiency: f64,
+    /// Delay of the model's sensors (s, model time; 0 as designed).
+    pub sensor_delay_s: f64,
 }
 
 /// The physical testbed: platform, two pendulums, gravity and the input conventions.

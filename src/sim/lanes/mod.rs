@@ -38,6 +38,7 @@
 //! it inherits the wrapper's instruction set. The loop allocates nothing
 //! (`tests/it/sim/alloc_free.rs`).
 
+mod delay;
 mod group;
 mod noise;
 mod prep;

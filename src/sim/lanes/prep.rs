@@ -32,6 +32,10 @@ pub(super) struct SidePrep {
     /// The physical testbed this side simulates instead of its ideal plant (the model side
     /// of a run with `testbed.fidelity = "physical"`).
     pub(super) physical: Option<Box<PhysicalTestbed>>,
+    /// η, delivered over commanded thrust (1 but on a model side built otherwise).
+    pub(super) thrust_efficiency: f64,
+    /// The sensor delay in plant updates (0 but on a model side built otherwise).
+    pub(super) sensor_delay_updates: f64,
 }
 
 /// One run prepared in `f64`.
@@ -181,6 +185,8 @@ pub(super) fn prepare_side(
         sensor_noise: [None, None, None],
         replays_prototype: false,
         physical: None,
+        thrust_efficiency: 1.0,
+        sensor_delay_updates: 0.0,
     })
 }
 
@@ -213,6 +219,16 @@ pub(super) fn prepare(
         ))));
     }
     m.physical = physical.map(|t| Box::new(t.clone()));
+    if let Some(t) = &setup.testbed {
+        m.thrust_efficiency = t.thrust_efficiency;
+        m.sensor_delay_updates = t.sensor_delay_s / m.dt_s;
+        if m.sensor_delay_updates > m.timing.steps as f64 {
+            return Err(Box::new(PairResult::invalid(format!(
+                "model: the sensor delay of {} s is longer than the run; give a                  testbed.sensor_delay_s below the model's duration",
+                t.sensor_delay_s
+            ))));
+        }
+    }
     let f = &setup.factors;
     let fs = 1.0 / setup.prototype.scenario.control_period_s;
     if let Some(n) = &setup.noise {

@@ -2,6 +2,7 @@
 //! the control instant's sampling, PID, allocation and noise.
 
 use super::MAX_LANES;
+use super::delay::Delay;
 use super::noise::LaneSource;
 use super::prep::Prep;
 use crate::allocation::{AllocationKernel, Allocator};
@@ -49,6 +50,10 @@ pub(super) struct Side<T: Real> {
     pub(super) lane_samples: [usize; MAX_LANES],
     /// The physical testbed of each lane, in place of the step map.
     pub(super) physical: Option<PhysicalLanes<T>>,
+    /// η per lane, when some lane's delivered thrust differs from its command.
+    pub(super) efficiency: Option<T>,
+    /// The sensors' delay, when some lane's is nonzero.
+    pub(super) delay: Option<Delay<T>>,
 }
 
 /// A lane of physical testbeds: the equations of motion, the monitoring points and the
@@ -103,6 +108,13 @@ impl<T: Real> Side<T> {
                 h: T::from_fn(|l| sp(l).dt_s),
             }
         });
+        let etas: Vec<f64> = (0..lanes).map(|l| sp(l).thrust_efficiency).collect();
+        let efficiency = etas
+            .iter()
+            .any(|&e| e != 1.0)
+            .then(|| T::from_fn(|l| etas[l]));
+        let delays: Vec<f64> = (0..lanes).map(|l| sp(l).sensor_delay_updates).collect();
+        let delay = Delay::new(&delays);
         let with_spectra = preps[0].noise.is_some();
         let n_ctrl = timing.steps.div_ceil(timing.steps_per_control) as usize;
         thrust_noise.retain(|v| !v.is_empty());
@@ -137,6 +149,8 @@ impl<T: Real> Side<T> {
             recorded: 0,
             lane_samples: [0; MAX_LANES],
             physical,
+            efficiency,
+            delay,
         }
     }
 
@@ -202,6 +216,24 @@ impl<T: Real> Side<T> {
         spectra: bool,
         replay: Option<&Side<T>>,
     ) {
+        self.advance::<PHYS>(k, active, spectra, replay);
+        if self.delay.is_some() {
+            let c = self.coords_as::<PHYS>();
+            if let Some(d) = &mut self.delay {
+                d.push([c[idx::X1], c[idx::X2], c[idx::PHI]]);
+            }
+        }
+    }
+
+    /// [`Side::step`] without recording the sample a sensor delay reads later.
+    #[inline(always)]
+    fn advance<const PHYS: bool>(
+        &mut self,
+        k: u64,
+        active: &[bool; MAX_LANES],
+        spectra: bool,
+        replay: Option<&Side<T>>,
+    ) {
         let control = self.to_control == 0;
         if control {
             self.to_control = self.timing.steps_per_control;
@@ -234,7 +266,10 @@ impl<T: Real> Side<T> {
                 src.draw(replay.map(|p| &p.thrust_noise[j].white));
             }
             let c = self.coords_as::<PHYS>();
-            let mut measured = [c[idx::X1], c[idx::X2], c[idx::PHI]];
+            let mut measured = match &self.delay {
+                None => [c[idx::X1], c[idx::X2], c[idx::PHI]],
+                Some(d) => d.read(),
+            };
             for (i, (m, src)) in measured.iter_mut().zip(&mut self.sensor_noise).enumerate() {
                 if let Some(src) = src {
                     *m += src.shape(replay.and_then(|p| p.sensor_noise[i].as_ref()));
@@ -257,6 +292,12 @@ impl<T: Real> Side<T> {
                 *t += n;
                 for (w, c) in self.control_wrench.iter_mut().zip(col) {
                     *w += *c * n;
+                }
+            }
+            // The testbed as built delivers η times the thrust it is commanded.
+            if let Some(eta) = self.efficiency {
+                for w in &mut self.control_wrench {
+                    *w = *w * eta;
                 }
             }
         }
