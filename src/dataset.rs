@@ -161,6 +161,24 @@ impl ParquetSink {
         }
     }
 
+    /// The same sink with a last metrics column `source` = `measured`: the rows of
+    /// `dfsim replay`, whose model side is a measured run (`schemas/measured.md`).
+    pub fn with_measured_source(mut self) -> Self {
+        let mut columns = self.metrics.layout.columns().to_vec();
+        columns.push(crate::output::ColumnSpec::new(
+            "source",
+            crate::output::ColumnKind::Utf8Dict,
+            "measured: the model side is a measured run, not a simulation.",
+        ));
+        self.metrics.layout =
+            TableLayout::new(columns).expect("`source` is not a metrics column name");
+        self.metrics
+            .readers
+            .push((|_, _| Cell::Str("measured"), columns::Index::default()));
+        self.metrics.classes.push(ToleranceClass::Exact);
+        self
+    }
+
     fn open_part(&mut self) -> Result<&mut OpenPart, OutputError> {
         if self.open.is_none() {
             let name = crate::output::part_file_name_seq(self.shard, self.next_seq);

@@ -41,6 +41,7 @@ pub mod discretize;
 pub mod engine;
 pub mod golden;
 pub mod lock;
+pub mod measured;
 pub mod merge;
 pub mod metrics;
 pub mod noise;

@@ -183,6 +183,29 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Compare measured runs of the built testbed with the simulated prototype: each run
+    /// scaled up by the campaign's laws, at homologous times, one metrics row per run
+    /// (source = measured) under DIR, as `run --trajectories` writes them, so that
+    /// `dfsim plot DIR --run I` draws run I. The file format is schemas/measured.md.
+    Replay {
+        /// The campaign file (TOML); its [measured] table maps columns and units.
+        campaign: PathBuf,
+        /// Measured runs, CSV or .parquet, of the model side.
+        #[arg(required = true)]
+        measured: Vec<PathBuf>,
+        /// A new output folder: DIR/metrics, DIR/trajectories, DIR/replay.csv.
+        #[arg(long)]
+        out: PathBuf,
+        /// The campaign run the measurements reproduce (its parameters and prototype).
+        #[arg(long, default_value_t = 0)]
+        run: u64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print nothing but errors.
+        #[arg(long)]
+        quiet: bool,
+    },
 }
 
 /// Arguments of `dfsim run`.
@@ -809,6 +832,14 @@ fn main() -> ExitCode {
                 })
                 .map_err(Into::into)
         }
+        Command::Replay {
+            campaign,
+            measured,
+            out,
+            run,
+            threads,
+            quiet,
+        } => replay(&campaign, &measured, &out, run, threads, quiet),
     };
     match result {
         Ok(code) => code,
@@ -817,6 +848,58 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// The campaign at `path` and its `[measured]` table.
+fn load_measured(path: &Path) -> Result<(Campaign, dfsim::measured::MeasuredSpec)> {
+    let campaign = load(path)?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let spec = dfsim::measured::MeasuredSpec::from_campaign_toml(&text, &path.display().to_string())?;
+    Ok((campaign, spec))
+}
+
+fn replay(
+    path: &Path,
+    files: &[PathBuf],
+    out: &Path,
+    run: u64,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<ExitCode> {
+    use dfsim::measured;
+    let (campaign, spec) = load_measured(path)?;
+    anyhow::ensure!(
+        run < campaign.len(),
+        "--run {run} is not a run of {} (it has {} runs, 0 to {})",
+        path.display(),
+        campaign.len(),
+        campaign.len().saturating_sub(1)
+    );
+    let runs = files
+        .iter()
+        .map(|f| measured::read_run(f, &spec))
+        .collect::<Result<Vec<_>, _>>()?;
+    let pool = dfsim::engine::pool(threads.unwrap_or(0))?;
+    let rows = pool.install(|| measured::replay(&campaign, &spec, &runs, run))?;
+    measured::replay::write(out, &campaign, &rows)?;
+    if !quiet {
+        println!(
+            "{:>6}  {:<28} {:>10} {:>10} {:>10} {:>10} {:>10}  interp. bound (max)",
+            "run_id", "file", "nrmse_x", "nrmse_y", "nrmse_phi", "nrmse_x1", "nrmse_x2"
+        );
+        for r in &rows {
+            let m = &r.record.result.metrics;
+            let bound = r.interp_bound.iter().copied().fold(0.0f64, f64::max);
+            let name = r.file.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            println!(
+                "{:>6}  {:<28} {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e}  {:.3e}",
+                r.record.run.run_id, name, m[0].nrmse, m[1].nrmse, m[2].nrmse, m[3].nrmse, m[4].nrmse, bound
+            );
+        }
+        eprintln!("dfsim: {} measured run(s) replayed into {}", rows.len(), out.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `e` and its causes, joined by ": ", each cause once: the library's messages already

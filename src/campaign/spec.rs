@@ -43,6 +43,10 @@ pub struct CampaignSpec {
     /// `[output]`: what to write beside the metrics.
     #[serde(default)]
     pub output: Option<OutputSpec>,
+    /// `[measured]`: how `replay` and `calibrate` read this campaign's measured runs
+    /// (`schemas/measured.md`); a run ignores it.
+    #[serde(default)]
+    pub measured: Option<crate::measured::MeasuredSpec>,
     /// `[[axis]]`: top-level axes, one implicit product grid (the simple form).
     #[serde(default)]
     pub axis: Vec<AxisSpec>,

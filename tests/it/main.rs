@@ -22,3 +22,4 @@ mod shard;
 mod sim;
 mod testbed;
 mod toolchain;
+mod measured;
