@@ -39,7 +39,7 @@ fn replay_of_a_noise_free_measurement_of_the_ideal_model_is_similar_to_round_off
     let spec = MeasuredSpec::default();
     let run = measured::read_run(&file, &spec).unwrap();
     let rows = measured::replay(&campaign, &spec, &[run], 1).unwrap();
-    let simulated = dfsim::engine::run_one(&campaign, campaign.run(1));
+    let simulated = dfsim::engine::batch::run_one(&campaign, campaign.run(1));
     for c in 0..5 {
         let (r, s) = (
             rows[0].record.result.metrics[c],
@@ -98,7 +98,8 @@ fn replay_writes_a_results_folder_that_plot_draws() {
         assert_eq!(source.len(), 2);
         let values = arrow_array::cast::AsArray::as_string::<i32>(source.values().as_ref());
         assert!(values.iter().all(|v| v == Some("measured")));
-        metrics.push(batch.column_by_name("nrmse_x").unwrap().clone());
+        let nrmse = batch.column_by_name("nrmse_x").unwrap();
+        metrics.push(arrow_array::cast::AsArray::as_primitive::<arrow_array::types::Float64Type>(nrmse.as_ref()).values().to_vec());
         let png = dir.path().join(format!("plot{threads}.png"));
         let st = std::process::Command::new(bin())
             .args(["plot", "--quiet", "--run", "1", "--out"])
