@@ -853,9 +853,10 @@ fn main() -> ExitCode {
 /// The campaign at `path` and its `[measured]` table.
 fn load_measured(path: &Path) -> Result<(Campaign, dfsim::measured::MeasuredSpec)> {
     let campaign = load(path)?;
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let spec = dfsim::measured::MeasuredSpec::from_campaign_toml(&text, &path.display().to_string())?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let spec =
+        dfsim::measured::MeasuredSpec::from_campaign_toml(&text, &path.display().to_string())?;
     Ok((campaign, spec))
 }
 
@@ -891,13 +892,27 @@ fn replay(
         for r in &rows {
             let m = &r.record.result.metrics;
             let bound = r.interp_bound.iter().copied().fold(0.0f64, f64::max);
-            let name = r.file.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            let name = r
+                .file
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
             println!(
                 "{:>6}  {:<28} {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e}  {:.3e}",
-                r.record.run.run_id, name, m[0].nrmse, m[1].nrmse, m[2].nrmse, m[3].nrmse, m[4].nrmse, bound
+                r.record.run.run_id,
+                name,
+                m[0].nrmse,
+                m[1].nrmse,
+                m[2].nrmse,
+                m[3].nrmse,
+                m[4].nrmse,
+                bound
             );
         }
-        eprintln!("dfsim: {} measured run(s) replayed into {}", rows.len(), out.display());
+        eprintln!(
+            "dfsim: {} measured run(s) replayed into {}",
+            rows.len(),
+            out.display()
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,5 +1,5 @@
 //! Measured runs of a built testbed: what the model side recorded, read into model units,
-//! and compared with the simulated prototype ([`replay`]).
+//! and compared with the simulated prototype ([`replay()`]).
 //!
 //! A measured run is one CSV or Parquet file of the model side: `t_s` and any of `x_m`,
 //! `y_m`, `phi_rad`, `x1_m`, `x2_m` (SI, model units) and optional thrust columns
@@ -65,7 +65,10 @@ impl Dim {
 
     /// The SI factor of `unit`, or `None` when this dimension has no such unit.
     pub fn factor(self, unit: &str) -> Option<f64> {
-        self.units().iter().find(|(u, _)| *u == unit).map(|(_, f)| *f)
+        self.units()
+            .iter()
+            .find(|(u, _)| *u == unit)
+            .map(|(_, f)| *f)
     }
 
     fn unit_list(self) -> String {

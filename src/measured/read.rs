@@ -63,6 +63,14 @@ pub fn read_run(file: &Path, spec: &MeasuredSpec) -> Result<MeasuredRun, Measure
     };
     let t_raw = pick(TIME, true)?.expect("required");
     let (time_name, time_factor) = spec.column_of(TIME);
+    if t_raw.len() < 2 {
+        return Err(MeasuredError::Malformed {
+            file: file.to_path_buf(),
+            row: t_raw.len(),
+            column: time_name,
+            message: "a run needs at least two samples; give the whole recording".into(),
+        });
+    }
     for (row, w) in t_raw.windows(2).enumerate() {
         if w[1] <= w[0] {
             return Err(MeasuredError::NotMonotone {
@@ -174,9 +182,8 @@ fn parse_csv(file: &Path, text: &str) -> Result<Table, MeasuredError> {
             let v = if cell.is_empty() {
                 f64::NAN
             } else {
-                cell.parse::<f64>().map_err(|_| {
-                    malformed(r + 1, name, format!("'{cell}' is not a number"))
-                })?
+                cell.parse::<f64>()
+                    .map_err(|_| malformed(r + 1, name, format!("'{cell}' is not a number")))?
             };
             col.push(v);
         }

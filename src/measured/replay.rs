@@ -73,11 +73,16 @@ pub fn simulate(
 }
 
 /// Checks that `run` covers the model times `grid` (0 to λ_t T'), to a relative 1e-9.
-pub fn check_window(run: &MeasuredRun, spec: &MeasuredSpec, grid: &[f64]) -> Result<(), MeasuredError> {
+pub fn check_window(
+    run: &MeasuredRun,
+    spec: &MeasuredSpec,
+    grid: &[f64],
+) -> Result<(), MeasuredError> {
     let needed = grid.last().copied().unwrap_or(0.0);
     let eps = 1e-9 * needed.abs().max(f64::MIN_POSITIVE);
-    let (first, last) = (run.t_s[0], *run.t_s.last().expect("a time column has a row"));
-    if first > eps || last < needed - eps || run.t_s.len() < 2 {
+    // `read_run` keeps only runs of two samples or more.
+    let (first, last) = (run.t_s[0], run.t_s[run.t_s.len() - 1]);
+    if first > eps || last < needed - eps {
         return Err(MeasuredError::TooShort {
             file: run.file.clone(),
             column: spec.column_of(super::TIME).0,
@@ -201,8 +206,8 @@ fn compare(run: &MeasuredRun, traj: &Trajectory, scale: [f64; 6]) -> (PairResult
     }
     // The kernel's metrics are over the samples after each step, not the initial rest.
     let mut acc = Accumulator::new(scale);
-    for k in 1..n {
-        acc.add_state(&traj.prototype[k], &model[k]);
+    for (p, m) in traj.prototype.iter().zip(&model).skip(1) {
+        acc.add_state(p, m);
     }
     let mut metrics = acc.finish();
     metrics[5] = ChannelMetrics {

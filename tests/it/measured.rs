@@ -47,7 +47,10 @@ fn replay_of_a_noise_free_measurement_of_the_ideal_model_is_similar_to_round_off
         );
         assert!(r.nrmse < 1e-12 && r.max_err < 1e-12, "channel {c}: {r:?}");
         assert_eq!(r.nrmse.to_bits(), s.nrmse.to_bits(), "channel {c}");
-        assert_eq!(rows[0].interp_bound[c], 0.0, "samples on the grid are read as is");
+        assert_eq!(
+            rows[0].interp_bound[c], 0.0,
+            "samples on the grid are read as is"
+        );
     }
 }
 
@@ -63,11 +66,13 @@ fn the_interpolation_bound_covers_the_error_of_a_coarse_measurement() {
     let run = measured::read_run(&file, &spec).unwrap();
     let rows = measured::replay(&campaign, &spec, &[run], 1).unwrap();
     let m = &rows[0].record.result.metrics;
-    for c in 0..5 {
-        let err = m[c].max_err * m[c].peak_prototype;
-        let bound = rows[0].interp_bound[c];
+    for (c, (m, &bound)) in m.iter().zip(&rows[0].interp_bound).enumerate() {
+        let err = m.max_err * m.peak_prototype;
         assert!(err <= bound, "channel {c}: error {err:e} > bound {bound:e}");
-        assert!(bound <= 10.0 * err, "channel {c}: bound {bound:e} ≫ error {err:e}");
+        assert!(
+            bound <= 10.0 * err,
+            "channel {c}: bound {bound:e} ≫ error {err:e}"
+        );
     }
 }
 
@@ -99,7 +104,13 @@ fn replay_writes_a_results_folder_that_plot_draws() {
         let values = arrow_array::cast::AsArray::as_string::<i32>(source.values().as_ref());
         assert!(values.iter().all(|v| v == Some("measured")));
         let nrmse = batch.column_by_name("nrmse_x").unwrap();
-        metrics.push(arrow_array::cast::AsArray::as_primitive::<arrow_array::types::Float64Type>(nrmse.as_ref()).values().to_vec());
+        metrics.push(
+            arrow_array::cast::AsArray::as_primitive::<arrow_array::types::Float64Type>(
+                nrmse.as_ref(),
+            )
+            .values()
+            .to_vec(),
+        );
         let png = dir.path().join(format!("plot{threads}.png"));
         let st = std::process::Command::new(bin())
             .args(["plot", "--quiet", "--run", "1", "--out"])
@@ -128,6 +139,15 @@ fn a_file_without_its_time_column_is_refused_naming_it() {
 }
 
 #[test]
+fn a_file_with_fewer_than_two_samples_is_refused() {
+    let e = read("t_s,x_m\n0,0\n", &MeasuredSpec::default()).unwrap_err();
+    assert!(
+        matches!(&e, MeasuredError::Malformed { row: 1, column, .. } if column == "t_s"),
+        "{e}"
+    );
+}
+
+#[test]
 fn time_that_goes_back_is_refused_at_its_row() {
     let e = read("t_s,x_m\n0,0\n1,0\n1,0\n", &MeasuredSpec::default()).unwrap_err();
     assert!(
@@ -140,15 +160,25 @@ fn time_that_goes_back_is_refused_at_its_row() {
 fn a_nan_or_an_empty_cell_is_refused_at_its_row_and_column() {
     let e = read("t_s,x_m,y_m\n0,0,0\n1,nan,0\n", &MeasuredSpec::default()).unwrap_err();
     assert!(matches!(&e, MeasuredError::NotFinite { row: 2, column, .. } if column == "x_m"));
-    let e = read("t_s,x_m,y_m\n0,0,0\n1,0,\n2,0,0\n", &MeasuredSpec::default()).unwrap_err();
+    let e = read(
+        "t_s,x_m,y_m\n0,0,0\n1,0,\n2,0,0\n",
+        &MeasuredSpec::default(),
+    )
+    .unwrap_err();
     assert!(matches!(&e, MeasuredError::NotFinite { row: 2, column, .. } if column == "y_m"));
 }
 
 #[test]
 fn a_column_named_in_another_unit_is_refused_with_the_mapping_to_give() {
     let e = read("t_s,x_mm\n0,0\n1,0\n", &MeasuredSpec::default()).unwrap_err();
-    assert!(matches!(&e, MeasuredError::WrongUnit { unit, key, .. } if unit == "mm" && key == "x_m"));
-    assert!(e.to_string().contains("x_m = { column = \"x_mm\", unit = \"mm\" }"), "{e}");
+    assert!(
+        matches!(&e, MeasuredError::WrongUnit { unit, key, .. } if unit == "mm" && key == "x_m")
+    );
+    assert!(
+        e.to_string()
+            .contains("x_m = { column = \"x_mm\", unit = \"mm\" }"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -156,7 +186,10 @@ fn an_unknown_unit_or_one_of_another_dimension_is_refused_at_file_line_col() {
     let toml = "[campaign]\nname = \"c\"\n\n[measured.columns]\nx_m = { unit = \"rad\" }\n";
     let e = MeasuredSpec::from_campaign_toml(toml, "c.toml").unwrap_err();
     assert_eq!((e.file.as_str(), e.line), ("c.toml", 4), "{e}");
-    assert!(e.message.contains("unknown unit 'rad'") && e.message.contains("mm"), "{e}");
+    assert!(
+        e.message.contains("unknown unit 'rad'") && e.message.contains("mm"),
+        "{e}"
+    );
     let toml = "[measured.columns]\nspeed_m = { unit = \"m\" }\n";
     let e = MeasuredSpec::from_campaign_toml(toml, "c.toml").unwrap_err();
     assert!(e.message.contains("no quantity 'speed_m'"), "{e}");
@@ -196,7 +229,10 @@ fn a_run_shorter_than_the_homologous_window_is_refused() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("short.csv") && err.contains("column t_s"), "{err}");
+    assert!(
+        err.contains("short.csv") && err.contains("column t_s"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -221,7 +257,11 @@ fn the_example_campaign_reads_the_example_run() {
     let spec = MeasuredSpec::from_campaign_toml(&text, path).unwrap();
     let run = measured::read_run(Path::new("examples/measured/run.csv"), &spec).unwrap();
     let rows = measured::replay(&campaign, &spec, &[run], 0).unwrap();
-    assert!(rows[0].record.result.metrics[..5].iter().all(|m| m.nrmse.is_finite()));
+    assert!(
+        rows[0].record.result.metrics[..5]
+            .iter()
+            .all(|m| m.nrmse.is_finite())
+    );
 }
 
 /// Parameters of the testbed campaign's run with the ideal model (Group 1), for the
@@ -252,8 +292,11 @@ fn a_per_pendulum_stiffness_error_offsets_only_its_pendulum() {
         s.testbed.pendulums().map(|p| p.shaft_stiffness_n_m_per_rad)
     };
     let mut own = base.clone();
-    own.set_value("testbed.stiffness_error_ppm_1", &dfsim::campaign::Value::Num(8.0))
-        .unwrap();
+    own.set_value(
+        "testbed.stiffness_error_ppm_1",
+        &dfsim::campaign::Value::Num(8.0),
+    )
+    .unwrap();
     let mut shared = base.clone();
     shared.set("testbed.stiffness_error_ppm", 8.0);
     assert_eq!(k(&own)[0], k(&shared)[0]);

@@ -297,7 +297,7 @@ impl<T: Real> Side<T> {
             // The testbed as built delivers η times the thrust it is commanded.
             if let Some(eta) = self.efficiency {
                 for w in &mut self.control_wrench {
-                    *w = *w * eta;
+                    *w *= eta;
                 }
             }
         }
