@@ -15,6 +15,7 @@ mod fuzz;
 mod golden;
 mod json;
 mod montecarlo;
+mod measured;
 mod noise;
 mod output;
 mod plot;
