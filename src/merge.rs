@@ -96,7 +96,8 @@ pub struct MergeSummary {
 /// `.parquet`, the metrics alone into that one file.
 pub fn merge(dir: &Path, out: &Path) -> Result<MergeSummary, MergeError> {
     let single_file = out.extension().is_some_and(|e| e == "parquet");
-    if out.exists() && (single_file || out.join("metrics").exists()) {
+    // An earlier merge's output is replaced; anything else (a results folder) is refused.
+    if !single_file && out.join("metrics").exists() && !is_merged(out)? {
         return Err(MergeError::OutputExists(out.to_path_buf()));
     }
     let metrics_dir = dir.join("metrics");
@@ -130,21 +131,69 @@ pub fn merge(dir: &Path, out: &Path) -> Result<MergeSummary, MergeError> {
             files,
         });
     }
-    files.push(write_one(&out.join("metrics"), &metrics, &kv)?);
+    // Built beside `out`, then swapped in, so an earlier merge stays whole until replaced.
+    let name = out
+        .file_name()
+        .map_or("merged".into(), |n| n.to_string_lossy().into_owned());
+    let fresh = out.with_file_name(format!(".{name}-new-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&fresh);
+    write_one(&fresh.join("metrics"), &metrics, &kv)?;
+    files.push(out.join("metrics").join(PART));
     drop(metrics);
     let traj_dir = dir.join("trajectories");
     if let (Some(t), kv, _) = load(&traj_dir, Some(&hash))? {
         let t = sort_by_run_id(&traj_dir, &t, false)?;
-        files.push(write_one(&out.join("trajectories"), &t, &kv)?);
+        write_one(&fresh.join("trajectories"), &t, &kv)?;
+        files.push(out.join("trajectories").join(PART));
     }
+    let _ = std::fs::remove_dir_all(fresh.join(".staging"));
     let manifest = dir.join(crate::resume::MANIFEST);
     if manifest.exists() {
-        let _ = std::fs::copy(&manifest, out.join(crate::resume::MANIFEST));
+        let _ = std::fs::copy(&manifest, fresh.join(crate::resume::MANIFEST));
     }
+    swap_in(&fresh, out)?;
     Ok(MergeSummary {
         metrics_rows,
         files,
     })
+}
+
+/// File name of a merged dataset's one part.
+const PART: &str = "part-00000.parquet";
+
+/// Whether `out` holds what a merge writes: one `part-00000.parquet` per dataset and no
+/// lock folder, never a results folder's parts.
+fn is_merged(out: &Path) -> Result<bool, MergeError> {
+    if out.join(crate::lock::LOCKS).exists() {
+        return Ok(false);
+    }
+    for ds in ["metrics", "trajectories"] {
+        let parts = crate::output::list_parts(&out.join(ds))?;
+        if parts.iter().any(|p| p.seq.is_some() || p.index != 0) {
+            return Ok(false);
+        }
+    }
+    Ok(true)
+}
+
+/// Replaces `out` (if any) by the folder `fresh`: the old one is renamed aside, the new
+/// one into place, then the old one removed.
+fn swap_in(fresh: &Path, out: &Path) -> Result<(), MergeError> {
+    let io = |action, path: &Path| {
+        let path = path.to_path_buf();
+        move |source| MergeError::Io {
+            action,
+            path,
+            source,
+        }
+    };
+    let old = fresh.with_extension("old");
+    if out.exists() {
+        std::fs::rename(out, &old).map_err(io("move aside", out))?;
+    }
+    std::fs::rename(fresh, out).map_err(io("rename into place", out))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
 }
 
 /// The folder's lock, exclusively; `None` when the folder is read-only to this user, where

@@ -7,6 +7,10 @@
 //! nrmse_*: rel 1e-6, abs 1e-12
 //! ```
 //!
+//! `rel X` alone keeps the absolute part of the rule the column would fall to otherwise
+//! (`nrmse_*: rel 0.5` is `rel 0.5, abs 1e-12`, the default abs of `nrmse_*`); write
+//! `abs 0` to drop it.
+//!
 //! `PATTERN` is a column name in which `*` matches any run of characters. Rules are tried
 //! in order and the first match wins: command-line rules, then a tolerances file, then
 //! the rules recorded with the golden data, then the defaults each column declares
@@ -95,6 +99,9 @@ pub struct Rule {
     /// Where the rule came from (`file:line:col`, `--tolerance`, `golden.json`, `default`),
     /// so a report can say why a column was held to a bound.
     pub origin: String,
+    /// True for `rel X` without `abs`: the absolute part is that of the rule the column
+    /// would fall to otherwise (e.g. the default `abs 1e-12` of `nrmse_*`), not 0.
+    pub abs_inherited: bool,
 }
 
 impl fmt::Display for Rule {
@@ -256,10 +263,12 @@ impl Rule {
             spec.read_item(text, item, base)?;
             base += item.len() + 1;
         }
+        let abs_inherited = spec.word.is_none() && spec.abs.is_none() && spec.rel.is_some();
         Ok(Rule {
             pattern: pattern.to_string(),
             tolerance: spec.tolerance(),
             origin: origin.into(),
+            abs_inherited,
         })
     }
 

@@ -111,8 +111,12 @@ pub fn choose(dir: &Path, selection: &Selection, runs: u64) -> Result<Vec<u64>, 
 /// ties by the smaller run_id; their run_ids ascending.
 fn worst(metrics: &Path, metric: &str, k: usize) -> Result<Vec<u64>, RerunError> {
     let table = MetricsTable::read(metrics)?;
-    let numeric = table.numeric_columns();
-    let Some(values) = table.f64s(metric).filter(|_| metric != "run_id") else {
+    let mut numeric = table.numeric_columns();
+    numeric.retain(|n| n != "run_id");
+    let Some(values) = table
+        .f64s(metric)
+        .filter(|_| numeric.iter().any(|n| n == metric))
+    else {
         let known = numeric.iter().map(String::as_str);
         return Err(RerunError::UnknownMetric {
             dir: metrics.to_path_buf(),

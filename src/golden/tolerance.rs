@@ -42,8 +42,12 @@ pub fn default_rules() -> Vec<Rule> {
         }
     }
     text.push(format!("*: {}", class_rule(ToleranceClass::Physical)));
+    // A default `rel` rule means abs 0: nothing after it could lend an abs.
     text.iter()
-        .map(|t| Rule::parse(t, "default").expect("built-in rules parse"))
+        .map(|t| Rule {
+            abs_inherited: false,
+            ..Rule::parse(t, "default").expect("built-in rules parse")
+        })
         .collect()
 }
 
@@ -62,12 +66,24 @@ impl Tolerances {
         Self { rules }
     }
 
-    /// The rule for column `name` (the final default `*` matches everything).
-    pub fn rule_for(&self, name: &str) -> &Rule {
-        self.rules
-            .iter()
-            .find(|r| r.matches(name))
-            .expect("the default rules end with '*'")
+    /// The rule for column `name` (the final default `*` matches everything). A `rel X`
+    /// rule without `abs` takes the absolute part of the next rule that matches.
+    pub fn rule_for(&self, name: &str) -> Rule {
+        let mut matching = self.rules.iter().filter(|r| r.matches(name));
+        let first = matching.next().expect("the default rules end with '*'");
+        let mut rule = first.clone();
+        if let Tolerance::Within { abs, .. } = &mut rule.tolerance
+            && first.abs_inherited
+        {
+            *abs = matching
+                .find_map(|r| match r.tolerance {
+                    Tolerance::Within { abs, .. } if !r.abs_inherited => Some(abs),
+                    _ => None,
+                })
+                .unwrap_or(0.0);
+            rule.abs_inherited = false;
+        }
+        rule
     }
 }
 
@@ -77,9 +93,21 @@ mod tests {
 
     #[test]
     fn defaults_follow_the_metric_families() {
-        let t = Tolerances::new(vec![Rule::parse("nrmse_phi: rel 1e-3", "t").unwrap()]);
+        let t = Tolerances::new(vec![
+            Rule::parse("nrmse_phi: rel 1e-3", "t").unwrap(),
+            Rule::parse("nrmse_x2: rel 1e-3, abs 0", "t").unwrap(),
+        ]);
+        // `rel` alone keeps the default abs 1e-12 of nrmse_* (class Similarity); `abs 0`
+        // drops it.
         assert_eq!(
             t.rule_for("nrmse_phi").tolerance,
+            Tolerance::Within {
+                abs: 1e-12,
+                rel: 1e-3
+            }
+        );
+        assert_eq!(
+            t.rule_for("nrmse_x2").tolerance,
             Tolerance::Within {
                 abs: 0.0,
                 rel: 1e-3

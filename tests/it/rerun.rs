@@ -252,3 +252,78 @@ fn force_removes_the_old_merged_copy_and_report_and_no_staging_is_left() {
     assert!(!out.join(".staging").exists());
     assert_eq!(read_sorted(&out.join("metrics")).num_rows(), 18);
 }
+
+/// `merge` run twice replaces its earlier output with the same rows; a results folder as
+/// `--out` is still refused.
+#[test]
+fn merge_runs_twice_and_replaces_its_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    ok(&dfsim(
+        &[
+            "run",
+            "--quiet",
+            "--trajectories",
+            "campaigns/paper.toml",
+            "--out",
+        ],
+        &[&out],
+    ));
+    ok(&dfsim(&["merge"], &[&out]));
+    let first = read_sorted(&out.join("merged/metrics"));
+    ok(&dfsim(&["merge"], &[&out]));
+    let second = read_sorted(&out.join("merged/metrics"));
+    assert_same_rows(&first, &second);
+    assert_eq!(second.num_rows(), 2);
+    assert!(out.join("merged/trajectories/part-00000.parquet").is_file());
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("-new-"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let other = tmp.path().join("other");
+    ok(&dfsim(
+        &["run", "--quiet", "campaigns/paper.toml", "--out"],
+        &[&other],
+    ));
+    let refused = dfsim(&["merge", "--out"], &[&other, &out]);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("already exists"));
+}
+
+/// `--out` naming a regular file fails once, saying so once.
+#[test]
+fn an_out_that_is_a_file_is_reported_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("afile");
+    std::fs::write(&file, "").unwrap();
+    let o = dfsim(&["run", "campaigns/paper.toml", "--out"], &[&file]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(e.matches("Not a directory").count(), 1, "{e}");
+    assert_eq!(e.lines().count(), 1, "{e}");
+}
+
+/// A `rel` rule without `abs` keeps the column's default abs 1e-12: a golden nrmse_x of 0
+/// against 5e-13 passes `nrmse_x: rel 0.5`, and fails `nrmse_x: rel 0.5, abs 0`.
+#[test]
+fn a_rel_rule_keeps_the_default_abs() {
+    use dfsim::golden::{Rule, Tolerance, Tolerances};
+    let t = Tolerances::new(vec![
+        Rule::parse("nrmse_*: rel 0.5", "--tolerance").unwrap(),
+    ]);
+    let rule = t.rule_for("nrmse_x");
+    assert_eq!(
+        rule.tolerance,
+        Tolerance::Within {
+            abs: 1e-12,
+            rel: 0.5
+        }
+    );
+    assert!(rule.tolerance.accepts(0.0, 5e-13));
+    let t = Tolerances::new(vec![
+        Rule::parse("nrmse_*: rel 0.5, abs 0", "--tolerance").unwrap(),
+    ]);
+    assert!(!t.rule_for("nrmse_x").tolerance.accepts(0.0, 5e-13));
+}
