@@ -122,7 +122,7 @@ fn four_shards_merged_equal_the_single_run() {
         &m,
         "folder read directly",
     );
-    // Merging again into the same place is refused rather than overwritten.
+    // Merging again into the same place replaces the earlier merge with the same rows.
     let again = Command::new(bin())
         .arg("merge")
         .arg(&sharded)
@@ -130,7 +130,8 @@ fn four_shards_merged_equal_the_single_run() {
         .arg(&merged)
         .output()
         .unwrap();
-    assert_eq!(again.status.code(), Some(2));
+    assert_eq!(again.status.code(), Some(0));
+    assert_same_metrics(&read_sorted(&merged.join("metrics")), &m, "merged again");
 }
 
 #[test]
