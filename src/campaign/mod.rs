@@ -163,7 +163,7 @@ impl Campaign {
     }
 
     /// Like [`Campaign::from_toml_with_overrides`], with `--sweep path=spec` axes applied to
-    /// the text first (see [`sweep`](self::sweep)); the sweeps are part of
+    /// the text first (the `sweep` module); the sweeps are part of
     /// [`Campaign::source_hash`] too, and errors in the text name `file` and the sweeps.
     pub fn from_toml_with_sweeps(
         text: &str,

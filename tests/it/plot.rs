@@ -550,8 +550,10 @@ fn equal_cells_share_one_colour_and_one_tick() {
     assert_eq!(map.cells, vec![Some(0.00217); 4]);
     let svg = plot::campaign::heat_map_svg(&map, (900, 500)).unwrap();
     assert!(svg.contains("every cell equal"));
-    // The value is printed once per cell and once on the colour bar.
-    assert_eq!(svg.matches(">0.00217<").count(), 5, "{svg}");
+    // The value is printed once per cell and once on the colour bar (plotters writes each
+    // text's content on a line of its own).
+    let printed = svg.lines().filter(|l| l.trim() == "0.00217").count();
+    assert_eq!(printed, 5, "{svg}");
     // One viridis colour, its middle (33, 144, 141), for the four cells and the bar; the
     // extremes (68, 1, 84) and (253, 231, 37) nowhere.
     let svg = svg.to_ascii_uppercase();
