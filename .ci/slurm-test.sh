@@ -163,12 +163,13 @@ say "PASS: 4 Slurm array tasks merged equal the single-process run (metric colum
 
 # The shipped template's early signal must reach dfsim before the time limit. With a 4-minute
 # limit, B:TERM@120 arrives 60-120 s after the start (Slurm may send it up to 60 s early),
-# long before the limit's own TERM at 240 s; a campaign of 10^6 runs is still going then.
+# long before the limit's own TERM at 240 s, while the campaign below is still going.
 say "the shipped sbatch template: the early TERM reaches dfsim, which commits and exits"
 mkdir -p "$work/bin"
 ln -s "$bin" "$work/bin/dfsim"
-{ cat "$repo/campaigns/smoke.toml"
-  printf '\n[montecarlo]\nsamples = 55556\n[montecarlo.param."disturbance.force_x_n"]\n'
+# 900 000 runs of 3000 s each: hours of work at one thread, under the 10^6-run cap.
+{ sed 's/^duration_s = 30.0/duration_s = 3000.0/' "$repo/campaigns/smoke.toml"
+  printf '\n[montecarlo]\nsamples = 50000\n[montecarlo.param."disturbance.force_x_n"]\n'
   printf 'dist = "uniform"\nlow = 0.9e-4\nhigh = 1.1e-4\n'; } >"$work/long.toml"
 set +e
 PATH="$work/bin:$PATH" sbatch --wait --export=ALL --array=0 --time=4 --cpus-per-task=1 \
