@@ -48,6 +48,7 @@ pub mod noise;
 pub mod output;
 pub mod plant;
 pub mod plot;
+pub mod progress;
 pub mod real;
 pub mod record;
 pub mod resume;
