@@ -5,6 +5,8 @@
 //! Ctrl-C or SIGTERM stopped a run (its finished runs are committed). `audit` and `design` exit 1 when they find a distortion or a factor
 //! outside the facility's range.
 
+mod cli;
+
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use dfsim::campaign::Campaign;
@@ -202,56 +204,12 @@ enum Command {
     /// Compute chosen runs of DIR again, from DIR's own record (its campaign copy, --set
     /// options and seed), into a new folder: their metrics rows equal DIR's (wall time
     /// aside), and with --trajectories `dfsim plot OUT --run ID` draws them.
-    Rerun(RerunArgs),
+    Rerun(cli::rerun::RerunArgs),
     /// Compare measured runs of the built testbed with the simulated prototype: each run
     /// scaled up by the campaign's laws, at homologous times, one metrics row per run
     /// (source = measured) under DIR, as `run --trajectories` writes them, so that
     /// `dfsim plot DIR --run I` draws run I. The file format is schemas/measured.md.
-    Replay {
-        /// The campaign file (TOML); its [measured] table maps columns and units.
-        campaign: PathBuf,
-        /// Measured runs, CSV or .parquet, of the model side.
-        #[arg(required = true)]
-        measured: Vec<PathBuf>,
-        /// A new output folder: DIR/metrics, DIR/trajectories, DIR/replay.csv.
-        #[arg(long)]
-        out: PathBuf,
-        /// The campaign run the measurements reproduce (its parameters and prototype).
-        #[arg(long, default_value_t = 0)]
-        run: u64,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Print nothing but errors.
-        #[arg(long)]
-        quiet: bool,
-    },
-}
-
-/// Arguments of `dfsim rerun`.
-#[derive(clap::Args)]
-#[command(group = clap::ArgGroup::new("which").required(true).args(["runs", "worst"]))]
-struct RerunArgs {
-    /// The folder a `run` wrote; it is read, never changed.
-    dir: PathBuf,
-    /// The run_ids to compute again, separated by commas: `--runs 3,17,42`.
-    #[arg(long, value_name = "ID,ID,...")]
-    runs: Option<String>,
-    /// The K ok runs with the largest METRIC (ties by the smaller run_id): `--worst nrmse_x:5`.
-    #[arg(long, value_name = "METRIC:K")]
-    worst: Option<String>,
-    /// Also write the runs' trajectories (for `dfsim plot`).
-    #[arg(long)]
-    trajectories: bool,
-    /// The new folder (run again with the same arguments to finish an interrupted rerun).
-    #[arg(long)]
-    out: PathBuf,
-    /// Worker threads (default: all cores; the data do not depend on it).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// No progress bar and no log lines.
-    #[arg(long, short)]
-    quiet: bool,
+    Replay(cli::replay::ReplayArgs),
 }
 
 /// Arguments of `dfsim run`.
@@ -999,15 +957,8 @@ fn main() -> ExitCode {
                 })
                 .map_err(Into::into)
         }
-        Command::Rerun(args) => rerun(&args),
-        Command::Replay {
-            campaign,
-            measured,
-            out,
-            run,
-            threads,
-            quiet,
-        } => replay(&campaign, &measured, &out, run, threads, quiet),
+        Command::Rerun(args) => cli::rerun::rerun(&args),
+        Command::Replay(args) => cli::replay::replay(&args),
     };
     match result {
         Ok(code) => code,
@@ -1016,135 +967,6 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
-}
-
-/// `dfsim rerun`: the chosen runs of DIR from DIR's own record, into a new folder.
-fn rerun(args: &RerunArgs) -> Result<ExitCode> {
-    use dfsim::engine::rerun::{self, Selection};
-    let selection = match (&args.runs, &args.worst) {
-        (Some(list), _) => Selection::runs(list)?,
-        (None, Some(worst)) => Selection::worst(worst)?,
-        (None, None) => anyhow::bail!("give --runs ID,ID,... or --worst METRIC:K"),
-    };
-    let same = |a: &Path, b: &Path| {
-        a.canonicalize()
-            .ok()
-            .is_some_and(|a| b.canonicalize().ok() == Some(a))
-    };
-    if same(&args.dir, &args.out) {
-        anyhow::bail!(
-            "--out must be a new folder, not {} itself",
-            args.dir.display()
-        );
-    }
-    let (manifest, source) = folder_source(&args.dir, args.quiet)?;
-    let campaign = build(&source)?;
-    let ids = rerun::choose(&args.dir, &selection, campaign.len())?;
-    let request = RunRequest {
-        out: args.out.clone(),
-        campaign_file: manifest.campaign_file,
-        campaign_text: source.text,
-        overrides: source.overrides,
-        sweeps: source.sweeps,
-        run_ids: Some(ids.clone()),
-        shard: Shard::new(0, 1).expect("0 < 1"),
-        trajectories: args.trajectories,
-        force: false,
-        resume: Resume::Missing,
-        sample: None,
-        parts: PartPolicy::default(),
-        fail_fast: false,
-        time_limit: None,
-        threads: args.threads.unwrap_or(0),
-    };
-    let job = Job::prepare(campaign, &request)?;
-    // The rerun's request resumes what is missing in --out, so the same command finishes it.
-    install_cancel("the same dfsim rerun command".to_string(), args.quiet)?;
-    let from = args.dir.display().to_string();
-    let outcome = with_progress(job, args.quiet, |todo, threads| {
-        format!(
-            "dfsim: rerun of {} runs of {from}: {todo} to do, on {threads} threads",
-            ids.len()
-        )
-    })?;
-    let interrupted = CANCEL.load(Ordering::SeqCst);
-    if !args.quiet {
-        eprintln!(
-            "dfsim: run_ids {ids:?} of {from}: {} done, {} failed, {} missing; results in {}",
-            outcome.done,
-            outcome.failed,
-            outcome.missing,
-            args.out.join("metrics").display()
-        );
-    }
-    Ok(run_exit(&outcome, interrupted))
-}
-
-/// The campaign at `path` and its `[measured]` table.
-fn load_measured(path: &Path) -> Result<(Campaign, dfsim::measured::MeasuredSpec)> {
-    let campaign = load(path)?;
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let spec =
-        dfsim::measured::MeasuredSpec::from_campaign_toml(&text, &path.display().to_string())?;
-    Ok((campaign, spec))
-}
-
-fn replay(
-    path: &Path,
-    files: &[PathBuf],
-    out: &Path,
-    run: u64,
-    threads: Option<usize>,
-    quiet: bool,
-) -> Result<ExitCode> {
-    use dfsim::measured;
-    let (campaign, spec) = load_measured(path)?;
-    anyhow::ensure!(
-        run < campaign.len(),
-        "--run {run} is not a run of {} (it has {} runs, 0 to {})",
-        path.display(),
-        campaign.len(),
-        campaign.len().saturating_sub(1)
-    );
-    let runs = files
-        .iter()
-        .map(|f| measured::read_run(f, &spec))
-        .collect::<Result<Vec<_>, _>>()?;
-    let pool = dfsim::engine::pool(threads.unwrap_or(0))?;
-    let rows = pool.install(|| measured::replay(&campaign, &spec, &runs, run))?;
-    measured::replay::write(out, &campaign, &rows)?;
-    if !quiet {
-        println!(
-            "{:>6}  {:<28} {:>10} {:>10} {:>10} {:>10} {:>10}  interp. bound (max)",
-            "run_id", "file", "nrmse_x", "nrmse_y", "nrmse_phi", "nrmse_x1", "nrmse_x2"
-        );
-        for r in &rows {
-            let m = &r.record.result.metrics;
-            let bound = r.interp_bound.iter().copied().fold(0.0f64, f64::max);
-            let name = r
-                .file
-                .file_name()
-                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-            println!(
-                "{:>6}  {:<28} {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e} {:>10.3e}  {:.3e}",
-                r.record.run.run_id,
-                name,
-                m[0].nrmse,
-                m[1].nrmse,
-                m[2].nrmse,
-                m[3].nrmse,
-                m[4].nrmse,
-                bound
-            );
-        }
-        eprintln!(
-            "dfsim: {} measured run(s) replayed into {}",
-            rows.len(),
-            out.display()
-        );
-    }
-    Ok(ExitCode::SUCCESS)
 }
 
 /// `e` and its causes, joined by ": ", each cause once: the library's messages already
