@@ -311,8 +311,16 @@ const STATS: &[MetricColumn] = &[
         U64,
         Unit::None,
         Exact,
-        "Controller updates per side.",
+        "Controller updates of the prototype.",
         |s, _| Cell::U64(s.record.result.stats.control_updates),
+    ),
+    col(
+        "control_updates_model",
+        U64,
+        Unit::None,
+        Exact,
+        "Controller updates of the model, at its own control period.",
+        |s, _| Cell::U64(s.record.result.stats.control_updates_model),
     ),
     col(
         "saturation_hits_prototype",

@@ -140,8 +140,10 @@ pub struct PairSetup {
 pub struct RunStats {
     /// RK4 steps taken per side.
     pub steps: u64,
-    /// Control updates per side (prototype).
+    /// Control updates of the prototype.
     pub control_updates: u64,
+    /// Control updates of the model, at its own period (`[model] period_s`).
+    pub control_updates_model: u64,
     /// Thruster-samples clipped at the maximum thrust, prototype.
     pub saturation_hits_prototype: u64,
     /// Thruster-samples clipped at the maximum thrust, model.

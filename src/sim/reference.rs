@@ -248,6 +248,7 @@ fn staged(setup: &PairSetup) -> PairResult {
         stats: RunStats {
             steps: done,
             control_updates: done.div_ceil(p.timing.steps_per_control),
+            control_updates_model: done.div_ceil(m.timing.steps_per_control),
             saturation_hits_prototype: p.clipped as u64,
             saturation_hits_model: m.clipped as u64,
             wall_time_s: started.elapsed().as_secs_f64(),

@@ -517,6 +517,7 @@ impl<T: Real> Group<T> {
     /// AVX2 width, and moving it here was a copy per group.
     pub(super) fn finish(&mut self, ws: &mut Workspace) -> Vec<PairResult> {
         let spc = self.sides[0].timing.steps_per_control;
+        let spc_m = self.sides[1].timing.steps_per_control;
         let [p, m] = &mut self.sides;
         // Each lane's series contiguous, `[side][lane][coordinate][instant]`: the Welch
         // estimates then read slices, and the lane-major recording is read once, in order.
@@ -559,6 +560,7 @@ impl<T: Real> Group<T> {
                     stats: RunStats {
                         steps: e.done,
                         control_updates: e.done.div_ceil(spc),
+                        control_updates_model: e.done.div_ceil(spc_m),
                         saturation_hits_prototype: e.clipped[0] as u64,
                         saturation_hits_model: e.clipped[1] as u64,
                         wall_time_s: e.wall_time_s

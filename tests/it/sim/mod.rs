@@ -58,6 +58,27 @@ fn both_paper_groups_are_similar_to_round_off() {
         // 100 s at h' = 0.01 s, Ts' = 0.1 s.
         assert_eq!(r.stats.steps, 10_000);
         assert_eq!(r.stats.control_updates, 1_000);
+        assert_eq!(r.stats.control_updates_model, 1_000);
+    }
+}
+
+/// Each side counts its own control updates. `[model] period_s = 0.1` at λ_t = 0.1 holds
+/// the model's period at 0.1 s of model time where the law wants λ_t·Ts' = 0.01 s: over
+/// the model's 10 s it updates 100 times, the prototype 1000 times over its 100 s. The
+/// lanes and the single-run path agree.
+#[test]
+fn each_side_counts_its_own_control_updates() {
+    let text = PAPER.replace("[sim] ", "[model]\nperiod_s = 0.1\n\n[sim] ");
+    let c = Campaign::from_toml(&text, "paper-model-period.toml").expect("valid campaign");
+    let id = (0..c.len())
+        .find(|&id| c.params(&c.run(id)).lambda[3] == 0.1)
+        .expect("Group 2 is a run of paper.toml");
+    let alone = run_one(&c, c.run(id)).result.stats;
+    let lanes = run_block(&c, &[id], None).remove(0).result.stats;
+    for stats in [alone, lanes] {
+        assert_eq!(stats.steps, 10_000);
+        assert_eq!(stats.control_updates, 1_000);
+        assert_eq!(stats.control_updates_model, 100);
     }
 }
 
