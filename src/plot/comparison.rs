@@ -207,17 +207,7 @@ fn draw<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(PlotError::draw)?;
     let normalized = (info.lambda_t - 1.0).abs() > 1e-12;
     let (title, body) = root.split_vertically(TITLE_H);
-    let (w, _) = title.dim_in_pixel();
-    let centre = |s: &str, size: u32, y: i32, area: &DrawingArea<DB, Shift>| {
-        let style = TextStyle::from(("sans-serif", size).into_font())
-            .pos(plotters::style::text_anchor::Pos::new(
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Top,
-            ))
-            .color(&BLACK);
-        area.draw_text(s, &style, (w as i32 / 2, y))
-    };
-    centre(&info.title(), 24, 10, &title).map_err(PlotError::draw)?;
+    super::text::title(&title, &info.title(), 24, 10).map_err(PlotError::draw)?;
     let t_proto = run.prototype.t_s.iter().copied().fold(0.0_f64, f64::max);
     let t_model = run.model.raw_t_s.iter().copied().fold(0.0_f64, f64::max);
     let note = if normalized {
@@ -229,7 +219,7 @@ fn draw<DB: DrawingBackend>(
     } else {
         "prototype time t' = model time t (λ_t = 1)".to_string()
     };
-    centre(&note, 16, 42, &title).map_err(PlotError::draw)?;
+    super::text::centre(&title, &note, 16, 42).map_err(PlotError::draw)?;
 
     let sides = mode.columns();
     let columns = body.split_evenly((1, sides.len()));

@@ -22,6 +22,7 @@ pub mod data;
 mod error;
 pub mod report;
 pub mod spectrum;
+mod text;
 mod units;
 
 pub use comparison::{ComparisonMode, ComparisonOptions};
@@ -134,7 +135,7 @@ pub fn plot_run(
     let mut written = Vec::new();
     for kind in figure_kinds(&info) {
         let path = kind.path(out);
-        draw_figure(kind, &path, &run, &info, options)?;
+        draw_figure(dir, kind, &path, &run, &info, options)?;
         written.push(path);
     }
     Ok(written)
@@ -160,7 +161,7 @@ pub fn plot_figure(
         });
     }
     let run = read_trajectory(&dir.join("trajectories"), run_id)?;
-    draw_figure(kind, out, &run, &info, options)
+    draw_figure(dir, kind, out, &run, &info, options)
 }
 
 fn load_info(dir: &Path, run_id: u64) -> Result<RunInfo, PlotError> {
@@ -174,7 +175,26 @@ fn load_info(dir: &Path, run_id: u64) -> Result<RunInfo, PlotError> {
         })
 }
 
+/// The duration (prototype seconds) of the Welch segment the run's band metrics used:
+/// `welch_segment` of its prototype's control periods Ts'. `None` when the folder's
+/// campaign cannot be read back or declares no noise.
+fn metrics_segment_s(dir: &Path, run_id: u64) -> Option<f64> {
+    let (_, source) = crate::resume::recorded_campaign(dir).ok()?;
+    let campaign = crate::campaign::Campaign::from_toml_with_sweeps(
+        &source.text,
+        &source.file,
+        &source.overrides,
+        &source.sweeps,
+    )
+    .ok()?;
+    let noise = campaign.noise.as_ref()?;
+    let run = (run_id < campaign.len()).then(|| campaign.run(run_id))?;
+    let (prototype, _, _) = campaign.params(&run).scenarios().ok()?;
+    Some(noise.welch_segment as f64 * prototype.control_period_s)
+}
+
 fn draw_figure(
+    dir: &Path,
     kind: FigureKind,
     out: &Path,
     run: &RunTrajectory,
@@ -184,6 +204,9 @@ fn draw_figure(
     let format = ImageFormat::from_path(out)?;
     match kind {
         FigureKind::TimeDomain => comparison::write(out, format, run, info, options),
-        FigureKind::Asd => spectrum::write(out, format, &spectrum::spectra(run)?, info),
+        FigureKind::Asd => {
+            let segment_s = metrics_segment_s(dir, run.run_id);
+            spectrum::write(out, format, &spectrum::spectra(run, segment_s)?, info)
+        }
     }
 }

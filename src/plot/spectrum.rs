@@ -9,15 +9,16 @@
 //! coinciding curves.
 //!
 //! The estimate is [`crate::noise::welch_asd`] (Hann, 50 % overlap, segment means
-//! removed) with the segment length of [`segment_len`]: the largest power of two that
-//! still gives [`MIN_AVERAGES`] averages, so the figure reaches the lowest frequency the
-//! run allows while each bin keeps a relative scatter of roughly 1/(2√8) ≈ 18 %. Bins run
-//! from the first nonzero frequency fs/N to Nyquist fs/2.
+//! removed). Its segment lasts as long as the one the run's band metrics used, the
+//! campaign's `welch_segment` control periods Ts', so the figure has the metrics'
+//! frequency resolution Δf = 1/(welch_segment·Ts'): at Δt' = h' that is
+//! welch_segment·Ts'/Δt' samples. When the folder's campaign cannot be read back, or the
+//! trajectories' Δt' does not divide that duration, the segment is [`segment_len`]'s: the
+//! largest power of two that still gives [`MIN_AVERAGES`] averages (a relative scatter of
+//! roughly 1/(2√8) ≈ 18 % per bin). Bins run from fs/N to Nyquist fs/2.
 //!
 //! Each panel's caption quotes the band ASD ratios of the metrics row
-//! (`asd_ratio_*_band*`). The run computed those on its control-instant samples at 1/Ts',
-//! with the campaign's own `welch_segment`, so they summarise the run rather than re-derive
-//! these curves.
+//! (`asd_ratio_*_band*`), which the run computed on its control-instant samples at 1/Ts'.
 
 use std::path::Path;
 
@@ -59,6 +60,17 @@ pub fn segment_len(samples: usize) -> Option<usize> {
     Some(n)
 }
 
+/// The samples of a segment of `duration_s` at spacing `dt_s`, when that is a whole, even
+/// number (to the stored times' rounding) of at least [`MIN_SEGMENT`] and `samples` hold one
+/// segment; the run's metrics had as many averages on their control-instant samples.
+fn samples_in(duration_s: f64, dt_s: f64, samples: usize) -> Option<usize> {
+    let ratio = duration_s / dt_s;
+    let len = ratio.round();
+    let whole = (ratio - len).abs() <= 1e-6 * len && len >= MIN_SEGMENT as f64;
+    let len = len as usize;
+    (whole && len.is_multiple_of(2) && welch_averages(samples, len) >= 1).then_some(len)
+}
+
 /// The two ASDs of one quantity on their shared frequency grid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct QuantitySpectrum {
@@ -77,19 +89,24 @@ pub struct RunSpectra {
     pub run_id: u64,
     /// Sample rate fs = 1/Δt' of the trajectories (Hz).
     pub fs_hz: f64,
-    /// Welch segment length N (samples), from [`segment_len`].
+    /// Welch segment length N (samples).
     pub segment_len: usize,
+    /// Whether N spans the metrics' segment (`welch_segment` control periods); otherwise
+    /// it is [`segment_len`]'s.
+    pub metrics_segment: bool,
     /// Number of segments averaged.
     pub averages: usize,
     /// x, y, φ, x1, x2, in the order of [`QUANTITIES`].
     pub quantities: [QuantitySpectrum; 5],
 }
 
-/// The Welch ASDs of both systems of `run`, from its prototype-unit trajectories.
+/// The Welch ASDs of both systems of `run`, from its prototype-unit trajectories, over
+/// segments of `segment_s` prototype seconds (the metrics' segment) where the samples
+/// allow, else of [`segment_len`] samples.
 ///
 /// Fails when the two systems are not sampled on one uniform grid, or when the run is too
-/// short for [`MIN_AVERAGES`] averages.
-pub fn spectra(run: &RunTrajectory) -> Result<RunSpectra, PlotError> {
+/// short for [`MIN_AVERAGES`] averages and `segment_s` gives no segment either.
+pub fn spectra(run: &RunTrajectory, segment_s: Option<f64>) -> Result<RunSpectra, PlotError> {
     let (p, m) = (&run.prototype, &run.model);
     let uneven = |detail: String| PlotError::UnevenSampling {
         run_id: run.run_id,
@@ -103,12 +120,6 @@ pub fn spectra(run: &RunTrajectory) -> Result<RunSpectra, PlotError> {
         )));
     }
     let n = p.len();
-    let needed = MIN_SEGMENT + (MIN_AVERAGES - 1) * MIN_SEGMENT / 2;
-    let segment = segment_len(n).ok_or(PlotError::TooFewSamples {
-        run_id: run.run_id,
-        samples: n,
-        needed,
-    })?;
     let dt = (p.t_s[n - 1] - p.t_s[0]) / (n - 1) as f64;
     if !(dt.is_finite() && dt > 0.0) {
         return Err(uneven(format!("time step Δt' = {dt} s")));
@@ -127,6 +138,15 @@ pub fn spectra(run: &RunTrajectory) -> Result<RunSpectra, PlotError> {
             p.t_s[k], m.t_s[k]
         )));
     }
+    let metrics_len = segment_s.and_then(|d| samples_in(d, dt, n));
+    let needed = MIN_SEGMENT + (MIN_AVERAGES - 1) * MIN_SEGMENT / 2;
+    let segment = metrics_len
+        .or_else(|| segment_len(n))
+        .ok_or(PlotError::TooFewSamples {
+            run_id: run.run_id,
+            samples: n,
+            needed,
+        })?;
     let fs = 1.0 / dt;
     let quantities = std::array::from_fn(|q| {
         let (freqs, ap) = welch_asd(&p.scaled[q], fs, segment);
@@ -142,6 +162,7 @@ pub fn spectra(run: &RunTrajectory) -> Result<RunSpectra, PlotError> {
         run_id: run.run_id,
         fs_hz: fs,
         segment_len: segment,
+        metrics_segment: metrics_len.is_some(),
         averages: welch_averages(n, segment),
         quantities,
     })
@@ -255,23 +276,15 @@ fn draw_title<DB: DrawingBackend>(
     spectra: &RunSpectra,
     info: &RunInfo,
 ) -> Result<(), PlotError> {
-    let (w, _) = title.dim_in_pixel();
-    let centre = |s: &str, size: u32, y: i32| {
-        let style = TextStyle::from(("sans-serif", size).into_font())
-            .pos(plotters::style::text_anchor::Pos::new(
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Top,
-            ))
-            .color(&BLACK);
-        title.draw_text(s, &style, (w as i32 / 2, y))
-    };
-    centre(&info.title(), 20, 8).map_err(PlotError::draw)?;
+    let centre = |s: &str, size: u32, y: i32| super::text::centre(title, s, size, y);
+    super::text::title(title, &info.title(), 20, 8).map_err(PlotError::draw)?;
     let n = spectra.segment_len;
     let df = spectra.fs_hz / n as f64;
     centre(
         &format!(
-            "Welch ASD of the trajectories: fs = 1/Δt' = {} Hz, Hann, 50 % overlap, N = {n} (Δf = {} Hz), {} averages",
+            "Welch ASD of the trajectories: fs = 1/Δt' = {} Hz, Hann, 50 % overlap, N = {n}{} (Δf = {} Hz), {} averages",
             compact(spectra.fs_hz),
+            if spectra.metrics_segment { ", the metrics' segment" } else { "" },
             compact(df),
             spectra.averages
         ),

@@ -353,7 +353,7 @@ fn homologous_spectra_coincide_and_independent_ones_do_not() {
     let trajectories = noise_dataset().join("trajectories");
     for lambda_t in [1.0, 0.1] {
         let run = read_trajectory(&trajectories, noise_run(lambda_t, "homologous")).unwrap();
-        let s = plot::spectrum::spectra(&run).expect("spectra");
+        let s = plot::spectrum::spectra(&run, None).expect("spectra");
         assert_eq!((s.segment_len, s.averages), (2048, 8));
         assert!((s.fs_hz - 100.0).abs() < 1e-9, "fs = {}", s.fs_hz);
         for (q, spectrum) in s.quantities.iter().enumerate() {
@@ -381,7 +381,7 @@ fn homologous_spectra_coincide_and_independent_ones_do_not() {
         }
     }
     let run = read_trajectory(&trajectories, noise_run(1.0, "independent")).unwrap();
-    let s = plot::spectrum::spectra(&run).unwrap();
+    let s = plot::spectrum::spectra(&run, None).unwrap();
     let worst = s.quantities[0]
         .prototype
         .iter()
@@ -391,6 +391,29 @@ fn homologous_spectra_coincide_and_independent_ones_do_not() {
     assert!(
         worst > 1e-3,
         "independent noise gave equal spectra ({worst})"
+    );
+}
+
+/// noise.toml's metrics use `welch_segment = 256` control periods of Ts' = 0.1 s: 25.6 s.
+/// At Δt' = 0.01 s that is N = 2560 samples, (10 001 − 2560)/1280 + 1 = 6 averages, and
+/// bins k/25.6 Hz for k = 1 … 1280 (Nyquist, 50 Hz).
+#[test]
+fn the_asd_figure_uses_the_metrics_welch_segment() {
+    let trajectories = noise_dataset().join("trajectories");
+    let run = read_trajectory(&trajectories, noise_run(0.1, "homologous")).unwrap();
+    let s = plot::spectrum::spectra(&run, Some(256.0 * 0.1)).expect("spectra");
+    assert_eq!(
+        (s.segment_len, s.averages, s.metrics_segment),
+        (2560, 6, true)
+    );
+    let f = &s.quantities[0].freqs_hz;
+    assert_eq!(f.len(), 1280);
+    assert!((f[0] - 1.0 / 25.6).abs() < 1e-12 && (f[1279] - 50.0).abs() < 1e-9);
+    // A duration Δt' does not divide falls back to the power-of-two segment.
+    let s = plot::spectrum::spectra(&run, Some(25.605)).expect("spectra");
+    assert_eq!(
+        (s.segment_len, s.averages, s.metrics_segment),
+        (2048, 8, false)
     );
 }
 
@@ -416,6 +439,7 @@ fn asd_svg_names_units_pairing_seed_and_band_ratios() {
         "rad/√Hz)",
         "band 0: ",
         "band 1: ",
+        "N = 2560, the metrics",
         "frequency f",
         "model scaled up",
     ] {
