@@ -218,6 +218,19 @@ pub enum ResumeError {
         /// Hash of the campaign being run.
         expected: String,
     },
+    /// The folder has no manifest and its parts no campaign hash: another tool wrote them.
+    #[error(
+        "{part} carries no campaign hash (another tool, such as pandas, Polars or DuckDB, \
+         rewrote it) and {dir} has no manifest.json, so dfsim cannot tell which campaign its \
+         rows belong to; run into a new --out, or put back the manifest.json of the folder \
+         the rows came from"
+    )]
+    UnknownCampaign {
+        /// The folder.
+        dir: PathBuf,
+        /// The part without a hash.
+        part: PathBuf,
+    },
     /// The folder's campaign copy differs from the text being run.
     #[error(
         "{path} holds another campaign text than this run's; it was edited by hand: restore \
@@ -471,10 +484,16 @@ pub fn check_campaign(dir: &Path, hash: &str) -> Result<Option<Manifest>, Resume
         && let Some(part) = list_parts(&dir.join("metrics"))?.first()
     {
         let (_, kv) = read_part(&part.path)?;
-        let found = kv
+        let Some(found) = kv
             .iter()
             .find(|(k, _)| k == "campaign_hash")
-            .map_or_else(String::new, |(_, v)| v.clone());
+            .map(|(_, v)| v.clone())
+        else {
+            return Err(ResumeError::UnknownCampaign {
+                dir: dir.to_path_buf(),
+                part: part.path.clone(),
+            });
+        };
         if found != hash {
             return Err(ResumeError::DifferentCampaign {
                 dir: dir.to_path_buf(),

@@ -171,6 +171,58 @@ fn a_folder_of_another_campaign_is_refused_unless_forced() {
     assert_eq!(manifest["campaign"], "paper");
 }
 
+/// Parts that another tool rewrote (no dfsim footer keys) in a folder without its manifest
+/// cannot be tied to a campaign: resuming there is refused, exit 2, with what to do. With
+/// the manifest put back, the folder's own record decides and the resume finds all done.
+#[test]
+fn rewritten_parts_without_a_manifest_are_refused_with_what_to_do() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let run = || {
+        Command::new(bin())
+            .args([
+                "run",
+                "campaigns/smoke.toml",
+                "--quiet",
+                "--resume",
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    assert!(run().status.success());
+    let parts: Vec<_> = std::fs::read_dir(out.join("metrics"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
+        .collect();
+    assert!(!parts.is_empty());
+    for part in &parts {
+        let (batches, _) = dfsim::output::read_part(part).unwrap();
+        let file = std::fs::File::create(part).unwrap();
+        let mut w = parquet::arrow::ArrowWriter::try_new(file, batches[0].schema(), None).unwrap();
+        batches.iter().for_each(|b| w.write(b).unwrap());
+        w.close().unwrap();
+    }
+    let manifest = out.join("manifest.json");
+    let kept = tmp.path().join("manifest.json");
+    std::fs::rename(&manifest, &kept).unwrap();
+    let refused = run();
+    assert_eq!(refused.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&refused.stderr);
+    assert!(msg.contains("carries no campaign hash"), "{msg}");
+    assert!(msg.contains("put back the manifest.json"), "{msg}");
+    std::fs::rename(&kept, &manifest).unwrap();
+    let resumed = run();
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert_each_run_once(&read_sorted(&out.join("metrics")), 18, "resumed");
+}
+
 /// The manifest records the `--set` overrides; forgetting them on resume is refused with the
 /// arguments to repeat, repeating them resumes, and `status` shows them.
 #[test]
