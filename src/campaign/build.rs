@@ -346,16 +346,13 @@ pub(super) fn apply_overrides<'a>(
             p => {
                 let Some(def) = registry::find(p) else {
                     return Err(fail(format!(
-                        "unknown path '{p}'{}; expected {} or one of: {}",
-                        registry::did_you_mean(
+                        "unknown path '{p}'{}",
+                        registry::path_hint(
                             p,
-                            OVERRIDE_EXTRA_PATHS
-                                .iter()
-                                .copied()
+                            &(OVERRIDE_EXTRA_PATHS.iter().copied())
                                 .chain(registry::paths())
-                        ),
-                        OVERRIDE_EXTRA_PATHS.join(", "),
-                        registry::paths().collect::<Vec<_>>().join(", ")
+                                .collect::<Vec<_>>()
+                        )
                     )));
                 };
                 let v = if def.is_word() {

@@ -140,14 +140,36 @@ pub fn built_paths() -> impl Iterator<Item = &'static str> {
     PARAMS.iter().filter(|d| d.built).map(|d| d.path)
 }
 
-/// "unknown parameter path 'p' (did you mean 'q'?); expected one of: …", the suggestion
-/// when a path is close enough to be a misspelling of it.
+/// "unknown parameter path 'p' (did you mean 'q'?); the paths of [t] are: …", the
+/// suggestion when a path is close enough to be a misspelling of it.
 pub fn unknown_path(path: &str) -> String {
     format!(
-        "unknown parameter path '{path}'{}; expected one of: {}",
-        did_you_mean(path, paths()),
-        paths().collect::<Vec<_>>().join(", ")
+        "unknown parameter path '{path}'{}",
+        path_hint(path, &paths().collect::<Vec<_>>())
     )
+}
+
+/// What follows an unknown `path`: " (did you mean 'q'?)" when one of `known` is close,
+/// then the known paths of the same table, `"; the paths of [t] are: …"`, or, when no
+/// known path is in that table, the tables there are. Sixty paths of every table would
+/// bury the one line that matters.
+pub fn path_hint(path: &str, known: &[&str]) -> String {
+    let table = path.split('.').next().unwrap_or(path);
+    let same: Vec<&str> = (known.iter().copied())
+        .filter(|k| k.split('.').next() == Some(table))
+        .collect();
+    let list = if same.is_empty() {
+        let mut tables: Vec<&str> = known.iter().filter_map(|k| k.split('.').next()).collect();
+        let mut seen = std::collections::HashSet::new();
+        tables.retain(|t| seen.insert(*t));
+        format!(
+            "; a path is TABLE.KEY, and the tables are: {}",
+            tables.join(", ")
+        )
+    } else {
+        format!("; the paths of [{table}] are: {}", same.join(", "))
+    };
+    format!("{}{list}", did_you_mean(path, known.iter().copied()))
 }
 
 /// " (did you mean 'q'?)" for the first of `known` nearest to `path` in edit distance,

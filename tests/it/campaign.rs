@@ -125,7 +125,8 @@ fn unknown_axis_path() {
         &t,
         "\"scaling.lambda_q\"",
         "unknown parameter path 'scaling.lambda_q' (did you mean 'scaling.lambda_m'?); \
-         expected one of",
+         the paths of [scaling] are: scaling.lambda_m, scaling.lambda_x, scaling.lambda_x1, \
+         scaling.lambda_t",
     );
 }
 
@@ -803,6 +804,20 @@ fn bad_overrides_name_the_override() {
     );
     let e = set(&[("nothing.like.this", "1")]).unwrap_err();
     assert!(!e.to_string().contains("did you mean"), "{e}");
+    // An unknown table lists the tables, each once, not every path of every table.
+    let msg = e.to_string();
+    assert!(
+        msg.contains("a path is TABLE.KEY, and the tables are: campaign, montecarlo, noise, scaling, prototype,"),
+        "{msg}"
+    );
+    assert!(!msg.contains("lambda_m") && msg.len() < 400, "{msg}");
+    // A known table lists its own paths only.
+    let msg = set(&[("prototype.mas_kg", "1")]).unwrap_err().to_string();
+    assert!(
+        msg.contains("the paths of [prototype] are: prototype.mass_kg,"),
+        "{msg}"
+    );
+    assert!(!msg.contains("controller.kp_x"), "{msg}");
     let e = set(&[("controller.kp_x", "fast")]).unwrap_err();
     assert!(e.to_string().contains("takes a number, not 'fast'"), "{e}");
     let e = set(&[("scaling.lambda_t", "0.5")]).unwrap_err();
@@ -1079,14 +1094,28 @@ mod registry_walk {
         }
     }
 
+    /// An unknown key of a table lists every registered path of that table; an unknown
+    /// table lists every table. Together they reach every registered path.
     #[test]
-    fn an_unknown_path_lists_every_registered_one() {
+    fn an_unknown_path_lists_its_tables_paths_and_an_unknown_table_every_table() {
+        let table = |p: &str| p.split('.').next().unwrap().to_string();
+        for d in PARAMS {
+            let e = err(&testbed_with(&grid_over(
+                &format!("{}.no_such_key", table(d.path)),
+                &["1.0".into()],
+            )));
+            assert!(e.message.contains(d.path), "{} missing from: {e}", d.path);
+        }
         let e = err(&testbed_with(&grid_over(
-            "testbed.stiffness",
+            "no_such_table.key",
             &["1.0".into()],
         )));
         for d in PARAMS {
-            assert!(e.message.contains(d.path), "{} missing from: {e}", d.path);
+            let t = table(d.path);
+            assert!(
+                e.message.contains(&format!(" {t},")) || e.message.ends_with(&t),
+                "{t} missing from: {e}"
+            );
         }
     }
 
