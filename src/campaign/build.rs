@@ -6,7 +6,9 @@
 //! the order in which errors are reported.
 
 use super::error::{ConfigError, Locator};
-use super::montecarlo::{SOBOL_MAX_PARAMS, SOBOL_MAX_SAMPLES, Sequence};
+use super::montecarlo::{
+    Design, MORRIS_DEFAULT_LEVELS, SOBOL_MAX_PARAMS, SOBOL_MAX_SAMPLES, Sequence,
+};
 use super::registry::{self, Kind};
 use super::spec::{self, CampaignSpec, SideSpec};
 use super::{
@@ -252,12 +254,23 @@ pub(super) struct Overrides<'a> {
     pub max_runs: u64,
     /// The `[campaign]` caps on one run's work, `--set` ones applied.
     pub limits: Limits,
-    /// `montecarlo.samples`.
-    pub samples: Option<u64>,
+    /// `montecarlo.samples`, `.design` and `.levels`.
+    pub montecarlo: MonteCarloSet,
     /// `noise.generator`.
     pub generator: Option<crate::noise::Generator>,
     /// The registered parameters set, with the override as given.
     pub params: Vec<(&'static str, &'a str, &'a str)>,
+}
+
+/// What `--set montecarlo.*` changed.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct MonteCarloSet {
+    /// `montecarlo.samples`.
+    pub samples: Option<u64>,
+    /// `montecarlo.design`.
+    pub design: Option<Design>,
+    /// `montecarlo.levels`.
+    pub levels: Option<u64>,
 }
 
 /// Paths `--set` accepts besides the registered parameters.
@@ -269,6 +282,8 @@ pub const OVERRIDE_EXTRA_PATHS: &[&str] = &[
     "campaign.max_noise_samples_per_run",
     "campaign.max_trajectory_rows_per_run",
     "montecarlo.samples",
+    "montecarlo.design",
+    "montecarlo.levels",
     "noise.generator",
 ];
 
@@ -304,7 +319,7 @@ pub(super) fn apply_overrides<'a>(
             .as_ref()
             .map_or(DEFAULT_MAX_RUNS, |m| *m.get_ref()),
         limits: limits(&spec.campaign),
-        samples: None,
+        montecarlo: MonteCarloSet::default(),
         generator: None,
         params: Vec::new(),
     };
@@ -336,7 +351,14 @@ pub(super) fn apply_overrides<'a>(
             "montecarlo.samples" if spec.montecarlo.is_none() => {
                 return Err(missing("montecarlo", "samples"));
             }
-            "montecarlo.samples" => out.samples = Some(whole()?),
+            "montecarlo.samples" => out.montecarlo.samples = Some(whole()?),
+            "montecarlo.design" | "montecarlo.levels" if spec.montecarlo.is_none() => {
+                return Err(missing("montecarlo", "the design"));
+            }
+            "montecarlo.design" => {
+                out.montecarlo.design = Some(registry::parse_word(path, value).map_err(fail)?);
+            }
+            "montecarlo.levels" => out.montecarlo.levels = Some(whole()?),
             "noise.generator" if spec.noise.is_none() => {
                 return Err(missing("noise", "the generator"));
             }
@@ -607,12 +629,12 @@ pub(super) fn declared_allocator(
 /// `[montecarlo]`: parsed before the grids, since its sample count multiplies every grid.
 pub(super) fn montecarlo(
     m: &spec::MonteCarloSpec,
-    samples: Option<u64>,
+    set: MonteCarloSet,
     base: &Params,
     ck: &Checker<'_>,
 ) -> Result<MonteCarlo, ConfigError> {
     let loc = &ck.loc;
-    let samples = samples.unwrap_or(*m.samples.get_ref());
+    let samples = set.samples.unwrap_or(*m.samples.get_ref());
     if samples == 0 {
         return Err(loc.error(span(&m.samples), "samples must be ≥ 1"));
     }
@@ -648,12 +670,63 @@ pub(super) fn montecarlo(
             dist,
         });
     }
-    let sequence = montecarlo_sequence(m, samples, params.len(), loc)?;
+    let design = set
+        .design
+        .or(m.design.as_ref().map(|d| *d.get_ref()))
+        .unwrap_or_default();
+    let levels = set
+        .levels
+        .or(m.levels.as_ref().map(|l| *l.get_ref()))
+        .unwrap_or(MORRIS_DEFAULT_LEVELS);
+    check_design(m, design, samples, levels, params.len(), loc)?;
+    // A Saltelli row is one point of twice the dimension: A and B side by side.
+    let dims = params.len() * if design == Design::Saltelli { 2 } else { 1 };
+    let sequence = montecarlo_sequence(m, samples, dims, loc)?;
     Ok(MonteCarlo {
         samples,
         sequence,
+        design,
+        levels,
         params,
     })
+}
+
+/// A sensitivity design needs parameters, two rows or trajectories, and (Morris) an even
+/// number of levels.
+fn check_design(
+    m: &spec::MonteCarloSpec,
+    design: Design,
+    samples: u64,
+    levels: u64,
+    params: usize,
+    loc: &Locator<'_>,
+) -> Result<(), ConfigError> {
+    let at = m.design.as_ref().map(|d| d.span());
+    if levels < 2 || !levels.is_multiple_of(2) {
+        let at = m.levels.as_ref().map(|l| l.span()).or(at);
+        return Err(loc.error(
+            at,
+            format!("levels must be even and ≥ 2 (a Morris grid), got {levels}"),
+        ));
+    }
+    let (name, what) = match design {
+        Design::Plain => return Ok(()),
+        Design::Saltelli => ("saltelli", "rows"),
+        Design::Morris => ("morris", "trajectories"),
+    };
+    if params == 0 {
+        return Err(loc.error(
+            at,
+            format!("design = \"{name}\" needs at least one [montecarlo.param.\"PATH\"] to vary"),
+        ));
+    }
+    if samples < 2 {
+        return Err(loc.error(
+            span(&m.samples),
+            format!("design = \"{name}\" needs samples ≥ 2 ({what}), got {samples}"),
+        ));
+    }
+    Ok(())
 }
 
 /// `sequence`, or `lhs` for `latin_hypercube = true`, checked against the design's limits.
@@ -690,8 +763,9 @@ fn montecarlo_sequence(
             return Err(loc.error(
                 at,
                 format!(
-                    "sequence = \"sobol\" takes at most {SOBOL_MAX_PARAMS} parameters, got \
-                     {params}; use sequence = \"halton\""
+                    "sequence = \"sobol\" takes at most {SOBOL_MAX_PARAMS} dimensions (one per \
+                     parameter, two with design = \"saltelli\"), got {params}; use \
+                     sequence = \"halton\""
                 ),
             ));
         }

@@ -39,7 +39,7 @@ pub use crate::noise::NoiseConfig;
 use crate::scenario::Recording;
 pub use derived::{Derived, DerivedSource};
 pub use grid::{Grid, GridMode, Values};
-pub use montecarlo::{Dispersion, Distribution, MonteCarlo};
+pub use montecarlo::{Design, Dispersion, Distribution, MonteCarlo};
 use sha2::{Digest, Sha256};
 use spec::SideSpec;
 use std::sync::Arc;
@@ -218,9 +218,9 @@ impl Campaign {
         let montecarlo = spec
             .montecarlo
             .as_ref()
-            .map(|m| build::montecarlo(m, set.samples, &base, &ck))
+            .map(|m| build::montecarlo(m, set.montecarlo, &base, &ck))
             .transpose()?;
-        let samples = montecarlo.as_ref().map_or(1, |m| m.samples);
+        let samples = montecarlo.as_ref().map_or(1, MonteCarlo::runs_per_point);
         let drawn = montecarlo.as_ref().map_or(&[][..], |m| &m.params[..]);
 
         let grid_specs = build::grid_specs(&spec, &loc)?;
@@ -309,7 +309,8 @@ impl Campaign {
         &self.grids
     }
 
-    /// Monte Carlo draws per grid point (1 without `[montecarlo]`).
+    /// Runs per grid point (1 without `[montecarlo]`): its samples, or the runs of its
+    /// sensitivity design ([`MonteCarlo::runs_per_point`]).
     pub fn samples(&self) -> u64 {
         self.samples
     }

@@ -24,6 +24,16 @@
 //!   random permutation of the digits at every digit position (random digit scrambling,
 //!   Matoušek 1998, as in Owen's 2017 randomised Halton), each permutation keyed by
 //!   (seed, k, position), carried to the digit whose weight is below 2⁻⁵³.
+//!
+//! `design` says how the runs of a grid point use those points ([`Design`]). `plain` (the
+//! default) gives each sample its own point, as above. `saltelli` and `morris` are the
+//! designs of `dfsim sensitivity`: `samples` is then the number of Saltelli rows `N` (or
+//! Morris trajectories `r`), and a grid point has `N·(d + 2)` (or `r·(d + 1)`) runs. A
+//! Saltelli row's `A` and `B` are the first and last `d` dimensions of a `2d`-dimensional
+//! point of the sequence, each coordinate computed from (seed, row, dimension) alone, so
+//! that `A`, `B` and every `AB^(i)` of a row share their coordinates exactly; a Morris
+//! trajectory's points come from [`crate::sensitivity::MorrisDesign`] (the sequence is
+//! not used).
 
 use crate::noise::generator::splitmix64;
 use rand::{Rng, SeedableRng};
@@ -213,6 +223,22 @@ pub enum Sequence {
     Halton,
 }
 
+/// How the runs of a grid point use the sequence's points (`[montecarlo] design`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Design {
+    /// Each sample its own point.
+    #[default]
+    Plain,
+    /// A Saltelli design over `samples` rows (first- and total-order Sobol' indices).
+    Saltelli,
+    /// Morris trajectories, `samples` of them.
+    Morris,
+}
+
+/// The default grid levels of a Morris design (`[montecarlo] levels`).
+pub const MORRIS_DEFAULT_LEVELS: u64 = 4;
+
 /// The most samples per grid point a Sobol' design takes (`sobol_burley`'s limit).
 pub const SOBOL_MAX_SAMPLES: u64 = 1 << 16;
 
@@ -231,31 +257,84 @@ pub struct Dispersion {
 /// A campaign's `[montecarlo]` block, validated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MonteCarlo {
-    /// Draws per grid point (the innermost dimension of every grid).
+    /// Points per grid point: samples (`plain`), Saltelli rows or Morris trajectories.
     pub samples: u64,
     /// How the samples of a grid point are placed.
     pub sequence: Sequence,
+    /// How the runs of a grid point use the points.
+    pub design: Design,
+    /// Grid levels of a Morris design (even, ≥ 2; unused by the others).
+    pub levels: u64,
     /// The dispersed parameters, in path order.
     pub params: Vec<Dispersion>,
 }
 
 impl MonteCarlo {
-    /// The value of parameter `k` on run `run_id`, which is sample `sample` of its point.
+    /// Runs per grid point: `samples`, `samples·(d + 2)` (Saltelli) or `samples·(d + 1)`
+    /// (Morris), `d` the number of parameters.
+    pub fn runs_per_point(&self) -> u64 {
+        let d = self.params.len() as u64;
+        match self.design {
+            Design::Plain => self.samples,
+            Design::Saltelli => self.samples * (d + 2),
+            Design::Morris => self.samples * (d + 1),
+        }
+    }
+
+    /// The Morris design of a campaign seeded `campaign_seed`.
+    pub fn morris(&self, campaign_seed: u64) -> crate::sensitivity::MorrisDesign {
+        crate::sensitivity::MorrisDesign {
+            d: self.params.len(),
+            levels: self.levels,
+            seed: campaign_seed,
+        }
+    }
+
+    /// The value of parameter `k` on run `run_id`, which is run `sample` of its grid point
+    /// (`0 .. runs_per_point`).
     pub fn draw(&self, campaign_seed: u64, run_id: u64, sample: u64, k: usize) -> f64 {
-        let key = mix(campaign_seed, k as u64);
-        let mut rng = ChaCha8Rng::seed_from_u64(key);
-        rng.set_stream(run_id);
         let dist = &self.params[k].dist;
-        let u = match self.sequence {
-            Sequence::Random => return dist.sample(&mut rng),
-            Sequence::Lhs => {
-                let stratum = permute(mix(key, 0x4C48_5300), self.samples, sample);
-                (stratum as f64 + open_unit(&mut rng)) / self.samples as f64
+        let u = match self.design {
+            Design::Plain => {
+                let key = mix(campaign_seed, k as u64);
+                let mut rng = ChaCha8Rng::seed_from_u64(key);
+                rng.set_stream(run_id);
+                if self.sequence == Sequence::Random {
+                    return dist.sample(&mut rng);
+                }
+                self.unit(campaign_seed, key, sample, k, &mut rng)
             }
-            Sequence::Sobol => sobol_unit(campaign_seed, k, sample, &mut rng),
-            Sequence::Halton => halton_unit(campaign_seed, k, sample),
+            Design::Saltelli => {
+                let d = self.params.len();
+                let (row, matrix) = crate::sensitivity::saltelli_matrix(d, sample);
+                let dim = if matrix.takes_b(k) { d + k } else { k };
+                // Keyed by (seed, dimension), stream = row: never by the run.
+                let key = mix(mix(campaign_seed, 0x5361_6C74_656C_6C69), dim as u64); // "Saltelli"
+                let mut rng = ChaCha8Rng::seed_from_u64(key);
+                rng.set_stream(row);
+                self.unit(campaign_seed, key, row, dim, &mut rng)
+            }
+            Design::Morris => {
+                let d = self.params.len() as u64;
+                let (t, s) = (sample / (d + 1), (sample % (d + 1)) as usize);
+                self.morris(campaign_seed).unit(t, s, k)
+            }
         };
         dist.quantile(u.clamp(f64::MIN_POSITIVE, 1.0 - f64::EPSILON / 2.0))
+    }
+
+    /// Point `index` of the sequence in dimension `dim`, in (0, 1); `key` keys the Latin
+    /// hypercube's permutation and `rng` supplies what the sequence leaves random.
+    fn unit(&self, seed: u64, key: u64, index: u64, dim: usize, rng: &mut ChaCha8Rng) -> f64 {
+        match self.sequence {
+            Sequence::Random => open_unit(rng),
+            Sequence::Lhs => {
+                let stratum = permute(mix(key, 0x4C48_5300), self.samples, index);
+                (stratum as f64 + open_unit(rng)) / self.samples as f64
+            }
+            Sequence::Sobol => sobol_unit(seed, dim, index, rng),
+            Sequence::Halton => halton_unit(seed, dim, index),
+        }
     }
 }
 
@@ -441,6 +520,8 @@ mod tests {
         MonteCarlo {
             samples,
             sequence,
+            design: Design::Plain,
+            levels: MORRIS_DEFAULT_LEVELS,
             params: (0..params)
                 .map(|k| Dispersion {
                     param: format!("p{k}"),
@@ -506,6 +587,59 @@ mod tests {
             let point = |seed, run| (m.draw(seed, run, 3, 0) * 8.0) as u64;
             assert_eq!(point(5, 3), point(5, 803));
             assert!((0..8).any(|i| m.draw(5, i, i, 0) != m.draw(6, i, i, 0)));
+        }
+    }
+
+    /// A Saltelli row's A, B and AB^(i) share their coordinates exactly, whatever the run
+    /// id; with a stratifying sequence A and B are each stratified over the rows.
+    #[test]
+    fn saltelli_rows_share_their_coordinates_and_ignore_the_run() {
+        let mut m = uniform_design(Sequence::Random, 8, 3);
+        m.design = Design::Saltelli;
+        assert_eq!(m.runs_per_point(), 8 * 5);
+        for sequence in [
+            Sequence::Random,
+            Sequence::Lhs,
+            Sequence::Sobol,
+            Sequence::Halton,
+        ] {
+            m.sequence = sequence;
+            for j in 0..8u64 {
+                for i in 0..3 {
+                    for k in 0..3 {
+                        let (a, b) = (m.draw(5, 1000, j * 5, k), m.draw(5, 7, j * 5 + 1, k));
+                        let ab = m.draw(5, j, j * 5 + 2 + i as u64, k);
+                        assert_eq!(ab, if k == i { b } else { a }, "{sequence:?} row {j}");
+                        assert_ne!(a, b, "A and B are different points");
+                    }
+                }
+            }
+            if matches!(sequence, Sequence::Lhs | Sequence::Sobol) {
+                for mat in [0, 1] {
+                    let mut cells: Vec<u64> = (0..8)
+                        .map(|j| (m.draw(5, j, j * 5 + mat, 2) * 8.0) as u64)
+                        .collect();
+                    cells.sort_unstable();
+                    assert_eq!(cells, (0..8).collect::<Vec<_>>(), "{sequence:?} {mat}");
+                }
+            }
+        }
+    }
+
+    /// A Morris trajectory moves one input per step, by half the unit cube.
+    #[test]
+    fn morris_steps_move_one_input_by_a_half() {
+        let mut m = uniform_design(Sequence::Random, 3, 4);
+        m.design = Design::Morris;
+        assert_eq!(m.runs_per_point(), 3 * 5);
+        for t in 0..3u64 {
+            for s in 1..5u64 {
+                let step: Vec<f64> = (0..4)
+                    .map(|k| m.draw(9, 0, t * 5 + s, k) - m.draw(9, 0, t * 5 + s - 1, k))
+                    .collect();
+                assert_eq!(step.iter().filter(|d| **d != 0.0).count(), 1, "{step:?}");
+                assert!(step.iter().any(|d| (d - 0.5).abs() < 1e-12), "{step:?}");
+            }
         }
     }
 

@@ -4,7 +4,7 @@
 //! The columns carry the metrics table's names and types (`axis_*`), so a plan can be
 //! joined with the metrics a run later writes.
 
-use super::montecarlo::Sequence;
+use super::montecarlo::{Design, Sequence};
 use super::{Axis, Campaign, Value, Values};
 use crate::output::{
     Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartSummary, PartWriter, TableLayout,
@@ -99,7 +99,8 @@ pub struct PlanReport {
     pub campaign_hash: String,
     /// Runs in the campaign.
     pub runs: u64,
-    /// Monte Carlo draws per grid point (1 without `[montecarlo]`).
+    /// Runs per grid point (1 without `[montecarlo]`; a sensitivity design's rows or
+    /// trajectories times their runs).
     pub samples: u64,
     /// The grids, in file order.
     pub grids: Vec<PlanGrid>,
@@ -213,13 +214,28 @@ pub fn summary(c: &Campaign) -> String {
     if let Some(m) = c.montecarlo() {
         let _ = writeln!(
             s,
-            "  montecarlo: {} samples per point{}",
-            m.samples,
-            match m.sequence {
-                Sequence::Random => "",
-                Sequence::Lhs => ", Latin hypercube",
-                Sequence::Sobol => ", scrambled Sobol'",
-                Sequence::Halton => ", scrambled Halton",
+            "  montecarlo: {}{}",
+            match m.design {
+                Design::Plain => format!("{} samples per point", m.samples),
+                Design::Saltelli => format!(
+                    "Saltelli design, {} rows × {} = {} runs per point",
+                    m.samples,
+                    m.params.len() + 2,
+                    m.runs_per_point()
+                ),
+                Design::Morris => format!(
+                    "Morris design, {} trajectories × {} = {} runs per point, {} levels",
+                    m.samples,
+                    m.params.len() + 1,
+                    m.runs_per_point(),
+                    m.levels
+                ),
+            },
+            match (m.design, m.sequence) {
+                (Design::Morris, _) | (_, Sequence::Random) => "",
+                (_, Sequence::Lhs) => ", Latin hypercube",
+                (_, Sequence::Sobol) => ", scrambled Sobol'",
+                (_, Sequence::Halton) => ", scrambled Halton",
             }
         );
         for d in &m.params {

@@ -563,6 +563,16 @@ pub struct MonteCarloSpec {
     #[serde(default)]
     #[schemars(schema_with = "sequence_schema")]
     pub sequence: Option<Spanned<crate::campaign::montecarlo::Sequence>>,
+    /// How the runs of a grid point use the points: `plain` (the default: each sample a
+    /// run), `saltelli` (`samples` rows of `d + 2` runs, for Sobol' indices) or `morris`
+    /// (`samples` trajectories of `d + 1` runs); what `dfsim sensitivity` sets.
+    #[serde(default)]
+    #[schemars(schema_with = "design_schema")]
+    pub design: Option<Spanned<crate::campaign::montecarlo::Design>>,
+    /// Grid levels of a Morris design: even, ≥ 2 (default 4).
+    #[serde(default)]
+    #[schemars(with = "Option<u64>")]
+    pub levels: Option<Spanned<u64>>,
     /// `[montecarlo.param."PATH"]`: the distribution of each dispersed parameter.
     #[serde(default)]
     #[schemars(with = "BTreeMap<String, DistSpec>")]
@@ -626,6 +636,10 @@ fn word_schema<T: serde::de::DeserializeOwned>() -> schemars::Schema {
 
 fn sequence_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
     word_schema::<crate::campaign::montecarlo::Sequence>()
+}
+
+fn design_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+    word_schema::<crate::campaign::montecarlo::Design>()
 }
 
 fn integrator_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
