@@ -210,6 +210,10 @@ enum Command {
     /// (source = measured) under DIR, as `run --trajectories` writes them, so that
     /// `dfsim plot DIR --run I` draws run I. The file format is schemas/measured.md.
     Replay(cli::replay::ReplayArgs),
+    /// Rank a campaign's [montecarlo] parameters by their Sobol' indices (or Morris
+    /// effects) on the metrics: the design runs as an ordinary, resumable campaign in DIR,
+    /// the indices go to DIR/sensitivity.parquet and a table on stdout.
+    Sensitivity(cli::sensitivity::SensitivityArgs),
 }
 
 /// Arguments of `dfsim run`.
@@ -959,6 +963,7 @@ fn main() -> ExitCode {
         }
         Command::Rerun(args) => cli::rerun::rerun(&args),
         Command::Replay(args) => cli::replay::replay(&args),
+        Command::Sensitivity(args) => cli::sensitivity::sensitivity(&args),
     };
     match result {
         Ok(code) => code,

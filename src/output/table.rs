@@ -6,7 +6,7 @@
 //! its meaning (that is [`crate::dataset`]'s). Metrics datasets are small (one row per
 //! run), so reading them whole is fine.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt64Type};
@@ -171,9 +171,16 @@ impl MetricsTable {
                 path: dataset.to_path_buf(),
             });
         }
+        let paths: Vec<PathBuf> = parts.into_iter().map(|p| p.path).collect();
+        Self::read_files(&paths)
+    }
+
+    /// Reads the Parquet files `paths` (at least one) as one table: the parts of a
+    /// dataset, or a table written as one file such as `DIR/sensitivity.parquet`.
+    pub fn read_files(paths: &[PathBuf]) -> Result<Self, OutputError> {
+        assert!(!paths.is_empty(), "a table is read from at least one file");
         let mut table: Option<MetricsTable> = None;
-        for part in parts {
-            let path = &part.path;
+        for path in paths {
             let builder = open_reader(path)?;
             let schema = builder.schema().clone();
             let t = match &mut table {

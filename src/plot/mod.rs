@@ -21,6 +21,7 @@ pub mod comparison;
 pub mod data;
 mod error;
 pub mod report;
+pub mod sensitivity;
 pub mod spectrum;
 mod units;
 

@@ -62,7 +62,7 @@ pub fn write_report(
     let manifest = std::fs::read_to_string(&manifest_path)
         .ok()
         .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
-    let html = render(&table, manifest.as_ref(), options)?;
+    let html = render_in(Some(dir), &table, manifest.as_ref(), options)?;
     let out = out.map_or_else(|| dir.join("report.html"), Path::to_path_buf);
     std::fs::write(&out, html).map_err(|source| PlotError::Io {
         action: "write",
@@ -104,6 +104,9 @@ pub struct ReportContext<'a> {
     pub manifest: Option<&'a serde_json::Value>,
     /// What the report shows.
     pub options: &'a ReportOptions,
+    /// The results folder, when the report is of one: where side files such as
+    /// `sensitivity.parquet` are looked for.
+    pub dir: Option<&'a Path>,
 }
 
 /// Writes one section, its `<h2 id=…>` heading included, into the document.
@@ -117,10 +120,21 @@ pub const SECTIONS: &[(&str, SectionFn)] = &[
     ("ranking", section_ranking),
     ("heatmap", section_heat_map),
     ("distributions", section_distributions),
+    ("sensitivity", super::sensitivity::section),
 ];
 
 /// The report as an HTML document; `manifest` is the campaign's `manifest.json`, when any.
 pub fn render(
+    table: &MetricsTable,
+    manifest: Option<&serde_json::Value>,
+    options: &ReportOptions,
+) -> Result<String, PlotError> {
+    render_in(None, table, manifest, options)
+}
+
+/// [`render`] of the results folder `dir`, whose side files some sections read.
+pub fn render_in(
+    dir: Option<&Path>,
     table: &MetricsTable,
     manifest: Option<&serde_json::Value>,
     options: &ReportOptions,
@@ -146,6 +160,7 @@ pub fn render(
         table,
         manifest,
         options,
+        dir,
     };
     for (_, section) in SECTIONS {
         section(&context, &mut h)?;

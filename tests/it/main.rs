@@ -23,6 +23,7 @@ mod rerun;
 mod resume;
 mod schemas;
 mod sensitivity;
+mod sensitivity_cmd;
 mod shard;
 mod sim;
 mod sweep;
