@@ -204,7 +204,7 @@ pub fn section(c: &ReportContext<'_>, h: &mut String) -> Result<(), PlotError> {
     let Some(path) = c.dir.map(|d| d.join(FILE)).filter(|p| p.is_file()) else {
         return Ok(());
     };
-    let table = MetricsTable::read_files(&[path.clone()])?;
+    let table = MetricsTable::read_files(std::slice::from_ref(&path))?;
     let all = bars(&table);
     h.push_str(
         "<h2 id=\"sensitivity\">Sensitivity of the metrics to the dispersed parameters</h2>\n",
