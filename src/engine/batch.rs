@@ -95,6 +95,15 @@ struct Prepared {
 impl Prepared {
     fn new(campaign: &Campaign, run: RunSpec, time_limit: Option<std::time::Duration>) -> Self {
         let params = campaign.params(&run);
+        Self::with_params(campaign, run, params, time_limit)
+    }
+
+    fn with_params(
+        campaign: &Campaign,
+        run: RunSpec,
+        params: Params,
+        time_limit: Option<std::time::Duration>,
+    ) -> Self {
         let setup = campaign.setup_params(&params).map(|mut s| {
             if time_limit.is_some() {
                 s.time_limit = time_limit;
@@ -185,6 +194,26 @@ pub fn run_block_until(
         .iter()
         .map(|&id| Prepared::new(campaign, campaign.run(id), time_limit))
         .collect();
+    run_prepared(campaign, prepared, cancel)
+}
+
+/// Computes runs whose parameters the caller built (a tolerance probe: a run's parameters
+/// with some values moved), together on the lane kernel as [`run_block`] computes a
+/// campaign's own runs. `run` gives each record its id and axis values.
+pub fn run_params_block(campaign: &Campaign, runs: Vec<(RunSpec, Params)>) -> Vec<RunRecord> {
+    let prepared = runs
+        .into_iter()
+        .map(|(run, params)| Prepared::with_params(campaign, run, params, None))
+        .collect();
+    run_prepared(campaign, prepared, &AtomicBool::new(false))
+}
+
+/// The records of `prepared`, stepped together; those cancelled before their end are left out.
+fn run_prepared(
+    campaign: &Campaign,
+    prepared: Vec<Prepared>,
+    cancel: &AtomicBool,
+) -> Vec<RunRecord> {
     let ok: Vec<PairSetup> = prepared
         .iter()
         .filter_map(|p| p.setup.as_ref().ok().cloned())
