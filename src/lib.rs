@@ -31,6 +31,7 @@
 #![warn(missing_docs)]
 
 pub mod allocation;
+pub mod budget;
 pub mod audit;
 pub mod campaign;
 pub mod config;

@@ -210,6 +210,9 @@ enum Command {
     /// (source = measured) under DIR, as `run --trajectories` writes them, so that
     /// `dfsim plot DIR --run I` draws run I. The file format is schemas/measured.md.
     Replay(cli::replay::ReplayArgs),
+    /// Find how far each built quantity may be off its nominal before a similarity budget
+    /// breaks, and the yield of all of them together.
+    Tolerance(cli::tolerance::ToleranceArgs),
 }
 
 /// Arguments of `dfsim run`.
@@ -959,6 +962,7 @@ fn main() -> ExitCode {
         }
         Command::Rerun(args) => cli::rerun::rerun(&args),
         Command::Replay(args) => cli::replay::replay(&args),
+        Command::Tolerance(args) => cli::tolerance::tolerance(&args),
     };
     match result {
         Ok(code) => code,

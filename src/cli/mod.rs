@@ -4,3 +4,4 @@
 
 pub(crate) mod replay;
 pub(crate) mod rerun;
+pub(crate) mod tolerance;
