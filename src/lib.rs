@@ -31,8 +31,8 @@
 #![warn(missing_docs)]
 
 pub mod allocation;
-pub mod budget;
 pub mod audit;
+pub mod budget;
 pub mod campaign;
 pub mod config;
 pub mod controller;

@@ -121,7 +121,10 @@ mod tests {
     fn wilson_matches_the_closed_form() {
         // Reference values (Agresti & Coull 1998, table 1 style): 8 of 10 at 95%.
         let (lo, hi) = wilson(8, 10);
-        assert!((lo - 0.4902).abs() < 1e-4 && (hi - 0.9433).abs() < 1e-4, "{lo} {hi}");
+        assert!(
+            (lo - 0.4902).abs() < 1e-4 && (hi - 0.9433).abs() < 1e-4,
+            "{lo} {hi}"
+        );
         let (lo, _) = wilson(100, 100);
         let z2 = 1.959963984540054f64.powi(2);
         assert!((lo - 100.0 / (100.0 + z2)).abs() < 1e-12);

@@ -1,5 +1,5 @@
 //! The probe journal, `DIR/probes.jsonl`: one line per finished probe, written and
-//! fsync'd before the probe counts as done, so that a solve killed at any moment resumes
+//! fsync'd (a batch of lines per sync) before the probe counts as done, so that a solve killed at any moment resumes
 //! where it stopped and computes no probe twice.
 //!
 //! The first line names the solve (campaign hash and budget columns); a journal of
@@ -44,7 +44,10 @@ impl Key {
     pub fn new(design: u64, set: &[(&str, f64)]) -> Self {
         Key {
             design,
-            set: set.iter().map(|&(p, v)| (p.to_string(), v.to_bits())).collect(),
+            set: set
+                .iter()
+                .map(|&(p, v)| (p.to_string(), v.to_bits()))
+                .collect(),
         }
     }
 }
@@ -137,7 +140,11 @@ impl Journal {
 
     /// The outcome of `key`, if it is finished.
     pub fn get(&self, key: &Key) -> Option<Outcome> {
-        self.done.read().expect("no writer panics").get(key).cloned()
+        self.done
+            .read()
+            .expect("no writer panics")
+            .get(key)
+            .cloned()
     }
 
     /// Finished probes.
@@ -150,14 +157,24 @@ impl Journal {
         self.len() == 0
     }
 
-    /// Records a finished probe: its line is on disk when this returns.
-    pub fn record(&self, key: Key, outcome: &Outcome) -> Result<(), BudgetError> {
-        let line = Line {
-            key: key.clone(),
-            status: outcome.status.clone(),
-            metrics: outcome.metrics.iter().map(|m| m.to_bits()).collect(),
-        };
-        let text = serde_json::to_string(&line).expect("a probe serialises");
+    /// Records finished probes: their lines are on disk (one write, one sync) when this
+    /// returns.
+    pub fn record(&self, probes: &[(Key, Outcome)]) -> Result<(), BudgetError> {
+        if probes.is_empty() {
+            return Ok(());
+        }
+        let mut text = String::new();
+        for (key, outcome) in probes {
+            let line = Line {
+                key: key.clone(),
+                status: outcome.status.clone(),
+                metrics: outcome.metrics.iter().map(|m| m.to_bits()).collect(),
+            };
+            if !text.is_empty() {
+                text.push('\n');
+            }
+            text += &serde_json::to_string(&line).expect("a probe serialises");
+        }
         let mut file = self.file.lock().expect("no writer panics");
         append(&mut file, &text).map_err(|source| BudgetError::Journal {
             action: "write",
@@ -165,10 +182,10 @@ impl Journal {
             source,
         })?;
         drop(file);
-        self.done
-            .write()
-            .expect("no writer panics")
-            .insert(key, outcome.clone());
+        let mut done = self.done.write().expect("no writer panics");
+        for (key, outcome) in probes {
+            done.insert(key.clone(), outcome.clone());
+        }
         Ok(())
     }
 }
@@ -207,7 +224,7 @@ mod tests {
             metrics: vec![f64::NAN, 1.0 / 3.0],
         };
         let j = Journal::open(dir.path(), &header()).unwrap();
-        j.record(key.clone(), &outcome).unwrap();
+        j.record(&[(key.clone(), outcome.clone())]).unwrap();
         drop(j);
         let path = dir.path().join(FILE);
         let mut f = OpenOptions::new().append(true).open(&path).unwrap();
@@ -218,7 +235,7 @@ mod tests {
         let back = j.get(&key).unwrap();
         assert_eq!(back.metrics[1].to_bits(), (1.0f64 / 3.0).to_bits());
         assert!(back.metrics[0].is_nan());
-        j.record(Key::new(2, &[]), &outcome).unwrap();
+        j.record(&[(Key::new(2, &[]), outcome.clone())]).unwrap();
         drop(j);
         assert_eq!(Journal::open(dir.path(), &header()).unwrap().len(), 2);
         let other = Header {

@@ -21,8 +21,8 @@ pub mod search;
 pub mod solve;
 pub mod table;
 
-pub use rule::Budget;
 pub use joint::Spread;
+pub use rule::Budget;
 pub use solve::{Plan, Request, Row, Solved, prepare, solve};
 
 use std::path::PathBuf;

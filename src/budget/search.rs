@@ -171,7 +171,10 @@ mod tests {
         let mut pass = |d: f64| d <= 0.37;
         let f = search(&SearchOptions::new(1e-3, 1e-3), &mut pass);
         assert!(f.monotone);
-        assert!(f.tolerance <= 0.37 && f.tolerance >= 0.37 * (1.0 - 1e-3), "{f:?}");
+        assert!(
+            f.tolerance <= 0.37 && f.tolerance >= 0.37 * (1.0 - 1e-3),
+            "{f:?}"
+        );
         assert!(f.failed_at.unwrap() > 0.37);
         // From above: the bracket shrinks instead.
         let f = search(&SearchOptions::new(10.0, 1e-3), &mut pass);

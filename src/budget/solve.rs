@@ -14,11 +14,11 @@
 //! Results depend only on the probes' outcomes, which depend only on the campaign and the
 //! values: not on thread count or scheduling, nor on a resume from the journal.
 
+use super::BudgetError;
 use super::joint::{self, Member, Spread, wilson};
 use super::journal::{Header, Journal, Key, Outcome};
 use super::rule::{Budget, Limit, resolve};
 use super::search::{Found, SearchOptions, search};
-use super::BudgetError;
 use crate::campaign::registry::{self, ParamDef};
 use crate::campaign::{Campaign, Params, RunSpec, Value, derived};
 use crate::dataset::columns::Index;
@@ -86,7 +86,7 @@ pub struct Row {
     /// The smallest deviation seen to break it (NaN when none did: unbounded).
     pub failed_at: f64,
     /// What breaks first at `failed_at`: a column, or `status <s>` for a run that did not
-    /// end ok; empty when unbounded.
+    /// end ok (`out of range ...` for one that cannot be set up); empty when unbounded.
     pub binding: String,
     /// False when the response was found non-monotone (the tolerance is the first crossing).
     pub monotone: bool,
@@ -138,7 +138,11 @@ fn check_request(r: &Request) -> Result<(), BudgetError> {
         return Err(option("--precision", r.precision, "must lie in (0, 0.5]"));
     }
     if !(1..=MAX_SAMPLES).contains(&r.samples) {
-        return Err(option("--samples", r.samples as f64, "must lie in 1..=65536"));
+        return Err(option(
+            "--samples",
+            r.samples as f64,
+            "must lie in 1..=65536",
+        ));
     }
     if let Spread::Normal { k_sigma } = r.spread
         && !(k_sigma.is_finite() && k_sigma > 0.0)
@@ -324,7 +328,11 @@ impl Plan<'_> {
 
     /// The outcomes of `probes`, from the journal or run (16 to a lane block, in parallel)
     /// and journaled.
-    fn run(&self, journal: Option<&Journal>, probes: &[Probe]) -> Result<Vec<Outcome>, BudgetError> {
+    fn run(
+        &self,
+        journal: Option<&Journal>,
+        probes: &[Probe],
+    ) -> Result<Vec<Outcome>, BudgetError> {
         let keys: Vec<Key> = (probes.iter())
             .map(|(d, set)| Key::new(self.designs[*d].run.run_id, set))
             .collect();
@@ -349,13 +357,20 @@ impl Plan<'_> {
             })
             .collect();
         self.runs.fetch_add(todo.len() as u64, Ordering::Relaxed);
-        for (i, o) in computed.into_iter().flatten() {
-            if let Some(j) = journal {
-                j.record(keys[i].clone(), &o)?;
-            }
+        let computed: Vec<(usize, Outcome)> = computed.into_iter().flatten().collect();
+        if let Some(j) = journal {
+            let lines: Vec<(Key, Outcome)> = (computed.iter())
+                .map(|(i, o)| (keys[*i].clone(), o.clone()))
+                .collect();
+            j.record(&lines)?;
+        }
+        for (i, o) in computed {
             out[i] = Some(o);
         }
-        Ok(out.into_iter().map(|o| o.expect("every probe has an outcome")).collect())
+        Ok(out
+            .into_iter()
+            .map(|o| o.expect("every probe has an outcome"))
+            .collect())
     }
 
     /// Runs every design at its nominal; an error when one already breaks the budget.
@@ -389,6 +404,9 @@ impl Plan<'_> {
 fn binding(plan: &Plan, outcomes: &[Outcome]) -> (String, Option<usize>) {
     let mut worst: Option<(f64, usize)> = None;
     for o in outcomes {
+        if o.status == "invalid" {
+            return ("out of range (the run cannot be set up)".into(), None);
+        }
         if o.status != "ok" {
             return (format!("status {}", o.status), None);
         }
@@ -421,7 +439,13 @@ impl Plan<'_> {
     }
 
     /// Parameter `j` of design `d`, alone.
-    fn solve_one(&self, d: usize, j: usize, nominal: &Outcome, journal: &Journal) -> Result<Single, BudgetError> {
+    fn solve_one(
+        &self,
+        d: usize,
+        j: usize,
+        nominal: &Outcome,
+        journal: &Journal,
+    ) -> Result<Single, BudgetError> {
         let def = self.params[j];
         let v0 = match self.designs[d].params.get(def.path) {
             Some(Value::Num(v)) => v,
@@ -445,7 +469,10 @@ impl Plan<'_> {
                 }
             }
         };
-        let found = search(&SearchOptions::new(start, self.request.precision), &mut pass);
+        let found = search(
+            &SearchOptions::new(start, self.request.precision),
+            &mut pass,
+        );
         if let Some(e) = error {
             return Err(e);
         }
@@ -481,7 +508,12 @@ impl Plan<'_> {
     }
 
     /// Passes of the joint draw of `members` on design `d`, out of the samples.
-    fn joint_yield(&self, d: usize, members: &[Member], journal: &Journal) -> Result<u64, BudgetError> {
+    fn joint_yield(
+        &self,
+        d: usize,
+        members: &[Member],
+        journal: &Journal,
+    ) -> Result<u64, BudgetError> {
         let n = self.request.samples;
         let mc = joint::design(members, self.request.spread, n);
         let run0 = self.designs[d].run.run_id * n;
@@ -499,7 +531,14 @@ impl Plan<'_> {
 
     /// The shrink's scale `s ≤ 1`: the largest (to the precision) whose Wilson lower bound
     /// reaches `target`, starting from the RSS share `1/√n`.
-    fn shrink(&self, d: usize, members: &[Member], w: &[f64], target: f64, journal: &Journal) -> Result<f64, BudgetError> {
+    fn shrink(
+        &self,
+        d: usize,
+        members: &[Member],
+        w: &[f64],
+        target: f64,
+        journal: &Journal,
+    ) -> Result<f64, BudgetError> {
         let n = self.request.samples;
         let lower_at = |s: f64| -> Result<bool, BudgetError> {
             let scaled: Vec<Member> = (members.iter().zip(w))
@@ -550,9 +589,16 @@ impl Plan<'_> {
         };
         let mut joint = vec![None; singles.len()];
         if drawn.is_empty() {
-            return Ok(Joint { joint, found: [f64::NAN; 3], shrunk: [f64::NAN; 3] });
+            return Ok(Joint {
+                joint,
+                found: [f64::NAN; 3],
+                shrunk: [f64::NAN; 3],
+            });
         }
-        let members: Vec<Member> = drawn.iter().map(|&j| member(j, singles[j].found.tolerance)).collect();
+        let members: Vec<Member> = drawn
+            .iter()
+            .map(|&j| member(j, singles[j].found.tolerance))
+            .collect();
         let k = self.joint_yield(d, &members, journal)?;
         let interval = |k: u64| {
             let (lo, hi) = wilson(k, n);
@@ -563,18 +609,32 @@ impl Plan<'_> {
             for &j in &drawn {
                 joint[j] = Some(singles[j].found.tolerance);
             }
-            return Ok(Joint { joint, found, shrunk: found });
+            return Ok(Joint {
+                joint,
+                found,
+                shrunk: found,
+            });
         };
         let linear: Vec<f64> = drawn.iter().map(|&j| singles[j].linear).collect();
         let deltas: Vec<f64> = members.iter().map(|m| m.delta).collect();
         let w = joint::weights(&linear, &deltas);
         let s = self.shrink(d, &members, &w, target, journal)?;
-        let shrunk: Vec<Member> = (drawn.iter().zip(&w)).map(|(&j, w)| member(j, s * w)).collect();
+        let shrunk: Vec<Member> = (drawn.iter().zip(&w))
+            .map(|(&j, w)| member(j, s * w))
+            .collect();
         for (&j, m) in drawn.iter().zip(&shrunk) {
             joint[j] = Some(m.delta);
         }
-        let k = if s > 0.0 { self.joint_yield(d, &shrunk, journal)? } else { n };
-        Ok(Joint { joint, found, shrunk: interval(k) })
+        let k = if s > 0.0 {
+            self.joint_yield(d, &shrunk, journal)?
+        } else {
+            n
+        };
+        Ok(Joint {
+            joint,
+            found,
+            shrunk: interval(k),
+        })
     }
 }
 
@@ -605,7 +665,11 @@ pub fn solve(
                 let s = plan.solve_one(d, j, &nominal[d], journal)?;
                 log(format!(
                     "{} {}: ±{} {} ({} probes)",
-                    plan.designs[d].label, plan.params[j].path, s.found.tolerance, plan.params[j].unit, s.found.probes
+                    plan.designs[d].label,
+                    plan.params[j].path,
+                    s.found.tolerance,
+                    plan.params[j].unit,
+                    s.found.probes
                 ));
                 Ok(s)
             })

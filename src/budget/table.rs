@@ -3,7 +3,9 @@
 //! declared once in [`layout`] (documented in `schemas/tolerances.md`, drift-tested).
 
 use super::solve::{Plan, Row};
-use crate::output::{Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartWriter, TableLayout};
+use crate::output::{
+    Cell, ColumnKind, ColumnSpec, OutputError, PartOptions, PartWriter, TableLayout,
+};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -13,31 +15,98 @@ pub fn layout() -> TableLayout {
     let c = |name: &str, kind, doc: &str| ColumnSpec::new(name, kind, doc);
     let yields = |name: &str, what: &str| {
         [
-            c(name, F64, &format!("Fraction of the joint Monte Carlo samples meeting the budget at {what}.")),
-            c(&format!("{name}_low"), F64, &format!("Lower end of the 95% Wilson interval of `{name}`.")),
-            c(&format!("{name}_high"), F64, &format!("Upper end of the 95% Wilson interval of `{name}`.")),
+            c(
+                name,
+                F64,
+                &format!("Fraction of the joint Monte Carlo samples meeting the budget at {what}."),
+            ),
+            c(
+                &format!("{name}_low"),
+                F64,
+                &format!("Lower end of the 95% Wilson interval of `{name}`."),
+            ),
+            c(
+                &format!("{name}_high"),
+                F64,
+                &format!("Upper end of the 95% Wilson interval of `{name}`."),
+            ),
         ]
     };
     let mut cols = vec![
-        c("design", Utf8, "The nominal design: the run's grid axis values (`scaling.lambda_t=0.1`), or `nominal` for a one-run campaign."),
-        c("parameter", Utf8, "The built parameter's path (`testbed.stiffness_error_ppm_1`)."),
-        c("unit", Utf8, "Its unit, as the parameter registry gives it."),
+        c(
+            "design",
+            Utf8,
+            "The nominal design: the run's grid axis values (`scaling.lambda_t=0.1`), or `nominal` for a one-run campaign.",
+        ),
+        c(
+            "parameter",
+            Utf8,
+            "The built parameter's path (`testbed.stiffness_error_ppm_1`).",
+        ),
+        c(
+            "unit",
+            Utf8,
+            "Its unit, as the parameter registry gives it.",
+        ),
         c("nominal", F64, "Its value in the design (unit of `unit`)."),
-        c("tolerance", F64, "± tolerance, one parameter at a time: the largest deviation seen to keep every budget column within its limit at both nominal + δ and nominal − δ (unit of `unit`); the first crossing when the response is non-monotone."),
-        c("failed_at", F64, "The smallest deviation seen to break the budget; NaN when none did within 10¹² of the start (unbounded)."),
-        c("binding_metric", Utf8, "The budget column that breaks first at `failed_at` (largest relative excess), `status S` for a run that did not end ok, empty when unbounded."),
-        c("monotone", Bool, "False when a check found the pass/fail response non-monotone in δ."),
-        c("one_sided", Bool, "True when the nominal sits on the edge of the parameter's range (a delay of 0): only nominal + δ is probed and drawn."),
-        c("probes", U64, "Distinct deviations probed (each one or two paired runs)."),
-        c("joint_tolerance", F64, "The tolerance in the joint allocation: shrunk to `--yield` (root-sum-square, weighted by sensitivity), else equal to `tolerance`; NaN for a parameter left out of the joint draw (unbounded or zero tolerance)."),
+        c(
+            "tolerance",
+            F64,
+            "± tolerance, one parameter at a time: the largest deviation seen to keep every budget column within its limit at both nominal + δ and nominal − δ (unit of `unit`); the first crossing when the response is non-monotone.",
+        ),
+        c(
+            "failed_at",
+            F64,
+            "The smallest deviation seen to break the budget; NaN when none did within 10¹² of the start (unbounded).",
+        ),
+        c(
+            "binding_metric",
+            Utf8,
+            "The budget column that breaks first at `failed_at` (largest relative excess), `out of range (the run cannot be set up)` when the deviation leaves the parameter's range, `status S` for a run that ended S (e.g. diverged), empty when unbounded.",
+        ),
+        c(
+            "monotone",
+            Bool,
+            "False when a check found the pass/fail response non-monotone in δ.",
+        ),
+        c(
+            "one_sided",
+            Bool,
+            "True when the nominal sits on the edge of the parameter's range (a delay of 0): only nominal + δ is probed and drawn.",
+        ),
+        c(
+            "probes",
+            U64,
+            "Distinct deviations probed (each one or two paired runs).",
+        ),
+        c(
+            "joint_tolerance",
+            F64,
+            "The tolerance in the joint allocation: shrunk to `--yield` (root-sum-square, weighted by sensitivity), else equal to `tolerance`; NaN for a parameter left out of the joint draw (unbounded or zero tolerance).",
+        ),
     ];
-    cols.extend(yields("yield_found", "the one-at-a-time tolerances, all drawn at once"));
+    cols.extend(yields(
+        "yield_found",
+        "the one-at-a-time tolerances, all drawn at once",
+    ));
     cols.extend(yields("yield", "the joint tolerances"));
-    cols.push(c("samples", U64, "Joint Monte Carlo samples per yield estimate (Owen-scrambled Sobol' points)."));
+    cols.push(c(
+        "samples",
+        U64,
+        "Joint Monte Carlo samples per yield estimate (Owen-scrambled Sobol' points).",
+    ));
     let unitless = ["tolerance", "nominal", "failed_at", "joint_tolerance"];
     let cols = cols
         .into_iter()
-        .map(|c| if c.name.starts_with("yield") { c.unit("1") } else if unitless.contains(&c.name.as_str()) { c.unit("of `unit`") } else { c })
+        .map(|c| {
+            if c.name.starts_with("yield") {
+                c.unit("1")
+            } else if unitless.contains(&c.name.as_str()) {
+                c.unit("of `unit`")
+            } else {
+                c
+            }
+        })
         .collect();
     TableLayout::new(cols).expect("the tolerance columns are unique")
 }
@@ -77,7 +146,12 @@ fn cells(r: &Row) -> Vec<Cell<'_>> {
         Cell::U64(r.probes),
         Cell::F64(r.joint_tolerance),
     ];
-    v.extend(r.yield_found.iter().chain(&r.yield_joint).map(|&y| Cell::F64(y)));
+    v.extend(
+        r.yield_found
+            .iter()
+            .chain(&r.yield_joint)
+            .map(|&y| Cell::F64(y)),
+    );
     v.push(Cell::U64(r.samples));
     v
 }
@@ -139,7 +213,10 @@ pub fn markdown(plan: &Plan, campaign: &str, rows: &[Row]) -> String {
     );
     match r.target_yield {
         Some(p) => {
-            let _ = write!(t, "; tolerances shrunk until the yield's 95% Wilson lower bound reaches {p}.\n");
+            let _ = write!(
+                t,
+                "; tolerances shrunk until the yield's 95% Wilson lower bound reaches {p}.\n"
+            );
         }
         None => t.push_str(".\n"),
     }
@@ -157,38 +234,75 @@ pub fn markdown(plan: &Plan, campaign: &str, rows: &[Row]) -> String {
                 (false, true) => format!("+{} (one-sided)", sig(r.tolerance)),
                 (false, false) => sig(r.tolerance),
             };
-            let monotone = if r.monotone { "yes" } else { "no: first crossing" };
+            let monotone = if r.monotone {
+                "yes"
+            } else {
+                "no: first crossing"
+            };
             let _ = writeln!(
                 t,
                 "| {} | {} | {} | {tol} | {} | {monotone} | {} |",
-                r.parameter, r.unit, sig(r.nominal), if r.binding.is_empty() { "—" } else { &r.binding }, sig(r.joint_tolerance)
+                r.parameter,
+                r.unit,
+                sig(r.nominal),
+                if r.binding.is_empty() {
+                    "—"
+                } else {
+                    &r.binding
+                },
+                sig(r.joint_tolerance)
             );
         }
         let [y, lo, hi] = rows[0].yield_found;
-        let _ = write!(t, "\nYield with every parameter drawn within its tolerance: {} [{}, {}]", sig(y), sig(lo), sig(hi));
+        let _ = write!(
+            t,
+            "\nYield with every parameter drawn within its tolerance: {} [{}, {}]",
+            sig(y),
+            sig(lo),
+            sig(hi)
+        );
         if r.target_yield.is_some() {
             let [y, lo, hi] = rows[0].yield_joint;
-            let _ = write!(t, "; at the joint tolerances: {} [{}, {}]", sig(y), sig(lo), sig(hi));
+            let _ = write!(
+                t,
+                "; at the joint tolerances: {} [{}, {}]",
+                sig(y),
+                sig(lo),
+                sig(hi)
+            );
         }
         t.push_str(" (95% Wilson).\n");
     }
     t
 }
 
-/// Writes `tolerances.parquet` into `dir` (staged, then renamed over any older one).
-pub fn write_parquet(dir: &Path, rows: &[Row], key_value: Vec<(String, String)>) -> Result<(), OutputError> {
+/// Writes `tolerances.parquet` into `dir`: as the one part of a hidden dataset folder in
+/// `dir` (staged, synced, renamed: the output layer's guarantees), then renamed over any
+/// older table.
+pub fn write_parquet(
+    dir: &Path,
+    rows: &[Row],
+    key_value: Vec<(String, String)>,
+) -> Result<(), OutputError> {
     let layout = layout();
     let options = PartOptions {
         key_value,
         ..PartOptions::default()
     };
-    let mut part = PartWriter::rewrite(dir, "tolerances.parquet", 0, &layout, &options)?;
+    let dataset = dir.join(".tolerances");
+    // A part left by a solve killed between its two renames.
+    let _ = std::fs::remove_dir_all(&dataset);
+    let mut part = PartWriter::create(&dataset, 0, &layout, &options)?;
     for r in rows {
         part.push_row(&cells(r))?;
     }
-    part.finish()?;
-    // The staging folder beside DIR is empty now; remove_dir leaves it if it is not.
-    if let Ok(staging) = crate::output::staging_dir(dir) {
+    let written = part.finish()?;
+    let path = dir.join("tolerances.parquet");
+    std::fs::rename(&written.path, &path)
+        .map_err(|e| OutputError::io("rename into place", &path, e))?;
+    // The folders are empty now; remove_dir leaves one that is not.
+    let _ = std::fs::remove_dir(&dataset);
+    if let Ok(staging) = crate::output::staging_dir(&dataset) {
         let _ = std::fs::remove_dir(&staging);
         staging.parent().map(std::fs::remove_dir);
     }
@@ -197,7 +311,12 @@ pub fn write_parquet(dir: &Path, rows: &[Row], key_value: Vec<(String, String)>)
 
 /// Writes `tolerances.md`, `.csv` (each written beside, then renamed) and `.parquet`
 /// into `dir`.
-pub fn write_all(dir: &Path, plan: &Plan, campaign: &crate::campaign::Campaign, rows: &[Row]) -> Result<(), OutputError> {
+pub fn write_all(
+    dir: &Path,
+    plan: &Plan,
+    campaign: &crate::campaign::Campaign,
+    rows: &[Row],
+) -> Result<(), OutputError> {
     for (name, text) in [
         ("tolerances.md", markdown(plan, &campaign.name, rows)),
         ("tolerances.csv", csv(rows)),

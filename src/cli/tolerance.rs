@@ -79,7 +79,10 @@ pub(crate) fn tolerance(args: &ToleranceArgs) -> Result<ExitCode> {
     let journal = Journal::open(&args.out, &plan.header())?;
     let quiet = args.quiet;
     if !quiet && !journal.is_empty() {
-        eprintln!("dfsim: resuming: {} probes already in the journal", journal.len());
+        eprintln!(
+            "dfsim: resuming: {} probes already in the journal",
+            journal.len()
+        );
     }
     let log = move |line: String| {
         if !quiet {
@@ -89,7 +92,10 @@ pub(crate) fn tolerance(args: &ToleranceArgs) -> Result<ExitCode> {
     let solved = budget::solve(&plan, &nominal, &journal, args.threads.unwrap_or(0), &log)?;
     budget::table::write_all(&args.out, &plan, &campaign, &solved.rows)?;
     if !quiet {
-        print!("{}", budget::table::markdown(&plan, &campaign.name, &solved.rows));
+        print!(
+            "{}",
+            budget::table::markdown(&plan, &campaign.name, &solved.rows)
+        );
         eprintln!(
             "dfsim: {} paired runs in {:.1} s; table in {}",
             solved.runs,
