@@ -98,23 +98,20 @@ impl Journal {
         let text = std::str::from_utf8(&bytes[..whole]).map_err(|e| err("read", bad(e)))?;
         let mut lines = text.lines();
         let mut done = HashMap::new();
-        match lines.next() {
-            Some(first) => {
-                let found: Header = serde_json::from_str(first).map_err(|e| err("read", bad(e)))?;
-                if &found != header {
-                    return Err(BudgetError::JournalMismatch { path });
-                }
-                for line in lines {
-                    let l: Line = serde_json::from_str(line).map_err(|e| err("read", bad(e)))?;
-                    let metrics = l.metrics.into_iter().map(f64::from_bits).collect();
-                    let outcome = Outcome {
-                        status: l.status,
-                        metrics,
-                    };
-                    done.insert(l.key, outcome);
-                }
+        if let Some(first) = lines.next() {
+            let found: Header = serde_json::from_str(first).map_err(|e| err("read", bad(e)))?;
+            if &found != header {
+                return Err(BudgetError::JournalMismatch { path });
             }
-            None => {}
+            for line in lines {
+                let l: Line = serde_json::from_str(line).map_err(|e| err("read", bad(e)))?;
+                let metrics = l.metrics.into_iter().map(f64::from_bits).collect();
+                let outcome = Outcome {
+                    status: l.status,
+                    metrics,
+                };
+                done.insert(l.key, outcome);
+            }
         }
         let mut file = OpenOptions::new()
             .create(true)

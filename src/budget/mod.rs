@@ -8,7 +8,7 @@
 //! - [`journal`] keeps one fsync'd line per finished probe, so a killed solve resumes.
 //! - [`joint`] draws every parameter within its tolerance at once and counts the yield,
 //!   with a Wilson interval, and shrinks the tolerances to a target yield.
-//! - [`solve`] ties them to a campaign: every probe is a real paired run of the engine.
+//! - [`mod@solve`] ties them to a campaign: every probe is a real paired run of the engine.
 //! - [`table`] writes `tolerances.md`, `.csv` and `.parquet`.
 //!
 //! Not to be confused with [`crate::tolerance`], the rules by which `dfsim compare`

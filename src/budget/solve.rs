@@ -384,7 +384,7 @@ impl Plan<'_> {
                 bad.push(format!("{name}: the run ended '{}'", o.status));
             }
             for (v, l) in o.metrics.iter().zip(&self.limits) {
-                if !(*v <= l.max) {
+                if v.is_nan() || *v > l.max {
                     bad.push(format!("{name}: {} = {v} > {}", l.column, l.max));
                 }
             }

@@ -213,9 +213,9 @@ pub fn markdown(plan: &Plan, campaign: &str, rows: &[Row]) -> String {
     );
     match r.target_yield {
         Some(p) => {
-            let _ = write!(
+            let _ = writeln!(
                 t,
-                "; tolerances shrunk until the yield's 95% Wilson lower bound reaches {p}.\n"
+                "; tolerances shrunk until the yield's 95% Wilson lower bound reaches {p}."
             );
         }
         None => t.push_str(".\n"),
