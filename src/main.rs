@@ -214,6 +214,9 @@ enum Command {
     /// effects) on the metrics: the design runs as an ordinary, resumable campaign in DIR,
     /// the indices go to DIR/sensitivity.parquet and a table on stdout.
     Sensitivity(cli::sensitivity::SensitivityArgs),
+    /// Find how far each built quantity may be off its nominal before a similarity budget
+    /// breaks, and the yield of all of them together.
+    Tolerance(cli::tolerance::ToleranceArgs),
 }
 
 /// Arguments of `dfsim run`.
@@ -964,6 +967,7 @@ fn main() -> ExitCode {
         Command::Rerun(args) => cli::rerun::rerun(&args),
         Command::Replay(args) => cli::replay::replay(&args),
         Command::Sensitivity(args) => cli::sensitivity::sensitivity(&args),
+        Command::Tolerance(args) => cli::tolerance::tolerance(&args),
     };
     match result {
         Ok(code) => code,

@@ -5,3 +5,4 @@
 pub(crate) mod replay;
 pub(crate) mod rerun;
 pub(crate) mod sensitivity;
+pub(crate) mod tolerance;
