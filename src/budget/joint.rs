@@ -99,6 +99,8 @@ pub fn design(members: &[Member], spread: Spread, samples: u64) -> MonteCarlo {
     MonteCarlo {
         samples,
         sequence: Sequence::Sobol,
+        design: crate::campaign::Design::Plain,
+        levels: crate::campaign::montecarlo::MORRIS_DEFAULT_LEVELS,
         params,
     }
 }
