@@ -32,6 +32,7 @@
 
 pub mod allocation;
 pub mod audit;
+pub mod calibrate;
 pub mod campaign;
 pub mod config;
 pub mod controller;

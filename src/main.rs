@@ -210,6 +210,16 @@ enum Command {
     /// (source = measured) under DIR, as `run --trajectories` writes them, so that
     /// `dfsim plot DIR --run I` draws run I. The file format is schemas/measured.md.
     Replay(cli::replay::ReplayArgs),
+    /// Fit the built testbed's parameters (stiffness errors, damping, pendulum mass and
+    /// CoM offset, thrust efficiency, sensor delay) to measured runs by least squares on the
+    /// simulated model side; writes DIR/calibration.toml and prints each estimate with its
+    /// 95 % interval, the residual against the sensor noise and what cannot be identified.
+    Calibrate(cli::calibrate::CalibrateArgs),
+    /// From a calibration, the change that restores similarity (a trim of each pendulum,
+    /// or with --fixed-hardware the λ_t, control period and gains that fit the testbed as
+    /// built), written as a complete campaign NEW.toml; prints the residual distortion
+    /// and the nrmse of the campaign as built and corrected, simulated.
+    Rescale(cli::rescale::RescaleArgs),
 }
 
 /// Arguments of `dfsim run`.
@@ -959,6 +969,8 @@ fn main() -> ExitCode {
         }
         Command::Rerun(args) => cli::rerun::rerun(&args),
         Command::Replay(args) => cli::replay::replay(&args),
+        Command::Calibrate(args) => cli::calibrate::calibrate(&args),
+        Command::Rescale(args) => cli::rescale::rescale(&args),
     };
     match result {
         Ok(code) => code,

@@ -2,5 +2,7 @@
 //! and a handler that parses, calls the library and prints. The library never sees this
 //! module (`lib.rs` does not declare it).
 
+pub(crate) mod calibrate;
 pub(crate) mod replay;
 pub(crate) mod rerun;
+pub(crate) mod rescale;

@@ -28,7 +28,7 @@ pub(crate) struct ReplayArgs {
 }
 
 /// The campaign at `path` and its `[measured]` table.
-fn load_measured(path: &Path) -> Result<(Campaign, dfsim::measured::MeasuredSpec)> {
+pub(crate) fn load_measured(path: &Path) -> Result<(Campaign, dfsim::measured::MeasuredSpec)> {
     let campaign = crate::load(path)?;
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;

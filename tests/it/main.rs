@@ -7,6 +7,7 @@
 
 mod allocation;
 mod audit;
+mod calibrate;
 mod campaign;
 mod cli;
 mod common;
