@@ -105,7 +105,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 /// κ(R) = λ_max/λ_min, infinite when a column of J is zero or R is singular.
 fn condition(r: &DMatrix<f64>, d: &DVector<f64>) -> f64 {
-    if d.iter().any(|&x| !(x > 0.0)) {
+    if d.iter().any(|&x| x.is_nan() || x <= 0.0) {
         return f64::INFINITY;
     }
     let eig = nalgebra::SymmetricEigen::new(r.clone()).eigenvalues;
@@ -120,7 +120,7 @@ fn warnings(problem: &Problem<'_>, d: &DVector<f64>, kappa: f64, rho: &[Vec<f64>
     let params = problem.params();
     let mut out = Vec::new();
     for (j, c) in params.iter().enumerate() {
-        if !(d[j] > 0.0) {
+        if d[j].is_nan() || d[j] <= 0.0 {
             out.push(format!(
                 "{} has no effect on the measured channels: the data cannot identify it; drop it \
                  or measure what it moves",
