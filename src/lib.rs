@@ -33,6 +33,7 @@
 pub mod allocation;
 pub mod audit;
 pub mod budget;
+pub mod calibrate;
 pub mod campaign;
 pub mod config;
 pub mod controller;

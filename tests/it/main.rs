@@ -8,6 +8,7 @@
 mod allocation;
 mod audit;
 mod budget;
+mod calibrate;
 mod campaign;
 mod cli;
 mod common;
