@@ -140,7 +140,7 @@ pub fn built_paths() -> impl Iterator<Item = &'static str> {
     PARAMS.iter().filter(|d| d.built).map(|d| d.path)
 }
 
-/// "unknown parameter path 'p' (did you mean 'q'?); the paths of [t] are: …", the
+/// `"unknown parameter path 'p' (did you mean 'q'?); the paths of [t] are: …"`, the
 /// suggestion when a path is close enough to be a misspelling of it.
 pub fn unknown_path(path: &str) -> String {
     format!(
