@@ -5,6 +5,6 @@
 pub(crate) mod calibrate;
 pub(crate) mod replay;
 pub(crate) mod rerun;
+pub(crate) mod rescale;
 pub(crate) mod sensitivity;
 pub(crate) mod tolerance;
-pub(crate) mod rescale;
