@@ -355,6 +355,18 @@ fn load(path: &Path) -> Result<Campaign> {
     load_with(path, &[])
 }
 
+/// Refuses a `--run ID` that `campaign` (read from `path`) does not have.
+fn check_run(path: &Path, campaign: &Campaign, run: u64) -> Result<()> {
+    anyhow::ensure!(
+        run < campaign.len(),
+        "--run {run} is not a run of {} (it has {} runs, 0 to {})",
+        path.display(),
+        campaign.len(),
+        campaign.len().saturating_sub(1)
+    );
+    Ok(())
+}
+
 fn env(k: &str) -> Option<String> {
     std::env::var(k).ok()
 }

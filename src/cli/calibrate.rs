@@ -35,13 +35,7 @@ pub(crate) struct CalibrateArgs {
 pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<ExitCode> {
     use dfsim::{calibrate, measured};
     let (campaign, spec) = super::replay::load_measured(&args.campaign)?;
-    anyhow::ensure!(
-        args.run < campaign.len(),
-        "--run {} is not a run of {} (it has {} runs)",
-        args.run,
-        args.campaign.display(),
-        campaign.len()
-    );
+    crate::check_run(&args.campaign, &campaign, args.run)?;
     calibrate::check_params(&args.params)?;
     calibrate::check_campaigns(&campaign, &args.campaign, &args.measured)?;
     let runs = args

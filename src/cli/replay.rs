@@ -42,13 +42,7 @@ pub(crate) fn replay(args: &ReplayArgs) -> Result<ExitCode> {
     let (path, out, run) = (args.campaign.as_path(), args.out.as_path(), args.run);
     use dfsim::measured;
     let (campaign, spec) = load_measured(path)?;
-    anyhow::ensure!(
-        run < campaign.len(),
-        "--run {run} is not a run of {} (it has {} runs, 0 to {})",
-        path.display(),
-        campaign.len(),
-        campaign.len().saturating_sub(1)
-    );
+    crate::check_run(path, &campaign, run)?;
     let runs = args
         .measured
         .iter()

@@ -1,9 +1,7 @@
 //! `dfsim rerun`: chosen runs of a results folder computed again from its own record.
 
 use anyhow::Result;
-use dfsim::dataset::PartPolicy;
-use dfsim::engine::{Job, Resume, RunRequest};
-use dfsim::shard::Shard;
+use dfsim::engine::{Job, RunRequest};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
@@ -57,21 +55,11 @@ pub(crate) fn rerun(args: &RerunArgs) -> Result<ExitCode> {
     let campaign = crate::build(&source)?;
     let ids = rerun::choose(&args.dir, &selection, campaign.len())?;
     let request = RunRequest {
-        out: args.out.clone(),
         campaign_file: manifest.campaign_file,
-        campaign_text: source.text,
-        overrides: source.overrides,
-        sweeps: source.sweeps,
         run_ids: Some(ids.clone()),
-        shard: Shard::new(0, 1).expect("0 < 1"),
         trajectories: args.trajectories,
-        force: false,
-        resume: Resume::Missing,
-        sample: None,
-        parts: PartPolicy::default(),
-        fail_fast: false,
-        time_limit: None,
         threads: args.threads.unwrap_or(0),
+        ..RunRequest::missing_runs(args.out.clone(), source)
     };
     let job = Job::prepare(campaign, &request)?;
     // The rerun's request resumes what is missing in --out, so the same command finishes it.

@@ -33,13 +33,7 @@ pub(crate) struct RescaleArgs {
 pub(crate) fn rescale(args: &RescaleArgs) -> Result<ExitCode> {
     use dfsim::calibrate::{output, rescale};
     let campaign = crate::load(&args.campaign)?;
-    anyhow::ensure!(
-        args.run < campaign.len(),
-        "--run {} is not a run of {} (it has {} runs)",
-        args.run,
-        args.campaign.display(),
-        campaign.len()
-    );
+    crate::check_run(&args.campaign, &campaign, args.run)?;
     let text = std::fs::read_to_string(&args.campaign)
         .with_context(|| format!("cannot read {}", args.campaign.display()))?;
     let cal = output::read_calibration(&args.calibration)?;

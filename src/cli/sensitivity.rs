@@ -2,8 +2,7 @@
 //! design into an ordinary results folder, then ranked by their indices on the metrics.
 
 use anyhow::Result;
-use dfsim::dataset::PartPolicy;
-use dfsim::engine::{Job, Resume, RunRequest};
+use dfsim::engine::{Job, RunRequest};
 use dfsim::output::MetricsTable;
 use dfsim::sensitivity::study::{self, Method, Study};
 use dfsim::shard::Shard;
@@ -66,24 +65,12 @@ pub(crate) fn sensitivity(args: &SensitivityArgs) -> Result<ExitCode> {
     let metrics = study::select_metrics(&campaign, &study.metrics)?;
     let (shard, _) = Shard::detect(args.shard.as_deref(), None, &crate::env)?;
     let request = RunRequest {
-        out: args.out.clone(),
-        campaign_file: source.file,
-        campaign_text: source.text,
-        overrides: source.overrides,
-        sweeps: Vec::new(),
-        run_ids: None,
         shard,
-        trajectories: false,
-        force: false,
-        resume: Resume::Missing,
-        sample: None,
-        parts: PartPolicy::default(),
-        fail_fast: false,
-        time_limit: None,
         threads: args
             .threads
             .or_else(|| dfsim::shard::slurm_threads(&crate::env))
             .unwrap_or(0),
+        ..RunRequest::missing_runs(args.out.clone(), source)
     };
     let job = Job::prepare(campaign.clone(), &request)?;
     crate::install_cancel("the same dfsim sensitivity command".into(), args.quiet)?;

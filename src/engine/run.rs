@@ -65,6 +65,31 @@ pub struct RunRequest {
     pub threads: usize,
 }
 
+impl RunRequest {
+    /// Every missing run of `source`'s campaign into `out`: the whole campaign as one
+    /// shard, nothing forced, retried or sampled, default parts, no time limit, all cores.
+    /// The commands built on `run` (`rerun`, `sensitivity`) change only what their flags set.
+    pub fn missing_runs(out: PathBuf, source: resume::RecordedCampaign) -> Self {
+        RunRequest {
+            out,
+            campaign_file: source.file,
+            campaign_text: source.text,
+            overrides: source.overrides,
+            sweeps: source.sweeps,
+            run_ids: None,
+            shard: Shard::new(0, 1).expect("0 < 1"),
+            trajectories: false,
+            force: false,
+            resume: Resume::Missing,
+            sample: None,
+            parts: PartPolicy::default(),
+            fail_fast: false,
+            time_limit: None,
+            threads: 0,
+        }
+    }
+}
+
 /// A shard ready to run: its run_ids chosen, its manifest written, its sink and pool built.
 pub struct Job {
     campaign: Campaign,
