@@ -347,9 +347,23 @@ proptest! {
             prop_assert!(t.iter().all(|&v| v >= 0.0));
             prop_assert_eq!(out.clipped, 0.0);
             let independent = apply(a, &t);
+            // The kernel's fused sum over the n thrusters and nalgebra's product are two
+            // evaluations of one n-term sum: each is within γ_n·Σ_j |a_ij|·t_j of the exact
+            // value (Higham, Accuracy and Stability of Numerical Algorithms, §3.1), with
+            // γ_n = n·u/(1 − n·u), u = 2⁻⁵³, so they differ by at most twice that. Thrusts
+            // that oppose each other make Σ|a_ij|·t_j larger than |u_i|.
+            let n = t.len() as f64;
+            let gamma = n * f64::EPSILON / 2.0 / (1.0 - n * f64::EPSILON / 2.0);
             for i in 0..3 {
                 prop_assert!((out.applied[i] - u[i]).abs() <= 1e-14 * peak.max(1e-300));
-                prop_assert!((independent[i] - out.applied[i]).abs() <= 1e-15 * peak.max(1e-300));
+                let magnitude: f64 = (0..t.len()).map(|j| a[(i, j)].abs() * t[j]).sum();
+                let bound = 2.0 * gamma * magnitude;
+                prop_assert!(
+                    (independent[i] - out.applied[i]).abs() <= bound,
+                    "channel {i}: {} against {} (bound {bound:e})",
+                    independent[i],
+                    out.applied[i]
+                );
             }
         }
     }
