@@ -386,7 +386,8 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             args.out.display()
         ),
     };
-    let campaign = build(&source)?;
+    // The load checks every value of a long axis on the run's own threads.
+    let campaign = dfsim::engine::pool(run_threads(args))?.install(|| build(&source))?;
     let audit = dfsim::audit::audit(&campaign);
     if !args.quiet && !audit.is_consistent() {
         eprintln!(
@@ -507,12 +508,16 @@ fn run_request(
         },
         fail_fast: args.fail_fast,
         time_limit,
-        threads: args
-            .threads
-            .or_else(|| dfsim::shard::slurm_threads(&env))
-            .unwrap_or(0),
+        threads: run_threads(args),
     };
     Ok((request, source))
+}
+
+/// `--threads`, else SLURM_CPUS_PER_TASK, else 0 (all cores).
+fn run_threads(args: &RunArgs) -> usize {
+    args.threads
+        .or_else(|| dfsim::shard::slurm_threads(&env))
+        .unwrap_or(0)
 }
 
 /// Runs `job` after a start line (`start(todo, threads)`), under a progress bar with rate

@@ -19,6 +19,7 @@ use super::{
 use crate::allocation::{Allocator, EfficiencyMatrix, Thruster, ThrusterLayout};
 use crate::noise::NoiseDecl;
 use crate::scenario::{Limits, Recording, Scenario};
+use rayon::prelude::*;
 use std::collections::{HashMap, HashSet};
 use std::ops::Range;
 use toml::Spanned;
@@ -981,27 +982,39 @@ fn axis_values(
     ck: &Checker<'_>,
 ) -> Result<grid::Values, ConfigError> {
     let values = grid::values(src, n);
-    let half = CHECKED_VALUES / 2;
-    let checked = if n <= CHECKED_VALUES {
-        (0..n).chain(0..0)
-    } else {
-        (0..half).chain(n - half..n)
-    };
-    let mut distinct = Distinct::new(values.is_list());
-    for i in checked {
-        let value = values.get(i);
-        let here = || grid::value_span(src, i).or(Some(vspan.clone()));
-        let mut p = base.clone();
-        p.set_value(name, &value)
-            .map_err(|e| ck.loc.error(here(), format!("axis '{name}': {e}")))?;
-        if let Err(e) = ck.check(&p) {
-            return Err(ck
-                .loc
-                .error(here(), format!("axis '{name}' value {value}: {e}")));
+    // The j-th checked value's index: every value, or the first and last halves.
+    let checked = n.min(CHECKED_VALUES);
+    let index = |j: u64| {
+        if n <= CHECKED_VALUES || j < CHECKED_VALUES / 2 {
+            j
+        } else {
+            n - CHECKED_VALUES + j
         }
+    };
+    let here = |i: u64| grid::value_span(src, i).or(Some(vspan.clone()));
+    // Each check builds the value's two scenarios (some 10⁴ instructions), so a long axis
+    // is checked on the caller's pool; the error reported is still the first in order.
+    let mut failed = (0..checked).into_par_iter().find_map_first(|j| {
+        let i = index(j);
+        let value = values.get(i);
+        let mut p = base.clone();
+        if let Err(e) = p.set_value(name, &value) {
+            return Some((j, ck.loc.error(here(i), format!("axis '{name}': {e}"))));
+        }
+        ck.check(&p).err().map(|e| {
+            let m = format!("axis '{name}' value {value}: {e}");
+            (j, ck.loc.error(here(i), m))
+        })
+    });
+    let mut distinct = Distinct::new(values.is_list());
+    for j in 0..checked {
+        if failed.as_ref().is_some_and(|(at, _)| *at == j) {
+            return Err(failed.take().expect("just matched").1);
+        }
+        let i = index(j);
         distinct
-            .add(i, &value)
-            .map_err(|m| ck.loc.error(here(), format!("axis '{name}' {m}")))?;
+            .add(i, &values.get(i))
+            .map_err(|m| ck.loc.error(here(i), format!("axis '{name}' {m}")))?;
     }
     if n > CHECKED_VALUES && !grid::resolvable(&values) {
         return Err(ck.loc.error(
