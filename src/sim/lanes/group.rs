@@ -169,6 +169,8 @@ impl<T: Real> Group<T> {
             let [p, m] = &mut self.sides;
             if TRACED {
                 m.step::<PHYS>(k, active, spectra, None);
+            } else if p.to_control == 0 && m.to_control == 0 {
+                Side::step_both::<PHYS>(p, m, k, active, spectra);
             } else {
                 p.step::<false>(k, active, spectra, None);
                 m.step::<PHYS>(k, active, spectra, Some(p));

@@ -5,7 +5,7 @@ use super::MAX_LANES;
 use super::delay::Delay;
 use super::noise::LaneSource;
 use super::prep::Prep;
-use crate::allocation::{AllocationKernel, Allocator};
+use crate::allocation::{Allocated, AllocationKernel, Allocator};
 use crate::controller::{Controller, PidState};
 use crate::discretize::{NW, StepMap};
 use crate::noise::NoiseSource;
@@ -217,6 +217,12 @@ impl<T: Real> Side<T> {
         replay: Option<&Side<T>>,
     ) {
         self.advance::<PHYS>(k, active, spectra, replay);
+        self.push_delayed::<PHYS>();
+    }
+
+    /// Records the sample a sensor delay reads later, after the step.
+    #[inline(always)]
+    fn push_delayed<const PHYS: bool>(&mut self) {
         if self.delay.is_some() {
             let c = self.coords_as::<PHYS>();
             if let Some(d) = &mut self.delay {
@@ -236,71 +242,127 @@ impl<T: Real> Side<T> {
     ) {
         let control = self.to_control == 0;
         if control {
-            self.to_control = self.timing.steps_per_control;
-            if spectra {
-                // One vector store per coordinate; the buffer holds every control instant.
-                let row = 5 * T::LANES;
-                let at = self.recorded * row;
-                let c = self.coords();
-                if let Some(out) = self.samples.get_mut(at..at + row) {
-                    for (v, o) in c.iter().zip(out.chunks_exact_mut(T::LANES)) {
-                        v.write_lanes(o);
-                    }
-                    self.recorded += 1;
-                    for (n, &a) in self.lane_samples.iter_mut().zip(active) {
-                        *n += usize::from(a);
-                    }
-                }
-            }
-            // Every draw of the instant first, then the shaping (see [`LaneSource`]).
-            for (i, src) in self.sensor_noise.iter_mut().enumerate() {
-                if let Some(src) = src {
-                    src.draw(
-                        replay
-                            .and_then(|p| p.sensor_noise[i].as_ref())
-                            .map(|p| &p.white),
-                    );
-                }
-            }
-            for (j, src) in self.thrust_noise.iter_mut().enumerate() {
-                src.draw(replay.map(|p| &p.thrust_noise[j].white));
-            }
-            let c = self.coords_as::<PHYS>();
-            let mut measured = match &self.delay {
-                None => [c[idx::X1], c[idx::X2], c[idx::PHI]],
-                Some(d) => d.read(),
-            };
-            for (i, (m, src)) in measured.iter_mut().zip(&mut self.sensor_noise).enumerate() {
-                if let Some(src) = src {
-                    *m += src.shape(replay.and_then(|p| p.sensor_noise[i].as_ref()));
-                }
-            }
+            let measured = self.control_measure::<PHYS>(active, spectra, replay);
             let u = self.ctrl.update(&mut self.pid, measured);
             let out = self.alloc.allocate(u, &mut self.thrust);
-            self.control_wrench = out.applied;
-            self.clipped += out.clipped;
-            // Thruster noise perturbs each delivered thrust, held with it until the next
-            // instant; its wrench adds to the commanded one through A.
-            for (j, ((t, src), col)) in self
-                .thrust
-                .iter_mut()
-                .zip(&mut self.thrust_noise)
-                .zip(&self.wrench_cols)
-                .enumerate()
-            {
-                let n = src.shape(replay.map(|p| &p.thrust_noise[j]));
-                *t += n;
-                for (w, c) in self.control_wrench.iter_mut().zip(col) {
-                    *w += *c * n;
+            self.control_command(out, replay);
+        }
+        self.hold::<PHYS>(k, control);
+    }
+
+    /// Both sides' steps from k to k+1 when both have a control instant at k: the same
+    /// operations as [`Side::step`] of `p` then of `m`, with the two sides' phases
+    /// interleaved (both measurements, both PIDs, both allocations, both commands), so that
+    /// their chains of dependent operations overlap. Each side's own operations keep their
+    /// order, and `m` reads of `p` (the replayed draws) only what `p` has already produced,
+    /// so the bits are those of the two steps in turn.
+    #[inline(always)]
+    pub(super) fn step_both<const PHYS: bool>(
+        p: &mut Side<T>,
+        m: &mut Side<T>,
+        k: u64,
+        active: &[bool; MAX_LANES],
+        spectra: bool,
+    ) {
+        debug_assert!(p.to_control == 0 && m.to_control == 0);
+        let mp = p.control_measure::<false>(active, spectra, None);
+        let mm = m.control_measure::<PHYS>(active, spectra, Some(p));
+        let up = p.ctrl.update(&mut p.pid, mp);
+        let um = m.ctrl.update(&mut m.pid, mm);
+        let op = p.alloc.allocate(up, &mut p.thrust);
+        let om = m.alloc.allocate(um, &mut m.thrust);
+        p.control_command(op, None);
+        m.control_command(om, Some(p));
+        p.hold::<false>(k, true);
+        p.push_delayed::<false>();
+        m.hold::<PHYS>(k, true);
+        m.push_delayed::<PHYS>();
+    }
+
+    /// A control instant's first phase: the spectral sample, every draw of the instant,
+    /// and the (delayed, noisy) sensor readings the PID takes.
+    #[inline(always)]
+    fn control_measure<const PHYS: bool>(
+        &mut self,
+        active: &[bool; MAX_LANES],
+        spectra: bool,
+        replay: Option<&Side<T>>,
+    ) -> [T; 3] {
+        self.to_control = self.timing.steps_per_control;
+        if spectra {
+            // One vector store per coordinate; the buffer holds every control instant.
+            let row = 5 * T::LANES;
+            let at = self.recorded * row;
+            let c = self.coords();
+            if let Some(out) = self.samples.get_mut(at..at + row) {
+                for (v, o) in c.iter().zip(out.chunks_exact_mut(T::LANES)) {
+                    v.write_lanes(o);
                 }
-            }
-            // The testbed as built delivers η times the thrust it is commanded.
-            if let Some(eta) = self.efficiency {
-                for w in &mut self.control_wrench {
-                    *w *= eta;
+                self.recorded += 1;
+                for (n, &a) in self.lane_samples.iter_mut().zip(active) {
+                    *n += usize::from(a);
                 }
             }
         }
+        // Every draw of the instant first, then the shaping (see [`LaneSource`]).
+        for (i, src) in self.sensor_noise.iter_mut().enumerate() {
+            if let Some(src) = src {
+                src.draw(
+                    replay
+                        .and_then(|p| p.sensor_noise[i].as_ref())
+                        .map(|p| &p.white),
+                );
+            }
+        }
+        for (j, src) in self.thrust_noise.iter_mut().enumerate() {
+            src.draw(replay.map(|p| &p.thrust_noise[j].white));
+        }
+        let c = self.coords_as::<PHYS>();
+        let mut measured = match &self.delay {
+            None => [c[idx::X1], c[idx::X2], c[idx::PHI]],
+            Some(d) => d.read(),
+        };
+        for (i, (m, src)) in measured.iter_mut().zip(&mut self.sensor_noise).enumerate() {
+            if let Some(src) = src {
+                *m += src.shape(replay.and_then(|p| p.sensor_noise[i].as_ref()));
+            }
+        }
+        measured
+    }
+
+    /// A control instant's last phase: the allocation's wrench and clipping, with the
+    /// thruster noise and the efficiency applied.
+    #[inline(always)]
+    fn control_command(&mut self, out: Allocated<T>, replay: Option<&Side<T>>) {
+        self.control_wrench = out.applied;
+        self.clipped += out.clipped;
+        // Thruster noise perturbs each delivered thrust, held with it until the next
+        // instant; its wrench adds to the commanded one through A.
+        for (j, ((t, src), col)) in self
+            .thrust
+            .iter_mut()
+            .zip(&mut self.thrust_noise)
+            .zip(&self.wrench_cols)
+            .enumerate()
+        {
+            let n = src.shape(replay.map(|p| &p.thrust_noise[j]));
+            *t += n;
+            for (w, c) in self.control_wrench.iter_mut().zip(col) {
+                *w += *c * n;
+            }
+        }
+        // The testbed as built delivers η times the thrust it is commanded.
+        if let Some(eta) = self.efficiency {
+            for w in &mut self.control_wrench {
+                *w *= eta;
+            }
+        }
+    }
+
+    /// The plant update from k to k+1 under the held input, `control` when k is this
+    /// side's control instant.
+    #[inline(always)]
+    fn hold<const PHYS: bool>(&mut self, k: u64, control: bool) {
         self.to_control -= 1;
         // The input is held between control instants and pulse edges, and so is Γ w.
         if control || k == self.timing.pulse_start_step || k == self.timing.pulse_end_step {
