@@ -1337,3 +1337,25 @@ fn a_combination_above_a_cap_is_an_invalid_run() {
     let e = c.setup(&c.run(3)).unwrap_err();
     assert!(e.message.contains("gives 12000 per run"), "{e}");
 }
+
+/// A long axis is checked in parallel, yet the error is the first in value order: among
+/// many failing values the first one, and a repeat before it comes first.
+#[test]
+fn a_long_axis_reports_its_first_failing_value() {
+    // λ_t from −1.0 to 1.0 in 2001 steps: every value ≤ 0 fails, the first being −1.
+    let grid = |values: &str| PAPER.replace("values = [1.0, 0.1]", &format!("{values}\n"));
+    let t = grid("linspace = { start = -1.0, stop = 1.0, num = 2001 }");
+    let e = err(&t);
+    assert!(
+        e.to_string().contains("value -1:")
+            && e.to_string().contains("lambda_t = -1 is not usable"),
+        "{e}"
+    );
+    // A list whose third value repeats the first, with a failing value later on.
+    let mut list: Vec<String> = (1..=3000).map(|i| format!("{}", 1.0 / i as f64)).collect();
+    list[2] = list[0].clone();
+    list[2500] = "-0.5".into();
+    let t = grid(&format!("values = [{}]", list.join(", ")));
+    let e = err(&t);
+    assert!(e.to_string().contains("lists 1 twice"), "{e}");
+}
