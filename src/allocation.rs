@@ -12,6 +12,7 @@
 //! kernel cannot fail and does not branch on values, so it serves `f64` and lanes alike.
 
 use core::fmt;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use clarabel::algebra::CscMatrix;
@@ -471,7 +472,8 @@ pub struct Allocator {
     a_plus: DMatrix<f64>,
     a_minus: DMatrix<f64>,
     max_thrust_n: Option<f64>,
-    columns: Vec<ColumnReport>,
+    /// Shared: every scaled copy of a layout reports the same solves.
+    columns: Arc<[ColumnReport]>,
     stats: QpStats,
 }
 
@@ -554,7 +556,7 @@ impl Allocator {
             a_plus,
             a_minus,
             max_thrust_n,
-            columns,
+            columns: columns.into(),
             stats: qp.stats,
         })
     }
@@ -861,11 +863,18 @@ impl<T: Real> AllocationKernel<T> {
             allocators.iter().all(|a| a.thruster_count() == n),
             "lanes must have the same thruster count"
         );
+        // Column-major storage read as slices: A⁺ and A⁻ are N × 3, A is 3 × N. Indexing
+        // the matrices by (row, column) cost some 20 instructions a coefficient, a few
+        // thousand per lane group.
+        let at =
+            |m: fn(&Allocator) -> &DMatrix<f64>, l: usize, k: usize| m(allocators[l]).as_slice()[k];
         let coeffs = (0..n)
             .map(|j| ThrusterCoeffs {
-                plus: core::array::from_fn(|i| T::from_fn(|l| allocators[l].a_plus[(j, i)])),
-                minus: core::array::from_fn(|i| T::from_fn(|l| allocators[l].a_minus[(j, i)])),
-                wrench: core::array::from_fn(|i| T::from_fn(|l| allocators[l].a[(i, j)])),
+                plus: core::array::from_fn(|i| T::from_fn(|l| at(Allocator::a_plus, l, i * n + j))),
+                minus: core::array::from_fn(|i| {
+                    T::from_fn(|l| at(Allocator::a_minus, l, i * n + j))
+                }),
+                wrench: core::array::from_fn(|i| T::from_fn(|l| at(Allocator::a, l, j * 3 + i))),
             })
             .collect();
         let any_max = allocators.iter().any(|a| a.max_thrust_n.is_some());

@@ -88,8 +88,11 @@ impl<T: Real> Side<T> {
         let allocators: Vec<&Allocator> = (0..lanes).map(|l| &*sp(l).allocator).collect();
         let maps: Vec<StepMap<f64>> = (0..lanes).map(|l| sp(l).map).collect();
         let ctrls: Vec<Controller<f64>> = (0..lanes).map(|l| sp(l).ctrl).collect();
+        // A is 3 × N, column-major: column j is `[3j, 3j + 3)` of its slice.
         let wrench_cols = (0..n_thr)
-            .map(|j| core::array::from_fn(|a| T::from_fn(|l| sp(l).allocator.a()[(a, j)])))
+            .map(|j| {
+                core::array::from_fn(|a| T::from_fn(|l| sp(l).allocator.a().as_slice()[3 * j + a]))
+            })
             .collect();
         let pulse = core::array::from_fn(|a| T::from_fn(|l| sp(l).pulse[a]));
         let timing = sp(0).timing;
