@@ -25,7 +25,7 @@ cases=(
   "noise_chacha8|noise_homologous.toml|1|"
   "noise_mrg32k3a|noise_homologous.toml|1|--set noise.generator=mrg32k3a"
   "noise_independent|noise_homologous.toml|1|--set noise.pairing=independent"
-  "overhead_1s_exact|rk4_distinct.toml|1|--set sim.duration_s=1 --set sim.integrator=exact"
+  "overhead_1s_exact|exact_distinct.toml|1|--set sim.duration_s=1"
 )
 
 one() { # name file threads extra... -> appends "wall cpu instr cycles" to $tmp/name
