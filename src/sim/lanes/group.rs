@@ -20,6 +20,22 @@ use std::time::{Duration, Instant};
 /// within a second whatever the control period.
 pub const POLL_STEPS: u64 = 4096;
 
+#[cfg(test)]
+thread_local! {
+    /// Off: a control instant of both sides runs their two steps in turn, as before
+    /// [`Side::step_both`], for the test that compares the two.
+    pub(super) static INTERLEAVE: std::cell::Cell<bool> = const { std::cell::Cell::new(true) };
+}
+
+/// Whether a control instant of both sides interleaves their phases ([`Side::step_both`]).
+#[inline(always)]
+fn interleave() -> bool {
+    #[cfg(test)]
+    return INTERLEAVE.get();
+    #[cfg(not(test))]
+    true
+}
+
 /// How a lane ended, captured the moment it did.
 pub(super) struct Ended {
     status: Status,
@@ -161,6 +177,7 @@ impl<T: Real> Group<T> {
         // Runs of held steps go pair by pair (`Group::held_run`) where nothing else
         // happens in them: not for a physical testbed or a recording.
         let held_runs = !PHYS && recording.is_none() && !traj_recording;
+        let interleave = interleave();
         let mut k = 0;
         while k < steps {
             // Borrowed, not copied: a copy of the mask was rebuilt in vector registers at
@@ -169,7 +186,7 @@ impl<T: Real> Group<T> {
             let [p, m] = &mut self.sides;
             if TRACED {
                 m.step::<PHYS>(k, active, spectra, None);
-            } else if p.to_control == 0 && m.to_control == 0 {
+            } else if interleave && p.to_control == 0 && m.to_control == 0 {
                 Side::step_both::<PHYS>(p, m, k, active, spectra);
             } else {
                 p.step::<false>(k, active, spectra, None);

@@ -432,3 +432,84 @@ fn held_runs_give_the_step_by_step_bits() {
     // The scalar width alone runs 8 chunks of each of 5 (group, integrator) cases.
     assert!(compared >= 5 * 8, "{compared} groups compared");
 }
+
+/// A control instant of both sides with their phases interleaved (`Side::step_both`)
+/// gives the bits of their two steps in turn: at every lane width, under both
+/// integrators, for distinct prototypes, for noise with homologous pairing (the model
+/// replays the prototype's draws and shaped noise) and independent pairing, and for the
+/// physical testbed with a sensor delay and a thrust efficiency.
+#[test]
+fn interleaved_control_instants_give_the_bits_of_the_steps_in_turn() {
+    let load = |text: &str, file: &str| Campaign::from_toml(text, file).expect("shipped");
+    let paper = load(include_str!("../../../campaigns/paper.toml"), "paper.toml");
+    let noise = load(include_str!("../../../campaigns/noise.toml"), "noise.toml");
+    let testbed = load(
+        include_str!("../../../campaigns/testbed.toml"),
+        "testbed.toml",
+    );
+    let mut groups: Vec<(&str, Vec<PairSetup>)> = Vec::new();
+    let distinct = (0..8)
+        .map(|i| {
+            let mut p = paper.base().clone();
+            p.duration_s = 20.0;
+            p.gain_scale = 0.9 + 0.025 * i as f64;
+            paper.setup_params(&p).expect("valid parameters")
+        })
+        .collect();
+    groups.push(("distinct", distinct));
+    let noisy = (0..8)
+        .map(|id| {
+            let mut p = noise.params(&noise.run(id));
+            p.duration_s = 30.0;
+            noise.setup_params(&p).expect("valid parameters")
+        })
+        .collect();
+    groups.push(("noise", noisy));
+    let physical = (0..4)
+        .map(|id| {
+            let mut p = testbed.params(&testbed.run(id));
+            p.duration_s = 5.0;
+            assert!(p.set("testbed.sensor_delay_s", 0.02 * (id + 1) as f64));
+            assert!(p.set("testbed.thrust_efficiency", 0.97 + 0.01 * id as f64));
+            testbed.setup_params(&p).expect("valid parameters")
+        })
+        .collect();
+    groups.push(("physical", physical));
+    let mut compared = 0;
+    for width in [LaneWidth::Scalar, LaneWidth::Avx2, LaneWidth::Avx512] {
+        if !width.is_available() {
+            continue;
+        }
+        for integrator in [Integrator::Rk4, Integrator::Exact] {
+            for (name, group) in &groups {
+                for chunk in group.chunks_exact(width.lanes()) {
+                    let run = |on: bool| {
+                        let preps = chunk
+                            .iter()
+                            .map(|s| prepare_fresh(s, integrator).expect("prepares"))
+                            .collect();
+                        super::group::INTERLEAVE.set(on);
+                        let r = run_at(
+                            width,
+                            preps,
+                            &mut Plan::Step,
+                            &mut Workspace::default(),
+                            &NEVER,
+                        );
+                        super::group::INTERLEAVE.set(true);
+                        r
+                    };
+                    let (together, in_turn) = (run(true), run(false));
+                    for (l, (a, b)) in together.iter().zip(&in_turn).enumerate() {
+                        let what = format!("{name} {} {integrator:?} lane {l}", width.as_str());
+                        assert_eq!(a.status, Status::Ok, "{what}: {:?}", a.message);
+                        assert_eq!(metric_bits(a), metric_bits(b), "{what}");
+                    }
+                    compared += 1;
+                }
+            }
+        }
+    }
+    // The scalar width alone runs (8 + 8 + 4) chunks under each of 2 integrators.
+    assert!(compared >= 2 * 20, "{compared} groups compared");
+}
