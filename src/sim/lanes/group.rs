@@ -46,6 +46,24 @@ pub(super) struct Ended {
     wall_time_s: f64,
 }
 
+/// The loop's constants that [`Group::step_end`] reads.
+struct StepEnds<'a> {
+    steps: u64,
+    /// Steps per prototype control period: the health checks' interval.
+    spc: u64,
+    /// The smallest time limit of the group's lanes.
+    min_limit: Option<Duration>,
+    cancel: &'a AtomicBool,
+}
+
+impl StepEnds<'_> {
+    /// Whether some lane's time limit has passed since `started`.
+    #[inline(always)]
+    fn timed_out(&self, started: Instant) -> bool {
+        self.min_limit.is_some_and(|l| started.elapsed() > l)
+    }
+}
+
 /// `T::LANES` runs in lock-step: the kernel.
 pub(crate) struct Group<T: Real> {
     sides: [Side<T>; 2],
@@ -175,9 +193,19 @@ impl<T: Real> Group<T> {
         // Steps left until the next health check (one per prototype control period).
         let mut to_check = spc;
         // Runs of held steps go pair by pair (`Group::held_run`) where nothing else
-        // happens in them: not for a physical testbed or a recording.
-        let held_runs = !PHYS && recording.is_none() && !traj_recording;
+        // happens in them: not for a physical testbed, a recording, or a sensor delay (whose
+        // ring takes a sample after every step).
+        let held_runs = !PHYS
+            && recording.is_none()
+            && !traj_recording
+            && self.sides.iter().all(|s| s.delay.is_none());
         let interleave = interleave();
+        let ends = StepEnds {
+            steps,
+            spc,
+            min_limit,
+            cancel,
+        };
         let mut k = 0;
         while k < steps {
             // Borrowed, not copied: a copy of the mask was rebuilt in vector registers at
@@ -229,43 +257,26 @@ impl<T: Real> Group<T> {
                 let p = &self.sides[0];
                 r.push(k, &cp, &p.thrust, p.clipped);
             }
-            let done = k + 1;
-            if traj_recording {
-                self.record(done, steps, &cp);
-            }
-            // Health checks once per prototype control period keep them out of the hot path;
-            // the lane-wise screen goes to the per-lane check only when a lane may fail.
-            to_check -= 1;
-            if to_check == 0 || done == steps {
-                to_check = spc;
-                if let Some(r) = recording.as_deref_mut()
-                    && !self.prototype_lane0_healthy()
-                {
-                    r.mark_unhealthy();
-                }
-                let timed_out = min_limit.is_some_and(|l| self.started.elapsed() > l);
-                if (timed_out || self.suspicious::<TRACED>()) && self.check(done, timed_out) {
-                    break;
-                }
-            }
-            // A control period can be many steps: a poll between health checks bounds the
-            // time to stop without moving the checks, whose instants the results depend on.
-            if done.is_multiple_of(POLL_STEPS) {
-                if cancel.load(Ordering::Relaxed) {
-                    self.cancel_active(done);
-                    break;
-                }
-                let timed_out = min_limit.is_some_and(|l| self.started.elapsed() > l);
-                if timed_out && self.check(done, true) {
-                    break;
-                }
-            }
             k += 1;
+            if traj_recording {
+                self.record(k, steps, &cp);
+            }
+            to_check -= 1;
+            if self.step_end::<TRACED>(k, &mut to_check, recording.as_deref_mut(), &ends) {
+                break;
+            }
             if held_runs {
+                // The run may end on a health check, a poll or the last step: those follow it
+                // as they follow the step-by-step body, at the same `done`.
                 let quiet = self.quiet_steps::<TRACED>(k, next_change, to_check, steps);
-                self.held_run::<TRACED>(k, quiet, trace.as_deref());
-                to_check -= quiet;
-                k += quiet;
+                if quiet > 0 {
+                    self.held_run::<TRACED>(k, quiet, trace.as_deref());
+                    to_check -= quiet;
+                    k += quiet;
+                    if self.step_end::<TRACED>(k, &mut to_check, None, &ends) {
+                        break;
+                    }
+                }
             }
         }
         for l in 0..T::LANES {
@@ -275,10 +286,51 @@ impl<T: Real> Group<T> {
         }
     }
 
+    /// What follows the step that leaves `done` updates taken, `to_check` of them before
+    /// the next health check: the check (one per prototype control period, and after the
+    /// last step) and every [`POLL_STEPS`] steps the poll of `cancel` and the time
+    /// limits. True when no lane is left.
+    #[inline(always)]
+    fn step_end<const TRACED: bool>(
+        &mut self,
+        done: u64,
+        to_check: &mut u64,
+        recording: Option<&mut PrototypeTrace>,
+        ends: &StepEnds,
+    ) -> bool {
+        // Health checks once per prototype control period keep them out of the hot path;
+        // the lane-wise screen goes to the per-lane check only when a lane may fail.
+        if *to_check == 0 || done == ends.steps {
+            *to_check = ends.spc;
+            if let Some(r) = recording
+                && !self.prototype_lane0_healthy()
+            {
+                r.mark_unhealthy();
+            }
+            let timed_out = ends.timed_out(self.started);
+            if (timed_out || self.suspicious::<TRACED>()) && self.check(done, timed_out) {
+                return true;
+            }
+        }
+        // A control period can be many steps: a poll between health checks bounds the
+        // time to stop without moving the checks, whose instants the results depend on.
+        if done.is_multiple_of(POLL_STEPS) {
+            if ends.cancel.load(Ordering::Relaxed) {
+                self.cancel_active(done);
+                return true;
+            }
+            if ends.timed_out(self.started) && self.check(done, true) {
+                return true;
+            }
+        }
+        false
+    }
+
     /// How many steps from `k` on do nothing but advance the held maps and add the five
     /// state channels: no control instant of a stepped side (`next_change` is the next of
-    /// either side), no pulse edge, and neither a health check (`to_check`), the last
-    /// step nor a poll after any of them. Those steps go through the loop's body.
+    /// either side) and no pulse edge, up to and including the next health check
+    /// (`to_check`), poll or last step, which [`Group::step_end`] then follows as it
+    /// follows the loop's body. The other steps go through the body.
     #[inline(always)]
     fn quiet_steps<const TRACED: bool>(
         &self,
@@ -290,11 +342,11 @@ impl<T: Real> Group<T> {
         if k >= steps {
             return 0;
         }
-        // The step whose `done` is a multiple of POLL_STEPS polls.
-        let to_poll = (POLL_STEPS - (k + 1) % POLL_STEPS) % POLL_STEPS;
+        // The step after which `done` is a multiple of POLL_STEPS polls.
+        let to_poll = POLL_STEPS - k % POLL_STEPS;
         let mut quiet = (next_change.max(k) - k)
-            .min(to_check.saturating_sub(1))
-            .min(steps - 1 - k)
+            .min(to_check)
+            .min(steps - k)
             .min(to_poll);
         // A traced prototype is not stepped: its countdown stays put.
         for side in &self.sides[usize::from(TRACED)..] {

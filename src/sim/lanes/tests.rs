@@ -356,13 +356,20 @@ fn metric_bits(r: &PairResult) -> String {
 /// Runs of held steps advanced pair by pair (`Group::held_run`) give the bits of the
 /// loop's step-by-step body, which a recorded trajectory forces: at every lane width,
 /// under both integrators, with noise (draws and spectra at the control instants around
-/// the runs) and with a pulse whose edges fall inside control periods.
+/// the runs), with a pulse whose edges fall inside control periods, with lanes that
+/// diverge at different health checks (which end held runs), and for an ideal testbed
+/// with a sensor delay (whose ring takes every step's sample, so it has no held runs).
 #[test]
 fn held_runs_give_the_step_by_step_bits() {
     let paper = Campaign::from_toml(include_str!("../../../campaigns/paper.toml"), "paper.toml")
         .expect("the shipped campaign loads");
     let noise = Campaign::from_toml(include_str!("../../../campaigns/noise.toml"), "noise.toml")
         .expect("the shipped campaign loads");
+    let testbed = Campaign::from_toml(
+        include_str!("../../../campaigns/testbed.toml"),
+        "testbed.toml",
+    )
+    .expect("the shipped campaign loads");
     // Groups of 8 runs sharing their timing: the paper's groups with their gains spread
     // (every prototype differs), the same with the pulse from 0.25 s to 1.28 s (RK4 steps
     // 25 and 128, neither a control instant), and noise.toml's first 8 runs.
@@ -389,7 +396,39 @@ fn held_runs_give_the_step_by_step_bits() {
             })
             .collect(),
     );
+    // The pulse drives the response from rest: bounds of 5 % to 65 % of the run's peak
+    // are first exceeded at different checks, and the last lane's is never exceeded.
+    groups.push(
+        (0..8)
+            .map(|i| {
+                let mut p = paper.base().clone();
+                p.duration_s = 20.0;
+                let mut s = paper.setup_params(&p).expect("valid parameters");
+                let free = run_pair(&s, Integrator::Rk4);
+                let peak = (0..5)
+                    .map(|c| free.metrics[c].peak_prototype)
+                    .fold(0.0, f64::max);
+                s.divergence_bound = peak * if i == 7 { 1e3 } else { 0.05 + 0.1 * i as f64 };
+                s
+            })
+            .collect(),
+    );
+    let ideal = (0..testbed.len())
+        .filter(|&id| testbed.setup(&testbed.run(id)).expect("setup").fidelity() == Fidelity::Ideal)
+        .take(8);
+    groups.push(
+        ideal
+            .enumerate()
+            .map(|(i, id)| {
+                let mut p = testbed.params(&testbed.run(id));
+                p.duration_s = 10.0;
+                assert!(p.set("testbed.sensor_delay_s", 0.02 * (i + 1) as f64));
+                testbed.setup_params(&p).expect("valid parameters")
+            })
+            .collect(),
+    );
     let mut compared = 0;
+    let mut diverged = 0;
     for width in [LaneWidth::Scalar, LaneWidth::Avx2, LaneWidth::Avx512] {
         if !width.is_available() {
             continue;
@@ -420,8 +459,12 @@ fn held_runs_give_the_step_by_step_bits() {
                     };
                     let (held, stepped) = (run(None), run(Some(1)));
                     for (l, (h, s)) in held.iter().zip(&stepped).enumerate() {
-                        let what = format!("{} {integrator:?} lane {l}", width.as_str());
-                        assert_eq!(h.status, Status::Ok, "{what}: {:?}", h.message);
+                        let what = format!("{} {integrator:?} group {g} lane {l}", width.as_str());
+                        if g == 3 && h.status == Status::Diverged {
+                            diverged += 1;
+                        } else {
+                            assert_eq!(h.status, Status::Ok, "{what}: {:?}", h.message);
+                        }
                         assert_eq!(metric_bits(h), metric_bits(s), "{what}");
                     }
                     compared += 1;
@@ -429,8 +472,9 @@ fn held_runs_give_the_step_by_step_bits() {
             }
         }
     }
-    // The scalar width alone runs 8 chunks of each of 5 (group, integrator) cases.
-    assert!(compared >= 5 * 8, "{compared} groups compared");
+    // The scalar width alone runs 8 chunks of each of 9 (group, integrator) cases.
+    assert!(compared >= 9 * 8, "{compared} groups compared");
+    assert!(diverged >= 2 * 7, "{diverged} lanes diverged");
 }
 
 /// A control instant of both sides with their phases interleaved (`Side::step_both`)
