@@ -420,19 +420,23 @@ impl<T: Real> Group<T> {
         // A count of 1 is a single sample: the shortcuts skip its product.
         let held_count = (held != 1).then_some(count);
         let inv_scale = self.inv_scale[5];
+        // In registers over the thrusters: stored back through `self` at each one, the
+        // sums were four stores a thruster.
+        let mut sums = self.sums[5];
         if let Some(t) = trace.filter(|_| TRACED) {
             for (tp, tm) in t.thrust_n(k).iter().zip(&m.thrust) {
-                self.sums[5].add::<true, false>(T::splat(*tp), *tm, inv_scale, held_count);
+                sums.add::<true, false>(T::splat(*tp), *tm, inv_scale, held_count);
             }
         } else if nonneg {
             for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
-                self.sums[5].add::<true, true>(*tp, *tm, inv_scale, held_count);
+                sums.add::<true, true>(*tp, *tm, inv_scale, held_count);
             }
         } else {
             for (tp, tm) in p.thrust.iter().zip(&m.thrust) {
-                self.sums[5].add::<false, true>(*tp, *tm, inv_scale, Some(count));
+                sums.add::<false, true>(*tp, *tm, inv_scale, Some(count));
             }
         }
+        self.sums[5] = sums;
     }
 
     /// False when no lane can fail [`Group::check`]: every state finite and within its

@@ -38,8 +38,9 @@ pub(super) struct Side<T: Real> {
     pub(super) wrench_cols: Vec<[T; 3]>,
     /// One per thruster, or empty.
     pub(super) thrust_noise: Vec<LaneSource<T>>,
-    /// (x1, x2, φ); `None` where the channel has no noise.
-    pub(super) sensor_noise: [Option<LaneSource<T>>; 3],
+    /// (x1, x2, φ); `None` where the channel has no noise. Boxed, like `physical`, so
+    /// that a noise-free side is small to build and to move.
+    pub(super) sensor_noise: [Option<Box<LaneSource<T>>>; 3],
     /// (x, y, φ, x1, x2) at each control instant, when spectra are wanted:
     /// `[instant][coordinate][lane]`, `n_ctrl × 5 × LANES` values from the [`Workspace`].
     pub(super) samples: Vec<f64>,
@@ -48,8 +49,9 @@ pub(super) struct Side<T: Real> {
     /// Per lane, the instants recorded while it was active: a lane's series is the first
     /// `lane_samples[l]` instants (a masked lane stays masked).
     pub(super) lane_samples: [usize; MAX_LANES],
-    /// The physical testbed of each lane, in place of the step map.
-    pub(super) physical: Option<PhysicalLanes<T>>,
+    /// The physical testbed of each lane, in place of the step map. Boxed: it is most of
+    /// a side's size, and an ideal side, which has none, was copied with it.
+    pub(super) physical: Option<Box<PhysicalLanes<T>>>,
     /// η per lane, when some lane's delivered thrust differs from its command.
     pub(super) efficiency: Option<T>,
     /// The sensors' delay, when some lane's is nonzero.
@@ -105,11 +107,11 @@ impl<T: Real> Side<T> {
                         .expect("the key groups physical runs")
                 })
                 .collect();
-            PhysicalLanes {
+            Box::new(PhysicalLanes {
                 model: Model::gather(&testbeds).expect("the key groups force frames"),
                 readout: Readout::try_gather(&testbeds).expect("the key groups monitors"),
                 h: T::from_fn(|l| sp(l).dt_s),
-            }
+            })
         });
         let etas: Vec<f64> = (0..lanes).map(|l| sp(l).thrust_efficiency).collect();
         let efficiency = etas
@@ -125,8 +127,8 @@ impl<T: Real> Side<T> {
             .into_iter()
             .map(|v| LaneSource::from_lanes(v, &replays))
             .collect();
-        let sensor_noise =
-            sensor_noise.map(|v| (!v.is_empty()).then(|| LaneSource::from_lanes(v, &replays)));
+        let sensor_noise = sensor_noise
+            .map(|v| (!v.is_empty()).then(|| Box::new(LaneSource::from_lanes(v, &replays))));
         Self {
             timing,
             map: StepMap::from_lanes(&maps),
@@ -327,7 +329,7 @@ impl<T: Real> Side<T> {
         };
         for (i, (m, src)) in measured.iter_mut().zip(&mut self.sensor_noise).enumerate() {
             if let Some(src) = src {
-                *m += src.shape(replay.and_then(|p| p.sensor_noise[i].as_ref()));
+                *m += src.shape(replay.and_then(|p| p.sensor_noise[i].as_deref()));
             }
         }
         measured
