@@ -37,8 +37,12 @@ pub struct PartOptions {
     /// Most rows per row group (default: `65_536`). The encoder holds one row group in
     /// memory, so this bounds the writer's memory; readers can skip whole row groups.
     pub max_row_group_rows: usize,
-    /// zstd compression level, 1 to 22 (default: `3`). Parquet's own default is no
-    /// compression, so the level is always explicit. Only string columns are also
+    /// zstd compression level, 1 to 22 (default: `1`). Parquet's own default is no
+    /// compression, so the level is always explicit. Each column chunk of a part is
+    /// compressed by a fresh zstd context, whose tables are cleared first: at level 3
+    /// that clearing (768 kB of tables for a chunk of some 32 kB) was most of the writer's
+    /// work, some 4 k instructions a row, and level 1 (48 kB of tables) gives files within
+    /// 0.3 % of level 3's size on the shipped campaigns. Only string columns are also
     /// dictionary-encoded: numeric metrics rarely repeat, and a dictionary made writing
     /// them 3-4 times slower.
     pub zstd_level: i32,
@@ -52,7 +56,7 @@ impl Default for PartOptions {
     fn default() -> Self {
         PartOptions {
             max_row_group_rows: 65_536,
-            zstd_level: 3,
+            zstd_level: 1,
             key_value: Vec::new(),
         }
     }
