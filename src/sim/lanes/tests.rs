@@ -398,16 +398,19 @@ fn held_runs_give_the_step_by_step_bits() {
     );
     // The pulse drives the response from rest: bounds of 5 % to 65 % of the run's peak
     // are first exceeded at different checks, and the last lane's is never exceeded.
+    let mut p = paper.base().clone();
+    p.duration_s = 20.0;
+    let free = paper.setup_params(&p).expect("valid parameters");
+    let metrics = run_pair(&free, Integrator::Rk4).metrics;
+    let peak = metrics[..5]
+        .iter()
+        .map(|m| m.peak_prototype)
+        .fold(0.0, f64::max);
+    let diverging = groups.len();
     groups.push(
         (0..8)
             .map(|i| {
-                let mut p = paper.base().clone();
-                p.duration_s = 20.0;
-                let mut s = paper.setup_params(&p).expect("valid parameters");
-                let free = run_pair(&s, Integrator::Rk4);
-                let peak = (0..5)
-                    .map(|c| free.metrics[c].peak_prototype)
-                    .fold(0.0, f64::max);
+                let mut s = free.clone();
                 s.divergence_bound = peak * if i == 7 { 1e3 } else { 0.05 + 0.1 * i as f64 };
                 s
             })
@@ -460,7 +463,7 @@ fn held_runs_give_the_step_by_step_bits() {
                     let (held, stepped) = (run(None), run(Some(1)));
                     for (l, (h, s)) in held.iter().zip(&stepped).enumerate() {
                         let what = format!("{} {integrator:?} group {g} lane {l}", width.as_str());
-                        if g == 3 && h.status == Status::Diverged {
+                        if g == diverging && h.status == Status::Diverged {
                             diverged += 1;
                         } else {
                             assert_eq!(h.status, Status::Ok, "{what}: {:?}", h.message);
