@@ -147,6 +147,29 @@ fn gain_index(name: &str) -> Option<(usize, usize)> {
     Some((k, a))
 }
 
+/// The word-at-a-time hash of [`Params::prototype_hash`]: rotate, xor, multiply by an odd
+/// constant (FxHash's step). Each step is a bijection of the running value for a given
+/// word, so runs that differ in one hashed value never collide. It only groups runs, so
+/// speed matters more than resistance to chosen inputs: SipHash was most of the cost of
+/// scheduling a run.
+#[derive(Default)]
+struct HashWords(u64);
+
+impl HashWords {
+    fn word(&mut self, w: u64) {
+        self.0 = (self.0.rotate_left(5) ^ w).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+
+    fn bytes(&mut self, b: &[u8]) {
+        self.word(b.len() as u64);
+        for c in b.chunks(8) {
+            let mut w = [0; 8];
+            w[..c.len()].copy_from_slice(c);
+            self.word(u64::from_le_bytes(w));
+        }
+    }
+}
+
 impl Params {
     /// Sets `path` to `value`, or says why it cannot be: an unknown path, a word for a
     /// numeric path or the reverse, or a seed that is not a whole number.
@@ -178,9 +201,8 @@ impl Params {
     /// a hash that separates runs sharing a prototype, costs time and never changes a
     /// result.
     pub fn prototype_hash(&self) -> u64 {
-        use std::hash::{Hash, Hasher};
-        let mut h = std::hash::DefaultHasher::new();
         let via_thrust = self.thrusters_on_model && self.max_thrust_n.is_some();
+        let mut h = HashWords::default();
         for d in registry::PARAMS {
             let hashed = match d.prototype {
                 Prototype::Yes => true,
@@ -189,14 +211,14 @@ impl Params {
             };
             if hashed {
                 match (d.get)(self) {
-                    Some(Value::Num(v)) => v.to_bits().hash(&mut h),
-                    Some(Value::Word(w)) => w.hash(&mut h),
-                    None => f64::NAN.to_bits().hash(&mut h),
+                    Some(Value::Num(v)) => h.word(v.to_bits()),
+                    Some(Value::Word(w)) => h.bytes(w.as_bytes()),
+                    None => h.word(f64::NAN.to_bits()),
                 }
             }
         }
-        (self.max_thrust_n.is_some(), self.thrusters_on_model).hash(&mut h);
-        h.finish()
+        h.word(u64::from(self.max_thrust_n.is_some()) << 1 | u64::from(self.thrusters_on_model));
+        h.0
     }
 
     /// The value the scaling laws give the `model.*` parameter at `path` (a gain or the
@@ -247,9 +269,22 @@ impl Params {
     /// Checks every value against its registered [`Bound`], in registry order.
     fn check_bounds(&self) -> Result<(), ParamError> {
         for d in registry::PARAMS {
+            // Tested first: reading a value is a call through the table, and a word's
+            // allocates.
+            if d.bound == Bound::Free || d.is_word() {
+                continue;
+            }
             let Some(Value::Num(v)) = (d.get)(self) else {
                 continue;
             };
+            // The common case in one test: finite, not subnormal and, if positive, > 0.
+            let passes = match d.bound {
+                Bound::Positive => v.is_normal() && v > 0.0,
+                _ => v == 0.0 || v.is_normal(),
+            };
+            if passes {
+                continue;
+            }
             // A subnormal value (0 < |v| < 2.2e-308) is finite but has lost its precision,
             // and its reciprocal overflows to ∞: no physical input is one.
             let subnormal = v != 0.0 && v.is_finite() && !v.is_normal();
