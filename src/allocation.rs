@@ -12,7 +12,7 @@
 //! kernel cannot fail and does not branch on values, so it serves `f64` and lanes alike.
 
 use core::fmt;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use clarabel::algebra::CscMatrix;
@@ -635,6 +635,56 @@ impl Allocator {
     }
 }
 
+/// The [`Allocator::scaled`] images of one allocator, kept for reuse: a campaign's runs see
+/// its declared allocator through a handful of scales (one per λ_x value and side), so
+/// they share those images instead of copying three matrices (and allocating four
+/// times) per side of every run. An image is the same bits whichever run made it first.
+#[derive(Debug)]
+pub struct ScaledAllocators {
+    base: Arc<Allocator>,
+    /// Oldest first; at most [`Self::KEPT`].
+    images: Mutex<Vec<ScaledImage>>,
+}
+
+/// One kept image: the bits of its scale and maximum thrust, and the allocator.
+type ScaledImage = (u64, Option<u64>, Arc<Allocator>);
+
+impl ScaledAllocators {
+    /// Images kept: both sides of a few λ_x values; a campaign whose λ_x changes from run
+    /// to run over more values than that builds them again, as without the memo.
+    const KEPT: usize = 8;
+
+    /// No images yet of `base`.
+    pub fn new(base: Arc<Allocator>) -> Self {
+        Self {
+            base,
+            images: Mutex::new(Vec::with_capacity(Self::KEPT)),
+        }
+    }
+
+    /// The allocator [`Allocator::scaled`] gives for `s` and `max_thrust_n`, and `base`
+    /// itself when it is that already (a scale of 1 multiplies and divides exactly).
+    pub fn get(&self, s: f64, max_thrust_n: Option<f64>) -> Arc<Allocator> {
+        let max_bits = max_thrust_n.map(f64::to_bits);
+        if s == 1.0 && self.base.max_thrust_n.map(f64::to_bits) == max_bits {
+            return self.base.clone();
+        }
+        // A poisoned lock only means another thread panicked while holding it; the images
+        // it holds are complete (each is pushed whole).
+        let mut images = self.images.lock().unwrap_or_else(PoisonError::into_inner);
+        let key = (s.to_bits(), max_bits);
+        if let Some((.., image)) = images.iter().find(|(k, m, _)| (*k, *m) == key) {
+            return image.clone();
+        }
+        let image = Arc::new(self.base.scaled(s, max_thrust_n));
+        if images.len() == Self::KEPT {
+            images.remove(0);
+        }
+        images.push((key.0, key.1, image.clone()));
+        image
+    }
+}
+
 /// Outcome of one clarabel solve.
 struct QpSolution {
     status: SolverStatus,
@@ -866,15 +916,22 @@ impl<T: Real> AllocationKernel<T> {
         // Column-major storage read as slices: A⁺ and A⁻ are N × 3, A is 3 × N. Indexing
         // the matrices by (row, column) cost some 20 instructions a coefficient, a few
         // thousand per lane group.
-        let at =
-            |m: fn(&Allocator) -> &DMatrix<f64>, l: usize, k: usize| m(allocators[l]).as_slice()[k];
+        // Lanes of one campaign side usually share one allocator (`ScaledAllocators`):
+        // then each coefficient is read once and splat.
+        let first = allocators[0];
+        let shared = allocators.iter().all(|a| core::ptr::eq(*a, first));
+        let at = |m: fn(&Allocator) -> &DMatrix<f64>, k: usize| {
+            if shared {
+                T::splat(m(first).as_slice()[k])
+            } else {
+                T::from_fn(|l| m(allocators[l]).as_slice()[k])
+            }
+        };
         let coeffs = (0..n)
             .map(|j| ThrusterCoeffs {
-                plus: core::array::from_fn(|i| T::from_fn(|l| at(Allocator::a_plus, l, i * n + j))),
-                minus: core::array::from_fn(|i| {
-                    T::from_fn(|l| at(Allocator::a_minus, l, i * n + j))
-                }),
-                wrench: core::array::from_fn(|i| T::from_fn(|l| at(Allocator::a, l, j * 3 + i))),
+                plus: core::array::from_fn(|i| at(Allocator::a_plus, i * n + j)),
+                minus: core::array::from_fn(|i| at(Allocator::a_minus, i * n + j)),
+                wrench: core::array::from_fn(|i| at(Allocator::a, j * 3 + i)),
             })
             .collect();
         let any_max = allocators.iter().any(|a| a.max_thrust_n.is_some());
@@ -888,6 +945,11 @@ impl<T: Real> AllocationKernel<T> {
     /// Number of thrusters N, the length `allocate` expects of its buffer.
     pub fn thruster_count(&self) -> usize {
         self.coeffs.len()
+    }
+
+    /// Column j of A: the wrench of a unit thrust of thruster j.
+    pub fn wrench_column(&self, j: usize) -> [T; 3] {
+        self.coeffs[j].wrench
     }
 
     /// Thrusts for the demand `u` = (F_x (N), F_y (N), T_z (N·m)) into `thrust_n` (N), and

@@ -34,7 +34,7 @@ pub use params::{
 };
 pub use registry::{PARAMS, ParamDef};
 
-use crate::allocation::Allocator;
+use crate::allocation::{Allocator, ScaledAllocators};
 pub use crate::noise::NoiseConfig;
 use crate::scenario::Recording;
 pub use derived::{Derived, DerivedSource};
@@ -124,6 +124,8 @@ pub struct Campaign {
     samples: u64,
     runs: u64,
     declared: Arc<Allocator>,
+    /// The declared allocator seen through each side's laws, shared between runs.
+    scaled: Arc<ScaledAllocators>,
     thrusters_on_model: bool,
 }
 
@@ -214,7 +216,7 @@ impl Campaign {
             .map(|n| build::noise_config(n, set.generator, base.period_s, &loc))
             .transpose()?
             .map(Arc::new);
-        let declared = build::declared_allocator(&spec.thrusters, &loc)?;
+        let declared = Arc::new(build::declared_allocator(&spec.thrusters, &loc)?);
         let montecarlo = spec
             .montecarlo
             .as_ref()
@@ -283,7 +285,8 @@ impl Campaign {
             derived: ck.derived,
             samples,
             runs: expanded.runs,
-            declared: Arc::new(declared),
+            scaled: Arc::new(ScaledAllocators::new(declared.clone())),
+            declared,
             thrusters_on_model: spec.thrusters.side == SideSpec::Model,
         })
     }
@@ -396,6 +399,12 @@ impl Campaign {
     /// The thrust allocator of the side the campaign declares its thrusters on.
     pub fn declared_allocator(&self) -> &Arc<Allocator> {
         &self.declared
+    }
+
+    /// The declared allocator through a side's lever-arm scale `s` with that side's
+    /// maximum thrust ([`Allocator::scaled`]), shared between the runs that need it.
+    pub fn scaled_allocator(&self, s: f64, max_thrust_n: Option<f64>) -> Arc<Allocator> {
+        self.scaled.get(s, max_thrust_n)
     }
 
     /// True when the declared thrusters are the model's (`[model]` side), false for the

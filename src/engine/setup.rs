@@ -3,7 +3,6 @@
 
 use crate::campaign::{Campaign, ParamError, Params, RunSpec};
 use crate::sim::{NoiseSetup, PairSetup, SideSetup};
-use std::sync::Arc;
 
 /// Turns a campaign's runs into [`PairSetup`]s (`use dfsim::engine::CampaignSetup` to
 /// call `campaign.setup(&run)`).
@@ -33,9 +32,8 @@ impl CampaignSetup for Campaign {
         } else {
             (1.0, factors.length())
         };
-        let declared = self.declared_allocator();
-        let proto_alloc = Arc::new(declared.scaled(ps, prototype.max_thrust_n));
-        let model_alloc = Arc::new(declared.scaled(ms, model.max_thrust_n));
+        let proto_alloc = self.scaled_allocator(ps, prototype.max_thrust_n);
+        let model_alloc = self.scaled_allocator(ms, model.max_thrust_n);
         Ok(PairSetup {
             prototype: SideSetup {
                 scenario: prototype,

@@ -3,10 +3,10 @@
 
 use dfsim::allocation::reference::{self, A7_A_MINUS, A7_A_PLUS, A7_ROWS};
 use dfsim::allocation::{
-    AllocationError, AllocationKernel, Allocator, Axis, Demand, EfficiencyMatrix, Sign, Thruster,
-    ThrusterLayout,
+    AllocationError, AllocationKernel, Allocator, Axis, Demand, EfficiencyMatrix, ScaledAllocators,
+    Sign, Thruster, ThrusterLayout,
 };
-use std::sync::LazyLock;
+use std::sync::{Arc, LazyLock};
 
 use nalgebra::{DMatrix, DVector, Vector3};
 use proptest::prelude::*;
@@ -517,5 +517,39 @@ fn invalid_max_thrust_is_rejected() {
             matches!(err, AllocationError::InvalidMaxThrust { value: v } if v.to_bits() == value.to_bits()),
             "{err:?}"
         );
+    }
+}
+
+/// The bits of everything the kernel reads of an allocator.
+fn bits(a: &Allocator) -> Vec<u64> {
+    let mut out = Vec::new();
+    a.fingerprint(&mut out);
+    out
+}
+
+/// A kept image is `Allocator::scaled` to the bit, on a miss and on a hit, and after more
+/// scales than the memo keeps; a scale of 1 with the base's maximum is the base itself.
+#[test]
+fn scaled_allocators_are_the_scaled_allocator() {
+    let base = Arc::new(a7_allocator());
+    let memo = ScaledAllocators::new(base.clone());
+    assert!(Arc::ptr_eq(&memo.get(1.0, None), &base));
+    // A scale of 1 with another maximum is a new allocator, which saturates.
+    let capped = memo.get(1.0, Some(0.5));
+    assert_eq!(bits(&capped), bits(&base.scaled(1.0, Some(0.5))));
+    let scales: Vec<f64> = (1..=20).map(|i| 0.05 * f64::from(i) + 0.013).collect();
+    for round in 0..2 {
+        for &s in &scales {
+            for max in [None, Some(0.02)] {
+                let got = memo.get(s, max);
+                assert_eq!(
+                    bits(&got),
+                    bits(&base.scaled(s, max)),
+                    "s = {s}, round {round}"
+                );
+                // Asked again at once, it is the kept image itself.
+                assert!(Arc::ptr_eq(&got, &memo.get(s, max)));
+            }
+        }
     }
 }

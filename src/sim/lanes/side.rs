@@ -34,7 +34,7 @@ pub(super) struct Side<T: Real> {
     pub(super) input_term: [T; NX],
     /// The held wrench w (control plus disturbance), for the physical testbed.
     pub(super) wrench: [T; NW],
-    /// Columns of A per thruster, to add the thrust noise's wrench.
+    /// Columns of A per thruster, to add the thrust noise's wrench (empty without it).
     pub(super) wrench_cols: Vec<[T; 3]>,
     /// One per thruster, or empty.
     pub(super) thrust_noise: Vec<LaneSource<T>>,
@@ -90,12 +90,6 @@ impl<T: Real> Side<T> {
         let allocators: Vec<&Allocator> = (0..lanes).map(|l| &*sp(l).allocator).collect();
         let maps: Vec<StepMap<f64>> = (0..lanes).map(|l| sp(l).map).collect();
         let ctrls: Vec<Controller<f64>> = (0..lanes).map(|l| sp(l).ctrl).collect();
-        // A is 3 × N, column-major: column j is `[3j, 3j + 3)` of its slice.
-        let wrench_cols = (0..n_thr)
-            .map(|j| {
-                core::array::from_fn(|a| T::from_fn(|l| sp(l).allocator.a().as_slice()[3 * j + a]))
-            })
-            .collect();
         let pulse = core::array::from_fn(|a| T::from_fn(|l| sp(l).pulse[a]));
         let timing = sp(0).timing;
         let physical = sp(0).physical.is_some().then(|| {
@@ -123,6 +117,13 @@ impl<T: Real> Side<T> {
         let with_spectra = preps[0].noise.is_some();
         let n_ctrl = timing.steps.div_ceil(timing.steps_per_control) as usize;
         thrust_noise.retain(|v| !v.is_empty());
+        let alloc = AllocationKernel::from_lanes(&allocators);
+        // Only the thrust noise's wrench reads A's columns, which the kernel has gathered.
+        let wrench_cols = if thrust_noise.is_empty() {
+            Vec::new()
+        } else {
+            (0..n_thr).map(|j| alloc.wrench_column(j)).collect()
+        };
         let thrust_noise = thrust_noise
             .into_iter()
             .map(|v| LaneSource::from_lanes(v, &replays))
@@ -134,7 +135,7 @@ impl<T: Real> Side<T> {
             map: StepMap::from_lanes(&maps),
             ctrl: Controller::from_lanes(&ctrls),
             pid: PidState::new(),
-            alloc: AllocationKernel::from_lanes(&allocators),
+            alloc,
             x: [T::zero(); NX],
             thrust: vec![T::zero(); n_thr],
             control_wrench: [T::zero(); 3],
