@@ -115,24 +115,58 @@ impl Prepared {
 
     /// The record of this run, given its result (`None` exactly when it has no setup).
     fn record(self, result: Option<PairResult>) -> RunRecord {
-        let (result, testbed, pi) = match self.setup {
-            Ok(setup) => {
+        self.audit().0.record(result)
+    }
+
+    /// What the record needs, with the setup's departure from the laws
+    /// ([`crate::audit::pi_max_rel_error`]) measured, and the setup itself: it can then go
+    /// to the kernel by value.
+    fn audit(self) -> (Audited, Option<PairSetup>) {
+        let (outcome, setup) = match self.setup {
+            Ok(s) => {
                 let pi = crate::audit::pi_max_rel_error(
-                    &setup.prototype.scenario,
-                    &setup.model.scenario,
-                    &setup.factors,
+                    &s.prototype.scenario,
+                    &s.model.scenario,
+                    &s.factors,
                 );
-                let r = result.expect("one result per valid setup");
-                (r, setup.testbed, pi)
+                (Ok((pi, s.testbed.clone())), Some(s))
             }
-            Err(e) => (PairResult::invalid(e.to_string()), None, f64::NAN),
+            Err(e) => (Err(e.to_string()), None),
         };
-        let result = flag_non_finite(result, pi);
-        RunRecord {
+        let head = Audited {
             run: self.run,
             lambda: self.params.lambda,
             noise_seed: self.params.noise_seed,
             noise_pairing: self.params.noise_pairing,
+            outcome,
+        };
+        (head, setup)
+    }
+}
+
+/// What a run's record keeps of its parameters and its audited setup.
+struct Audited {
+    run: RunSpec,
+    lambda: [f64; 4],
+    noise_seed: u64,
+    noise_pairing: crate::noise::Pairing,
+    /// π_max_rel_error and the testbed, or why the run has no setup.
+    outcome: Result<(f64, Option<crate::testbed::TestbedSetup>), String>,
+}
+
+impl Audited {
+    /// The record, given the result (`None` exactly when the run has no setup).
+    fn record(self, result: Option<PairResult>) -> RunRecord {
+        let (result, testbed, pi) = match self.outcome {
+            Ok((pi, testbed)) => (result.expect("one result per valid setup"), testbed, pi),
+            Err(e) => (PairResult::invalid(e), None, f64::NAN),
+        };
+        let result = flag_non_finite(result, pi);
+        RunRecord {
+            run: self.run,
+            lambda: self.lambda,
+            noise_seed: self.noise_seed,
+            noise_pairing: self.noise_pairing,
             testbed,
             pi_max_rel_error: pi,
             result,
@@ -214,16 +248,23 @@ fn run_prepared(
     prepared: Vec<Prepared>,
     cancel: &AtomicBool,
 ) -> Vec<RunRecord> {
-    let ok: Vec<PairSetup> = prepared
-        .iter()
-        .filter_map(|p| p.setup.as_ref().ok().cloned())
-        .collect();
-    let mut results = crate::sim::run_pairs_until(&ok, campaign.integrator, cancel).into_iter();
-    prepared
+    // Moved, not cloned: each record keeps only its parameters' few values, its audit
+    // and its testbed.
+    let mut ok = Vec::with_capacity(prepared.len());
+    let heads: Vec<Audited> = prepared
         .into_iter()
         .map(|p| {
-            let result = p.setup.is_ok().then(|| results.next()).flatten();
-            p.record(result)
+            let (head, setup) = p.audit();
+            ok.extend(setup);
+            head
+        })
+        .collect();
+    let mut results = crate::sim::run_pairs_until(&ok, campaign.integrator, cancel).into_iter();
+    heads
+        .into_iter()
+        .map(|h| {
+            let result = h.outcome.is_ok().then(|| results.next()).flatten();
+            h.record(result)
         })
         .filter(|r| r.result.status != Status::Cancelled)
         .collect()
@@ -405,6 +446,34 @@ values = [0.8, 1.0, 1.25]
             run_block_until(&c, &ids, None, &AtomicBool::new(false)).len(),
             4
         );
+    }
+
+    /// Prototypes that differ in one value hash apart: the hash's steps are bijections, so
+    /// 10⁴ gain factors (neighbours 1 ulp-scale apart at the ends of the range included)
+    /// give 10⁴ hashes, and a model-only value does not move the hash.
+    #[test]
+    fn prototype_hashes_separate_one_value() {
+        let c = interleaved();
+        let base = c.params(&c.run(0));
+        let mut hashes = std::collections::HashSet::new();
+        let mut g = 0.9_f64;
+        for i in 0..10_000 {
+            let mut p = base.clone();
+            // Mostly spaced values, and a run of adjacent floats.
+            g = if i < 100 {
+                f64::from_bits(g.to_bits() + 1)
+            } else {
+                0.9 + 2e-5 * f64::from(i)
+            };
+            assert!(p.set("controller.gain_scale", g));
+            assert!(
+                hashes.insert(p.prototype_hash()),
+                "gain_scale = {g} collides"
+            );
+        }
+        let mut m = base.clone();
+        assert!(m.set("model.kp_x", 3.0));
+        assert_eq!(m.prototype_hash(), base.prototype_hash());
     }
 
     /// Runs of one prototype are made adjacent, in run_id order; a chunk whose prototypes

@@ -111,13 +111,16 @@ impl Prep {
             return None;
         }
         let t = &p.timing;
-        let mut key = vec![
+        // Room for the paper's layout (eight thrusters: about 150 words), so that the key
+        // is one allocation rather than a few growths.
+        let mut key = Vec::with_capacity(192);
+        key.extend([
             t.steps,
             t.steps_per_control,
             t.pulse_start_step,
             t.pulse_end_step,
             self.bound.to_bits(),
-        ];
+        ]);
         key.extend(p.pulse.map(f64::to_bits));
         p.map.fingerprint(&mut key);
         p.ctrl.fingerprint(&mut key);
