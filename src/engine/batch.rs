@@ -85,10 +85,13 @@ pub fn run_one_with(
     prepared.record(result)
 }
 
-/// A run with its parameters and its setup (or why it has none), derived once.
+/// A run with its setup (or why it has none), derived once from its parameters, and the
+/// few of them its record shows.
 struct Prepared {
     run: RunSpec,
-    params: Params,
+    lambda: [f64; 4],
+    noise_seed: u64,
+    noise_pairing: crate::noise::Pairing,
     setup: Result<PairSetup, ParamError>,
 }
 
@@ -110,7 +113,13 @@ impl Prepared {
             }
             s
         });
-        Self { run, params, setup }
+        Self {
+            run,
+            lambda: params.lambda,
+            noise_seed: params.noise_seed,
+            noise_pairing: params.noise_pairing,
+            setup,
+        }
     }
 
     /// The record of this run, given its result (`None` exactly when it has no setup).
@@ -135,9 +144,9 @@ impl Prepared {
         };
         let head = Audited {
             run: self.run,
-            lambda: self.params.lambda,
-            noise_seed: self.params.noise_seed,
-            noise_pairing: self.params.noise_pairing,
+            lambda: self.lambda,
+            noise_seed: self.noise_seed,
+            noise_pairing: self.noise_pairing,
             outcome,
         };
         (head, setup)
@@ -327,12 +336,18 @@ pub fn run_campaign(
                 break;
             }
             let reordered = by_prototype(campaign, chunk);
-            let mut records: Vec<RunRecord> = reordered
+            let blocks: Vec<Vec<RunRecord>> = reordered
                 .as_deref()
                 .unwrap_or(chunk)
                 .par_chunks(LANE_BLOCK)
-                .flat_map_iter(|ids| run_block_until(campaign, ids, options.time_limit, cancel))
+                .map(|ids| run_block_until(campaign, ids, options.time_limit, cancel))
                 .collect();
+            // Into one vector of the chunk's size: each record moves once, where a collect
+            // of unknown length grew and copied it.
+            let mut records = Vec::with_capacity(chunk.len());
+            for block in blocks {
+                records.extend(block);
+            }
             let cancelled = cancel.load(Ordering::Relaxed);
             if reordered.is_some() {
                 records.sort_unstable_by_key(|r| r.run.run_id);
