@@ -149,7 +149,8 @@ fn gain_index(name: &str) -> Option<(usize, usize)> {
 
 /// The word-at-a-time hash of [`Params::prototype_hash`]: rotate, xor, multiply by an odd
 /// constant (FxHash's step). Each step is a bijection of the running value for a given
-/// word, so runs that differ in one hashed value never collide. It only groups runs, so
+/// word, and of the word for a given running value, so runs whose hashed values differ in
+/// one number never collide. It only groups runs, so
 /// speed matters more than resistance to chosen inputs: SipHash was most of the cost of
 /// scheduling a run.
 #[derive(Default)]

@@ -464,8 +464,8 @@ values = [0.8, 1.0, 1.25]
     }
 
     /// Prototypes that differ in one value hash apart: the hash's steps are bijections, so
-    /// 10⁴ gain factors (neighbours 1 ulp-scale apart at the ends of the range included)
-    /// give 10⁴ hashes, and a model-only value does not move the hash.
+    /// 10⁴ gain factors, the first 100 of them adjacent floats, give 10⁴ hashes; and a
+    /// model-only value does not move the hash.
     #[test]
     fn prototype_hashes_separate_one_value() {
         let c = interleaved();
