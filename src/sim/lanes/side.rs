@@ -34,8 +34,6 @@ pub(super) struct Side<T: Real> {
     pub(super) input_term: [T; NX],
     /// The held wrench w (control plus disturbance), for the physical testbed.
     pub(super) wrench: [T; NW],
-    /// Columns of A per thruster, to add the thrust noise's wrench (empty without it).
-    pub(super) wrench_cols: Vec<[T; 3]>,
     /// One per thruster, or empty.
     pub(super) thrust_noise: Vec<LaneSource<T>>,
     /// (x1, x2, φ); `None` where the channel has no noise. Boxed, like `physical`, so
@@ -117,13 +115,6 @@ impl<T: Real> Side<T> {
         let with_spectra = preps[0].noise.is_some();
         let n_ctrl = timing.steps.div_ceil(timing.steps_per_control) as usize;
         thrust_noise.retain(|v| !v.is_empty());
-        let alloc = AllocationKernel::from_lanes(&allocators);
-        // Only the thrust noise's wrench reads A's columns, which the kernel has gathered.
-        let wrench_cols = if thrust_noise.is_empty() {
-            Vec::new()
-        } else {
-            (0..n_thr).map(|j| alloc.wrench_column(j)).collect()
-        };
         let thrust_noise = thrust_noise
             .into_iter()
             .map(|v| LaneSource::from_lanes(v, &replays))
@@ -135,7 +126,7 @@ impl<T: Real> Side<T> {
             map: StepMap::from_lanes(&maps),
             ctrl: Controller::from_lanes(&ctrls),
             pid: PidState::new(),
-            alloc,
+            alloc: AllocationKernel::from_lanes(&allocators),
             x: [T::zero(); NX],
             thrust: vec![T::zero(); n_thr],
             control_wrench: [T::zero(); 3],
@@ -144,7 +135,6 @@ impl<T: Real> Side<T> {
             to_control: 0,
             input_term: [T::zero(); NX],
             wrench: [T::zero(); NW],
-            wrench_cols,
             thrust_noise,
             sensor_noise,
             samples: if with_spectra {
@@ -343,17 +333,18 @@ impl<T: Real> Side<T> {
         self.control_wrench = out.applied;
         self.clipped += out.clipped;
         // Thruster noise perturbs each delivered thrust, held with it until the next
-        // instant; its wrench adds to the commanded one through A.
-        for (j, ((t, src), col)) in self
+        // instant; its wrench adds to the commanded one through A's column, which the
+        // allocation kernel holds.
+        for (j, (t, src)) in self
             .thrust
             .iter_mut()
             .zip(&mut self.thrust_noise)
-            .zip(&self.wrench_cols)
             .enumerate()
         {
             let n = src.shape(replay.map(|p| &p.thrust_noise[j]));
             *t += n;
-            for (w, c) in self.control_wrench.iter_mut().zip(col) {
+            let col = self.alloc.wrench_column(j);
+            for (w, c) in self.control_wrench.iter_mut().zip(&col) {
                 *w += *c * n;
             }
         }
