@@ -435,16 +435,15 @@ impl Work {
         }
     }
 
-    /// The pair of `p` within the caps, or the error at the parameter `blame` picks among
-    /// its causes.
+    /// The pair `prototype`, `model` within the caps, or the error at the parameter
+    /// `blame` picks among its causes.
     pub fn check(
         &self,
-        p: &Params,
+        [prototype, model]: [&Scenario; 2],
         blame: impl Fn([&'static str; 2]) -> &'static str,
     ) -> Result<(), ParamError> {
-        let (prototype, model, _) = p.scenarios()?;
         self.limits
-            .check_pair([&prototype, &model], self.recording, self.welch_segment)
+            .check_pair([prototype, model], self.recording, self.welch_segment)
             .map_err(|e| ParamError {
                 path: blame(e.causes.map(cause_path)),
                 message: e.message,
@@ -482,8 +481,12 @@ impl Checker<'_> {
     pub fn check(&self, p: &Params) -> Result<(), ParamError> {
         let mut p = p.clone();
         derived::apply(&self.derived, &mut p);
-        p.check()?;
-        self.work.check(&p, |causes| self.blame(causes))
+        // What `Params::check` checks, with the scenarios built once for both checks: the
+        // load runs this for every axis value.
+        let (prototype, model, factors) = p.scenarios()?;
+        p.testbed_setup(&prototype, &model, &factors)?;
+        self.work
+            .check([&prototype, &model], |causes| self.blame(causes))
     }
 
     /// Of the parameters that cause an error, the one overridden last, else the first the
