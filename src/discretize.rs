@@ -377,6 +377,10 @@ impl<T: Real> StepMap<T> {
     ///
     /// # Panics
     /// If `maps.len()` is not `T::LANES`.
+    // `always`, as every lane-group constructor: called from the lane kernel's
+    // `#[target_feature]` functions, an outlined copy has no AVX and makes each lane
+    // operation a call.
+    #[inline(always)]
     pub fn from_lanes(maps: &[StepMap<f64>]) -> Self {
         assert_eq!(maps.len(), T::LANES, "one map per lane");
         Self {

@@ -142,6 +142,7 @@ impl<T: Real> Sums<T> {
     /// the loop need not track it.
     ///
     /// `proto_peak` is the prototype's peak when a trace holds it instead of these sums.
+    #[inline(always)]
     pub fn finish(
         &self,
         l: usize,

@@ -859,6 +859,8 @@ impl<T: Real> AllocationKernel<T> {
     ///
     /// # Panics
     /// If `allocators.len()` is not `T::LANES` or the thruster counts differ.
+    // `always`: see [`crate::discretize::StepMap::from_lanes`].
+    #[inline(always)]
     pub fn from_lanes(allocators: &[&Allocator]) -> Self {
         assert_eq!(allocators.len(), T::LANES, "one allocator per lane");
         let n = allocators[0].thruster_count();
@@ -870,28 +872,48 @@ impl<T: Real> AllocationKernel<T> {
         // the matrices by (row, column) cost some 20 instructions a coefficient, a few
         // thousand per lane group.
         // Lanes of one campaign side usually share one allocator (`ScaledAllocators`):
-        // then each coefficient is read once and splat.
-        let first = allocators[0];
-        let shared = allocators.iter().all(|a| core::ptr::eq(*a, first));
-        let at = |m: fn(&Allocator) -> &DMatrix<f64>, k: usize| {
+        // then each coefficient is read once and splat. A function and plain loops, not
+        // closures, so that the lane operations are inlined with the caller's instruction
+        // set.
+        #[inline(always)]
+        fn lane_coeff<T: Real>(
+            allocators: &[&Allocator],
+            shared: bool,
+            m: fn(&Allocator) -> &DMatrix<f64>,
+            k: usize,
+        ) -> T {
             if shared {
-                T::splat(m(first).as_slice()[k])
+                T::splat(m(allocators[0]).as_slice()[k])
             } else {
                 T::from_fn(|l| m(allocators[l]).as_slice()[k])
             }
-        };
-        let coeffs = (0..n)
-            .map(|j| ThrusterCoeffs {
-                plus: core::array::from_fn(|i| at(Allocator::a_plus, i * n + j)),
-                minus: core::array::from_fn(|i| at(Allocator::a_minus, i * n + j)),
-                wrench: core::array::from_fn(|i| at(Allocator::a, j * 3 + i)),
-            })
-            .collect();
+        }
+        let first = allocators[0];
+        let shared = allocators.iter().all(|a| core::ptr::eq(*a, first));
+        let mut coeffs = Vec::with_capacity(n);
+        for j in 0..n {
+            let mut c = ThrusterCoeffs {
+                plus: [T::zero(); 3],
+                minus: [T::zero(); 3],
+                wrench: [T::zero(); 3],
+            };
+            for i in 0..3 {
+                c.plus[i] = lane_coeff(allocators, shared, Allocator::a_plus, i * n + j);
+                c.minus[i] = lane_coeff(allocators, shared, Allocator::a_minus, i * n + j);
+                c.wrench[i] = lane_coeff(allocators, shared, Allocator::a, j * 3 + i);
+            }
+            coeffs.push(c);
+        }
         let any_max = allocators.iter().any(|a| a.max_thrust_n.is_some());
         Self {
             coeffs,
-            max_thrust: any_max
-                .then(|| T::from_fn(|l| allocators[l].max_thrust_n.unwrap_or(f64::INFINITY))),
+            max_thrust: if any_max {
+                Some(T::from_fn(|l| {
+                    allocators[l].max_thrust_n.unwrap_or(f64::INFINITY)
+                }))
+            } else {
+                None
+            },
         }
     }
 

@@ -564,7 +564,9 @@ impl<T: Real> Group<T> {
         }
     }
 
-    /// Freezes lane `l`'s outcome now and masks it.
+    /// Freezes lane `l`'s outcome now and masks it. `always`, so that its lane reads are
+    /// compiled with the kernel's instruction set (see [`crate::discretize::StepMap::from_lanes`]).
+    #[inline(always)]
     pub(super) fn end(&mut self, l: usize, status: Status, message: Option<String>, done: u64) {
         self.active[l] = false;
         // A traced prototype's peaks are the trace's, not accumulated in the sums.

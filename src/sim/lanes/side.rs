@@ -65,6 +65,8 @@ pub(super) struct PhysicalLanes<T: Real> {
 }
 
 impl<T: Real> Side<T> {
+    // `always`: see [`crate::discretize::StepMap::from_lanes`].
+    #[inline(always)]
     pub(super) fn new(preps: &mut [Prep], s: usize, ws: &mut Workspace) -> Self {
         let lanes = T::LANES;
         let n_thr = preps[0].sides[s].allocator.thruster_count();
