@@ -3,9 +3,17 @@
 //! The design has `n` rows of three kinds of point: `A_j` and `B_j`, two independent
 //! draws of all `d` inputs, and `AB_j^(i)`, `A_j` with input `i` taken from `B_j`. Run
 //! `j·(d + 2) + m` of a design is row `j`, matrix `m` (`0` = A, `1` = B, `2 + i` = AB^(i)),
-//! so `N·(d + 2)` runs in all. With `V` the variance of the A and B outputs together:
-//! - first order (Saltelli et al. 2010, Table 2 (b)): `S_i = mean_j f(B_j)·(f(AB_j^(i)) − f(A_j)) / V`;
+//! so `N·(d + 2)` runs in all. With `f̄` the mean and `V` the variance of the A and B
+//! outputs together:
+//! - first order (Saltelli et al. 2010, Table 2 (b), centred):
+//!   `S_i = mean_j (f(B_j) − f̄)·(f(AB_j^(i)) − f(A_j)) / V`;
 //! - total order (Jansen 1999): `ST_i = mean_j (f(A_j) − f(AB_j^(i)))² / (2V)`.
+//!
+//! Saltelli's form multiplies by `f(B_j)` itself. Its expectation is the same, since
+//! `E[f(AB^(i)) − f(A)] = 0`, but its variance grows with `f̄²`. For an output that
+//! varies little about a mean far from 0 (a similarity metric, for one), the uncentred
+//! estimate is mostly that noise. Centred, `S_i` is unchanged by a constant added to
+//! every output, to round-off.
 //!
 //! Intervals are percentile bootstraps over the rows, from a ChaCha8 stream of the given
 //! seed. Rows with a non-finite output (a failed run) are left out.
@@ -132,7 +140,7 @@ fn estimate(rows: &[&[f64]], pick: &[usize], d: usize) -> Vec<(f64, f64)> {
             let (mut first, mut total) = (0.0, 0.0);
             for &j in pick {
                 let (fa, fb, fab) = (rows[j][0], rows[j][1], rows[j][2 + i]);
-                first += fb * (fab - fa);
+                first += (fb - mean) * (fab - fa);
                 total += (fa - fab).powi(2);
             }
             if var > 0.0 {

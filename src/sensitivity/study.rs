@@ -554,8 +554,9 @@ pub fn schema_markdown() -> String {
          `DIR/manifest.json`); its manifest records the design as the overrides \
          `montecarlo.design`, `montecarlo.samples` and (morris) `montecarlo.levels`.\n\n\
          - `sobol`: `N` Saltelli rows of `d + 2` runs (`A`, `B`, then `AB^(i)` for each \
-         parameter in path order); `V` is the variance of the `A` and `B` outputs; \
-         `S_i = mean f(B)(f(AB^(i)) − f(A)) / V` (Saltelli et al. 2010), \
+         parameter in path order); `f̄` and `V` are the mean and variance of the `A` and `B` \
+         outputs; `S_i = mean (f(B) − f̄)(f(AB^(i)) − f(A)) / V` (Saltelli et al. 2010, \
+         centred so that an offset common to every output does not add to its noise), \
          `ST_i = mean (f(A) − f(AB^(i)))² / (2V)` (Jansen 1999); intervals are percentile \
          bootstraps over the rows ({BOOTSTRAP_RESAMPLES} resamples, seeded by the campaign \
          seed). Rows with a failed run are left out (`used`).\n\

@@ -42,14 +42,17 @@ fn the_design_cycles_a_b_then_each_ab() {
     assert!(SaltelliMatrix::AB(1).takes_b(1) && !SaltelliMatrix::AB(1).takes_b(0));
 }
 
+/// Ishigami's function, a = 7, b = 0.1, of inputs on the unit cube mapped to [−π, π].
+fn ishigami(u: &[f64]) -> f64 {
+    let x: Vec<f64> = u.iter().map(|v| PI * (2.0 * v - 1.0)).collect();
+    x[0].sin() + 7.0 * x[1].sin().powi(2) + 0.1 * x[2].powi(4) * x[0].sin()
+}
+
 /// Ishigami, a = 7, b = 0.1, inputs uniform on [−π, π]: S = (0.3139, 0.4424, 0),
 /// ST = (0.5576, 0.4424, 0.2437) (Ishigami & Homma 1990; Saltelli et al. 2010).
 #[test]
 fn ishigami_indices_fall_in_their_own_intervals() {
-    let y = saltelli(4096, 3, |u| {
-        let x: Vec<f64> = u.iter().map(|v| PI * (2.0 * v - 1.0)).collect();
-        x[0].sin() + 7.0 * x[1].sin().powi(2) + 0.1 * x[2].powi(4) * x[0].sin()
-    });
+    let y = saltelli(4096, 3, ishigami);
     let idx = sobol_indices(&y, 3, 500, 0.95, 20261217);
     let s1 = [0.3139, 0.4424, 0.0];
     let st = [0.5576, 0.4424, 0.2437];
@@ -72,6 +75,65 @@ fn ishigami_indices_fall_in_their_own_intervals() {
             "{e:?}"
         );
     }
+}
+
+/// Sobol' indices are ratios of variances, so adding a constant c to every output changes
+/// none of them, and the centred estimators change only by round-off. Rounding f + c costs
+/// at most ε·c per output; the mean of 2n outputs of size c is off by at most 2n·ε·c
+/// (recursive summation), and each term (f(B) − f̄)(f(AB) − f(A)) or (f(A) − f(AB))² is
+/// then off by at most (2n + 2)·ε·c·(D + |f(B) − f̄|), D = max |f(AB) − f(A)|; over V that
+/// is the bound below, for the point estimates and for every bootstrap resample. Saltelli's
+/// uncentred S_i moves by about c·std(f(AB) − f(A))/(√n·V) instead.
+#[test]
+fn an_offset_common_to_every_output_changes_no_index() {
+    let (n, d) = (4096, 3);
+    let y = saltelli(n, d, ishigami);
+    let c = 1.0e3;
+    let shifted: Vec<f64> = y.iter().map(|v| v + c).collect();
+    let rows: Vec<&[f64]> = y.chunks_exact(d + 2).collect();
+    let mean = rows.iter().map(|r| r[0] + r[1]).sum::<f64>() / (2 * n) as f64;
+    let var = rows
+        .iter()
+        .map(|r| (r[0] - mean).powi(2) + (r[1] - mean).powi(2))
+        .sum::<f64>()
+        / (2 * n) as f64;
+    let spread = rows
+        .iter()
+        .flat_map(|r| (0..d).map(move |i| (r[2 + i] - r[0]).abs()))
+        .fold(0.0_f64, f64::max);
+    let deviation = rows
+        .iter()
+        .flat_map(|r| [(r[0] - mean).abs(), (r[1] - mean).abs()])
+        .fold(0.0_f64, f64::max);
+    let tol = (2 * n + 2) as f64 * f64::EPSILON * c * (spread + deviation) / var;
+    let a = sobol_indices(&y, d, 200, 0.95, 11);
+    let b = sobol_indices(&shifted, d, 200, 0.95, 11);
+    for (i, (a, b)) in a.iter().zip(&b).enumerate() {
+        let pairs = [
+            (a.s1, b.s1),
+            (a.s1_low, b.s1_low),
+            (a.s1_high, b.s1_high),
+            (a.st, b.st),
+            (a.st_low, b.st_low),
+            (a.st_high, b.st_high),
+        ];
+        for (x, z) in pairs {
+            assert!((x - z).abs() <= tol, "input {i}: {x} vs {z}, bound {tol:e}");
+        }
+    }
+    // The uncentred form under an offset of 10⁶, by the estimate above some 4·10³ off.
+    let far: Vec<f64> = y.iter().map(|v| v + 1.0e6).collect();
+    let uncentred = far
+        .chunks_exact(d + 2)
+        .map(|r| r[1] * (r[2] - r[0]))
+        .sum::<f64>()
+        / n as f64
+        / var;
+    assert!(
+        (uncentred - a[0].s1).abs() > 1.0,
+        "{uncentred} vs {}",
+        a[0].s1
+    );
 }
 
 /// y = Σ c_i x_i with identically distributed inputs: S_i = ST_i = c_i² / Σ c_j².

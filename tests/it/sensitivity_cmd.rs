@@ -139,7 +139,7 @@ fn sobol_design_rows_indices_and_ranking() {
         for i in 0..d {
             for j in 0..n {
                 let (fa, fb, fab) = (y[j * 5], y[j * 5 + 1], y[j * 5 + 2 + i]);
-                s1[i] += fb * (fab - fa) / n as f64 / var;
+                s1[i] += (fb - mean) * (fab - fa) / n as f64 / var;
                 st[i] += (fa - fab).powi(2) / (2 * n) as f64 / var;
             }
             let got = index_of(&rows, metric, PARAMS[i]);
