@@ -142,7 +142,8 @@ impl<T: Real> Controller<T> {
     #[inline(always)]
     pub fn from_lanes(parts: &[Controller<f64>]) -> Self {
         assert_eq!(parts.len(), T::LANES, "one controller per lane");
-        // A function, not a closure, so that it is inlined with the caller's instruction set.
+        // A nested function: a closure is compiled without the caller's `#[target_feature]`
+        // unless it happens to be inlined.
         #[inline(always)]
         fn lanes<T: Real>(parts: &[Controller<f64>], f: &dyn Fn(&Controller<f64>) -> f64) -> T {
             T::from_fn(|l| f(&parts[l]))
