@@ -138,26 +138,17 @@ impl<T: Real> Controller<T> {
     ///
     /// # Panics
     /// If `parts.len()` is not `T::LANES`.
-    // `always`: see [`crate::discretize::StepMap::from_lanes`].
-    #[inline(always)]
     pub fn from_lanes(parts: &[Controller<f64>]) -> Self {
         assert_eq!(parts.len(), T::LANES, "one controller per lane");
-        // A nested function: a closure is compiled without the caller's `#[target_feature]`
-        // unless it happens to be inlined.
-        #[inline(always)]
-        fn lanes<T: Real>(parts: &[Controller<f64>], f: &dyn Fn(&Controller<f64>) -> f64) -> T {
-            T::from_fn(|l| f(&parts[l]))
-        }
+        let g = |f: &dyn Fn(&Controller<f64>) -> f64| T::from_fn(|l| f(&parts[l]));
         Self {
-            kp: core::array::from_fn(|a| lanes(parts, &|c| c.kp[a])),
-            ki: core::array::from_fn(|a| lanes(parts, &|c| c.ki[a])),
-            kd: core::array::from_fn(|a| lanes(parts, &|c| c.kd[a])),
-            period_s: lanes(parts, &|c| c.period_s),
-            inv_period: lanes(parts, &|c| c.inv_period),
-            n_inv: core::array::from_fn(|r| {
-                core::array::from_fn(|k| lanes(parts, &|c| c.n_inv[r][k]))
-            }),
-            setpoint: core::array::from_fn(|a| lanes(parts, &|c| c.setpoint[a])),
+            kp: core::array::from_fn(|a| g(&|c| c.kp[a])),
+            ki: core::array::from_fn(|a| g(&|c| c.ki[a])),
+            kd: core::array::from_fn(|a| g(&|c| c.kd[a])),
+            period_s: g(&|c| c.period_s),
+            inv_period: g(&|c| c.inv_period),
+            n_inv: core::array::from_fn(|r| core::array::from_fn(|k| g(&|c| c.n_inv[r][k]))),
+            setpoint: core::array::from_fn(|a| g(&|c| c.setpoint[a])),
         }
     }
 
