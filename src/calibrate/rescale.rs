@@ -244,6 +244,11 @@ fn fixed_hardware(
 
 /// The campaign file `text` with `[campaign] name` suffixed by `-{tag}` and each
 /// `table.key` of `estimates` and then `edits` set, as a complete TOML file.
+///
+/// Edited in place (`toml_edit`), not re-serialised: every comment, key order and blank
+/// line of the file the user wrote stays, a changed value keeps the comment that follows
+/// it on its line, and a key the file lacks is appended to its table. The header lists
+/// what changed, so the new file diffs against the old in exactly those lines.
 fn campaign_text(
     text: &str,
     name: &str,
@@ -251,25 +256,17 @@ fn campaign_text(
     estimates: &[(String, f64)],
     edits: &[(String, f64)],
 ) -> Result<String, CalibrateError> {
-    let mut doc: toml::Table = toml::from_str(text)
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
         .map_err(|e| CalibrateError::NoRescale(format!("the campaign does not parse: {e}")))?;
-    let mut set = |path: &str, v: toml::Value| {
-        let (table, key) = path.split_once('.').expect("a path is table.key");
-        let t = doc
-            .entry(table)
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        if let toml::Value::Table(t) = t {
-            t.insert(key.to_string(), v);
-        }
-    };
-    set(
+    set_value(
+        &mut doc,
         "campaign.name",
-        toml::Value::String(format!("{name}-{tag}")),
-    );
+        toml_edit::Value::from(format!("{name}-{tag}")),
+    )?;
     for (p, v) in estimates.iter().chain(edits) {
-        set(p, toml::Value::Float(*v));
+        set_value(&mut doc, p, toml_edit::Value::from(*v))?;
     }
-    let body = toml::to_string(&doc).map_err(|e| CalibrateError::NoRescale(e.to_string()))?;
     let mut head = format!("# Campaign '{name}', {tag}: written by `dfsim rescale`.\n");
     for (p, v) in estimates {
         head += &format!("# calibrated: {p} = {v:?}\n");
@@ -277,7 +274,42 @@ fn campaign_text(
     for (p, v) in edits {
         head += &format!("# changed:    {p} = {v:?}\n");
     }
-    Ok(head + "\n" + &body)
+    Ok(head + "\n" + &doc.to_string())
+}
+
+/// Sets `table.key` of `doc` to `new`, keeping the old value's surrounding whitespace and
+/// trailing comment; creates the key, and the table, when missing.
+fn set_value(
+    doc: &mut toml_edit::DocumentMut,
+    path: &str,
+    mut new: toml_edit::Value,
+) -> Result<(), CalibrateError> {
+    let (table, key) = path.split_once('.').expect("a path is table.key");
+    let not_a_table = || {
+        CalibrateError::NoRescale(format!(
+            "`{table}` in the campaign is not a table, so `{path}` cannot be set"
+        ))
+    };
+    let t = doc
+        .entry(table)
+        .or_insert_with(toml_edit::table)
+        .as_table_like_mut()
+        .ok_or_else(not_a_table)?;
+    match t.get_mut(key) {
+        Some(toml_edit::Item::Value(old)) => {
+            *new.decor_mut() = old.decor().clone();
+            *old = new;
+        }
+        Some(_) => {
+            return Err(CalibrateError::NoRescale(format!(
+                "`{path}` in the campaign is a table, not a value"
+            )));
+        }
+        None => {
+            t.insert(key, toml_edit::Item::Value(new));
+        }
+    }
+    Ok(())
 }
 
 /// The nrmse per channel (x, y, φ, x1, x2) of campaign run `run_id` of the campaign file

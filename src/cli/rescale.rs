@@ -13,7 +13,8 @@ pub(crate) struct RescaleArgs {
     /// The calibration.toml that `dfsim calibrate` wrote.
     #[arg(long)]
     pub calibration: PathBuf,
-    /// The corrected campaign to write: a complete file `dfsim run` takes.
+    /// The corrected campaign to write: a complete file `dfsim run` takes, the campaign
+    /// edited in place (its comments and layout kept, the values set listed at its top).
     #[arg(long)]
     pub out: PathBuf,
     /// The hardware cannot change: fit λ_t (and with it the control period and the model

@@ -349,6 +349,115 @@ fn rescale_trims_and_fits_lambda_t_by_eq_49() {
     assert!(e.to_string().contains("no λ_t fits"), "{e}");
 }
 
+/// `rescale` edits the campaign in place: the file it writes is its header of what changed,
+/// then the campaign as written, line for line, except the lines of the values it sets.
+/// Those keep their key and the comment after the value, and hold the new value to the bit;
+/// the keys the file lacked follow the last line of their table (`[testbed]`, the last).
+#[test]
+fn rescale_keeps_the_campaign_as_written_but_the_values_it_sets() {
+    use dfsim::calibrate::rescale::{Mode, rescale};
+    let dir = tempfile::tempdir().unwrap();
+    let (path, campaign) = example(dir.path());
+    let text = std::fs::read_to_string(&path).unwrap().replace(
+        "lambda_t = 1.0\n",
+        "lambda_t = 1.0       # the testbed's time scale\n",
+    );
+    let f = calibration_file(
+        dir.path(),
+        &campaign.name,
+        &[
+            ("testbed.stiffness_error_ppm_1", 0.2),
+            ("testbed.stiffness_error_ppm_2", 0.1),
+        ],
+    );
+    let cal = calibrate::output::read_calibration(&f).unwrap();
+    for mode in [Mode::Trim, Mode::FixedHardware] {
+        let r = rescale(&campaign, &text, &cal, 0, mode).unwrap();
+        let written = &r.corrected_toml;
+        let (head, body) = written.split_once("\n\n").unwrap();
+        // What the header lists as set, and the name.
+        let mut set: Vec<(String, f64)> = head
+            .lines()
+            .filter_map(|l| {
+                let l = l
+                    .strip_prefix("# calibrated: ")
+                    .or(l.strip_prefix("# changed:    "))?;
+                let (p, v) = l.split_once(" = ").unwrap();
+                Some((p.to_string(), v.parse().unwrap()))
+            })
+            .collect();
+        assert!(
+            set.iter()
+                .any(|(p, _)| p == "testbed.stiffness_error_ppm_1"),
+            "{head}"
+        );
+        if mode == Mode::FixedHardware {
+            assert!(set.iter().any(|(p, _)| p == "scaling.lambda_t"), "{head}");
+        }
+        let key_of = |table: &str, line: &str| {
+            let (k, _) = line.split_once('=')?;
+            Some(format!("{table}.{}", k.trim()))
+        };
+        let old: Vec<&str> = text.lines().collect();
+        let new: Vec<&str> = body.lines().collect();
+        let mut table = String::new();
+        let mut changed = 0;
+        for (o, n) in old.iter().zip(&new) {
+            if let Some(t) = o.strip_prefix('[') {
+                table = t
+                    .trim_start_matches('[')
+                    .split(']')
+                    .next()
+                    .unwrap()
+                    .to_string();
+            }
+            let key = key_of(&table, o)
+                .filter(|k| k == "campaign.name" || set.iter().any(|(p, _)| p == k));
+            let Some(key) = key else {
+                assert_eq!(o, n, "a line the rescale does not set changed");
+                continue;
+            };
+            changed += 1;
+            let (ok, orest) = o.split_once('=').unwrap();
+            let (nk, nrest) = n.split_once('=').unwrap();
+            assert_eq!(ok, nk, "{key}");
+            // The comment after the value, with the space before it, is kept.
+            let comment = |r: &str| r.find('#').map(|i| r[i..].to_string());
+            assert_eq!(comment(orest), comment(nrest), "{key}: {o} -> {n}");
+            if key == "scaling.lambda_t" {
+                assert_eq!(
+                    comment(nrest).as_deref(),
+                    Some("# the testbed's time scale")
+                );
+            }
+        }
+        // The name, and for fixed hardware λ_t: the example sets no other key it has.
+        let expected = if mode == Mode::FixedHardware { 2 } else { 1 };
+        assert_eq!(changed, expected, "{written}");
+        // The added keys, after the last table's lines.
+        for n in &new[old.len()..] {
+            let k = key_of("testbed", n).unwrap();
+            assert!(
+                set.iter().any(|(p, _)| *p == k),
+                "an added line sets nothing: {n}"
+            );
+        }
+        // Every value set reads back to the bit.
+        let doc: toml::Table = toml::from_str(written).unwrap();
+        set.push(("campaign.name".into(), f64::NAN));
+        for (p, v) in &set {
+            let (t, k) = p.split_once('.').unwrap();
+            let got = &doc[t][k];
+            if p == "campaign.name" {
+                assert_eq!(got.as_str(), Some("measured-example-rescaled"));
+            } else {
+                assert_eq!(got.as_float().map(f64::to_bits), Some(v.to_bits()), "{p}");
+            }
+        }
+        Campaign::from_toml(written, "rescaled.toml").unwrap();
+    }
+}
+
 /// A calibration of another campaign is refused with exit 2.
 #[test]
 fn rescale_refuses_a_calibration_of_another_campaign() {
