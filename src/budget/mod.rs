@@ -178,6 +178,12 @@ pub enum BudgetError {
         /// The journal.
         path: PathBuf,
     },
+    /// Stopped by [`Plan::cancel_on`]'s flag; every probe finished is in the journal.
+    #[error(
+        "interrupted: the probes finished so far are in the journal; run the same command \
+         again to resume from them"
+    )]
+    Interrupted,
     /// The worker pool could not start.
     #[error(transparent)]
     Engine(#[from] crate::engine::EngineError),

@@ -26,7 +26,7 @@ use crate::dataset::{MetricValue, MetricsSource, TIMING_COLUMNS};
 use crate::output::{Cell, ColumnKind};
 use crate::record::RunRecord;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// The most runs (nominal designs) a solved campaign may have.
 pub const MAX_DESIGNS: u64 = 16;
@@ -68,6 +68,8 @@ pub struct Plan<'c> {
     readers: Vec<(MetricValue, Index)>,
     params: Vec<&'static ParamDef>,
     runs: AtomicU64,
+    /// Set from outside to stop: no batch of probes starts once it is.
+    cancel: Option<&'c AtomicBool>,
 }
 
 /// One row of the table: a parameter of a design.
@@ -268,13 +270,21 @@ pub fn prepare(campaign: &Campaign, request: Request) -> Result<Plan<'_>, Budget
         readers,
         params,
         runs: AtomicU64::new(0),
+        cancel: None,
     })
 }
 
 /// A probe: a design and the values it sets.
 type Probe = (usize, Vec<(&'static str, f64)>);
 
-impl Plan<'_> {
+impl<'c> Plan<'c> {
+    /// Stops the solve once `flag` is set (a Ctrl-C): the batches of probes in flight
+    /// finish and are journaled, no other starts, and the solve returns
+    /// [`BudgetError::Interrupted`]. Run again, it resumes from the journal.
+    pub fn cancel_on(&mut self, flag: &'c AtomicBool) {
+        self.cancel = Some(flag);
+    }
+
     /// The budget columns with their limits, in column order.
     pub fn limits(&self) -> &[Limit] {
         &self.limits
@@ -341,9 +351,15 @@ impl Plan<'_> {
             .map(|k| journal.and_then(|j| j.get(k)))
             .collect();
         let todo: Vec<usize> = (0..probes.len()).filter(|&i| out[i].is_none()).collect();
-        let computed: Vec<Vec<(usize, Outcome)>> = todo
+        // A block that has not started when the flag is set is skipped; the finished ones
+        // are journaled first, so that nothing computed is lost.
+        let cancelled = || self.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+        let computed: Vec<Option<Vec<(usize, Outcome)>>> = todo
             .par_chunks(16)
             .map(|chunk| {
+                if cancelled() {
+                    return None;
+                }
                 let runs = (chunk.iter())
                     .map(|&i| {
                         let (d, set) = &probes[i];
@@ -351,18 +367,24 @@ impl Plan<'_> {
                     })
                     .collect();
                 let records = crate::engine::batch::run_params_block(self.campaign, runs);
-                (chunk.iter().zip(&records))
+                let outcomes = (chunk.iter().zip(&records))
                     .map(|(&i, r)| (i, self.outcome(r)))
-                    .collect()
+                    .collect();
+                Some(outcomes)
             })
             .collect();
-        self.runs.fetch_add(todo.len() as u64, Ordering::Relaxed);
-        let computed: Vec<(usize, Outcome)> = computed.into_iter().flatten().collect();
+        let interrupted = computed.iter().any(Option::is_none);
+        let computed: Vec<(usize, Outcome)> = computed.into_iter().flatten().flatten().collect();
+        self.runs
+            .fetch_add(computed.len() as u64, Ordering::Relaxed);
         if let Some(j) = journal {
             let lines: Vec<(Key, Outcome)> = (computed.iter())
                 .map(|(i, o)| (keys[*i].clone(), o.clone()))
                 .collect();
             j.record(&lines)?;
+        }
+        if interrupted {
+            return Err(BudgetError::Interrupted);
         }
         for (i, o) in computed {
             out[i] = Some(o);

@@ -2,7 +2,7 @@
 //! similarity budget breaks, one at a time and all together.
 
 use anyhow::Result;
-use dfsim::budget::{self, Budget, Request, Spread, journal::Journal};
+use dfsim::budget::{self, Budget, BudgetError, Request, Spread, journal::Journal};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -74,8 +74,13 @@ pub(crate) fn tolerance(args: &ToleranceArgs) -> Result<ExitCode> {
         precision: args.precision,
         samples: args.samples,
     };
-    let plan = budget::prepare(&campaign, request)?;
-    let nominal = plan.check_nominal()?;
+    let mut plan = budget::prepare(&campaign, request)?;
+    crate::install_cancel("the same dfsim tolerance command".into(), args.quiet)?;
+    plan.cancel_on(&crate::CANCEL);
+    let nominal = match plan.check_nominal() {
+        Err(BudgetError::Interrupted) => return Ok(interrupted(args, 0)),
+        nominal => nominal?,
+    };
     let journal = Journal::open(&args.out, &plan.header())?;
     let quiet = args.quiet;
     if !quiet && !journal.is_empty() {
@@ -89,7 +94,10 @@ pub(crate) fn tolerance(args: &ToleranceArgs) -> Result<ExitCode> {
             eprintln!("dfsim: {line}");
         }
     };
-    let solved = budget::solve(&plan, &nominal, &journal, args.threads.unwrap_or(0), &log)?;
+    let solved = match budget::solve(&plan, &nominal, &journal, args.threads.unwrap_or(0), &log) {
+        Err(BudgetError::Interrupted) => return Ok(interrupted(args, journal.len())),
+        solved => solved?,
+    };
     budget::table::write_all(&args.out, &plan, &campaign, &solved.rows)?;
     if !quiet {
         print!(
@@ -104,4 +112,16 @@ pub(crate) fn tolerance(args: &ToleranceArgs) -> Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Exit 130 after a Ctrl-C, saying where the `probes` finished so far are kept.
+fn interrupted(args: &ToleranceArgs, probes: usize) -> ExitCode {
+    if !args.quiet {
+        eprintln!(
+            "dfsim: interrupted: {probes} probes are kept in {}; run the same command again to \
+             resume from them",
+            args.out.join(budget::journal::FILE).display()
+        );
+    }
+    ExitCode::from(crate::EXIT_INTERRUPTED)
 }

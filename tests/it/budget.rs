@@ -170,6 +170,20 @@ fn table(dir: &std::path::Path) -> (String, String) {
     (read("tolerances.csv"), read("tolerances.md"))
 }
 
+/// No probe key is journaled twice in `journal` (its header line aside).
+fn assert_each_probe_once(journal: &std::path::Path, when: &str) {
+    let lines: Vec<String> = std::fs::read_to_string(journal)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(",\"status\"").next().unwrap().to_string())
+        .collect();
+    let mut keys = lines.clone();
+    keys.sort();
+    keys.dedup();
+    assert_eq!(keys.len(), lines.len(), "a probe journaled twice {when}");
+}
+
 #[test]
 fn one_and_two_threads_and_a_kill_9_then_rerun_give_the_same_table() {
     let tmp = tempfile::tempdir().unwrap();
@@ -208,21 +222,94 @@ fn one_and_two_threads_and_a_kill_9_then_rerun_give_the_same_table() {
         }
         assert!(tolerance_cmd(&out, "2", &[]).status().unwrap().success());
         assert_eq!(table(&out), table(&one), "kill at {f}");
-        let lines: Vec<String> = std::fs::read_to_string(&journal)
+        assert_each_probe_once(&journal, &format!("after a kill at {f}"));
+    }
+}
+
+/// A solve whose cancel flag is set stops before its next batch of probes with
+/// `Interrupted`, keeping what it journaled; cleared, the same solve resumes from the journal
+/// and ends on the table of a solve never stopped.
+#[test]
+fn a_cancelled_solve_stops_then_resumes_to_the_same_rows() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let c = campaign(&[]);
+    let request = || Request {
+        budgets: vec!["nrmse_x*<=1e-2".parse::<Budget>().unwrap()],
+        params: vec!["testbed.stiffness_error_ppm_1".into()],
+        target_yield: None,
+        spread: Spread::Uniform,
+        precision: 1e-2,
+        samples: 8,
+    };
+    let whole = {
+        let plan = budget::prepare(&c, request()).unwrap();
+        let nominal = plan.check_nominal().unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let journal = Journal::open(dir.path(), &plan.header()).unwrap();
+        budget::solve(&plan, &nominal, &journal, 2, &|_| {})
             .unwrap()
-            .lines()
-            .skip(1)
-            .map(|l| l.split(",\"status\"").next().unwrap().to_string())
-            .collect();
-        let mut keys = lines.clone();
-        keys.sort();
-        keys.dedup();
-        assert_eq!(
-            keys.len(),
-            lines.len(),
-            "a probe journaled twice after a kill at {f}"
+            .rows
+    };
+    let flag = AtomicBool::new(false);
+    let mut plan = budget::prepare(&c, request()).unwrap();
+    plan.cancel_on(&flag);
+    let nominal = plan.check_nominal().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let journal = Journal::open(dir.path(), &plan.header()).unwrap();
+    // Set after the first parameter's log line: the other design's search stops at its
+    // next batch.
+    let log = |_: String| flag.store(true, Ordering::Relaxed);
+    let e = budget::solve(&plan, &nominal, &journal, 1, &log).unwrap_err();
+    assert!(matches!(e, budget::BudgetError::Interrupted), "{e}");
+    assert!(e.to_string().contains("run the same command again"), "{e}");
+    let kept = journal.len();
+    assert!(kept > 0, "the probes before the flag are journaled");
+    drop(journal);
+    flag.store(false, Ordering::Relaxed);
+    let journal = Journal::open(dir.path(), &plan.header()).unwrap();
+    assert_eq!(journal.len(), kept, "every journaled probe reads back");
+    let rows = budget::solve(&plan, &nominal, &journal, 2, &|_| {})
+        .unwrap()
+        .rows;
+    // As text: a row holds NaN where nothing failed, and NaN != NaN.
+    assert_eq!(format!("{rows:?}"), format!("{whole:?}"));
+}
+
+/// Ctrl-C (SIGINT) during a solve: exit 130, every journal line whole, and the same
+/// command then finishes on the table of a run never interrupted, no probe journaled twice.
+#[test]
+fn ctrl_c_keeps_the_probes_exits_130_and_the_rerun_gives_the_same_table() {
+    let tmp = tempfile::tempdir().unwrap();
+    let one = tmp.path().join("one");
+    let t0 = std::time::Instant::now();
+    assert!(tolerance_cmd(&one, "2", &[]).status().unwrap().success());
+    let full = t0.elapsed();
+    let out = tmp.path().join("interrupted");
+    let mut child = tolerance_cmd(&out, "2", &[])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(full.mul_f64(0.5));
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let code = child.wait().unwrap().code();
+    let journal = out.join("probes.jsonl");
+    if code != Some(0) {
+        assert_eq!(code, Some(130), "the exit status of an interrupted solve");
+        let text = std::fs::read_to_string(&journal).unwrap();
+        for line in text.lines() {
+            serde_json::from_str::<serde_json::Value>(line).expect("a whole journal line");
+        }
+        assert!(
+            !out.join("tolerances.csv").exists(),
+            "no table from a partial solve"
         );
     }
+    assert!(tolerance_cmd(&out, "2", &[]).status().unwrap().success());
+    assert_eq!(table(&out), table(&one));
+    assert_each_probe_once(&journal, "after Ctrl-C");
 }
 
 #[test]
