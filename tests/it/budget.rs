@@ -233,7 +233,8 @@ fn one_and_two_threads_and_a_kill_9_then_rerun_give_the_same_table() {
 fn a_cancelled_solve_stops_then_resumes_to_the_same_rows() {
     use std::sync::atomic::{AtomicBool, Ordering};
     let c = campaign(&[]);
-    let request = || Request {
+    // `solve`'s request, whose rows are the uninterrupted answer.
+    let request = Request {
         budgets: vec!["nrmse_x*<=1e-2".parse::<Budget>().unwrap()],
         params: vec!["testbed.stiffness_error_ppm_1".into()],
         target_yield: None,
@@ -241,17 +242,13 @@ fn a_cancelled_solve_stops_then_resumes_to_the_same_rows() {
         precision: 1e-2,
         samples: 8,
     };
-    let whole = {
-        let plan = budget::prepare(&c, request()).unwrap();
-        let nominal = plan.check_nominal().unwrap();
-        let dir = tempfile::tempdir().unwrap();
-        let journal = Journal::open(dir.path(), &plan.header()).unwrap();
-        budget::solve(&plan, &nominal, &journal, 2, &|_| {})
-            .unwrap()
-            .rows
-    };
+    let whole = solve(
+        &["nrmse_x*<=1e-2"],
+        &["testbed.stiffness_error_ppm_1"],
+        1e-2,
+    );
     let flag = AtomicBool::new(false);
-    let mut plan = budget::prepare(&c, request()).unwrap();
+    let mut plan = budget::prepare(&c, request).unwrap();
     plan.cancel_on(&flag);
     let nominal = plan.check_nominal().unwrap();
     let dir = tempfile::tempdir().unwrap();
